@@ -1,0 +1,21 @@
+# The mntf stack: every node the launcher (`mntf launch`) and the robot's ros2 launch file
+# (launch/mntf.launch.py) can start. Node name = executable name; each node loads
+# share/<package>/config/<name>.yaml. Remap targets starting with '/' are relative to the
+# launch namespace (`mntf launch --ns ROBOT` turns /map into /ROBOT/map).
+# Parameter templates take the launcher's arguments: {world}, {bundle}, {out}, {use_sim_time}.
+nodes:
+  simulator:
+    package: mntf_sim
+    params: {world: "{world}", use_sim_time: "{use_sim_time}"}
+  map_publisher:
+    package: mntf_mapping
+    params: {yaml_filename: "{world}", use_sim_time: "{use_sim_time}"}
+    requires: [world]
+  planner:
+    package: mntf_planner
+    namespace: mntf
+    remaps: {map: /map}
+    params: {use_sim_time: "{use_sim_time}"}
+presets:
+  # A known floor plan served by the planner (no exploration).
+  known_map: [map_publisher, planner]

@@ -1,0 +1,46 @@
+"""``mntf``: the umbrella command of the stack.
+
+Each subcommand lives in :mod:`mntf_bringup.commands` with ``add_parser(subparsers)`` and
+``run(args) -> int``. Errors the product raises on purpose (:class:`MntfError`) end the
+command with one line naming the problem and exit code 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from mntf_common.errors import MntfError
+
+from mntf_bringup.commands import demo, launch, world
+
+COMMANDS = (launch, world, demo)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="mntf",
+        description="Modular Neural Time Fields navigation stack for ROS 2 Jazzy.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for module in COMMANDS:
+        module.add_parser(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except MntfError as exc:
+        print(f"mntf {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

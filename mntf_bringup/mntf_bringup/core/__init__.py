@@ -1,0 +1,1 @@
+"""Launcher algorithms: stack definition, command lines, process supervision (no rclpy)."""

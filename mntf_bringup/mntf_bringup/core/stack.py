@@ -1,0 +1,125 @@
+"""The stack definition (config/stack.yaml) and the command line of each node process.
+
+One YAML describes every node the stack can run: package, executable (= node name), the
+namespace it lives in, its remaps, and the launcher arguments its parameters take
+(placeholders ``{world}``, ``{bundle}``, ``{out}``). ``mntf launch`` and the ros2 launch file
+shipped for the robot both read it, so they cannot drift apart.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from mntf_bringup.errors import StackError
+
+
+@dataclass(frozen=True)
+class StackNode:
+    name: str  # node name = executable name
+    package: str
+    namespace: str = ""  # relative to the launch namespace
+    remaps: tuple[tuple[str, str], ...] = ()  # (from, to); a leading '/' is relative to the launch namespace
+    params: tuple[tuple[str, str], ...] = ()  # (name, template) filled from launch arguments
+    requires: tuple[str, ...] = ()  # launch arguments the node cannot start without
+
+
+@dataclass(frozen=True)
+class Stack:
+    nodes: dict[str, StackNode] = field(default_factory=dict)
+    presets: dict[str, tuple[str, ...]] = field(default_factory=dict)
+
+
+def load_stack(path: str | os.PathLike[str]) -> Stack:
+    p = Path(path)
+    try:
+        raw = yaml.safe_load(p.read_text(encoding="utf-8"))
+    except (OSError, yaml.YAMLError) as exc:
+        raise StackError(f"{p}: cannot read stack definition ({exc})") from None
+    if not isinstance(raw, dict) or not isinstance(raw.get("nodes"), dict):
+        raise StackError(f"{p}: a stack definition needs a 'nodes' mapping")
+    nodes: dict[str, StackNode] = {}
+    for name, spec in raw["nodes"].items():
+        if not isinstance(spec, dict) or "package" not in spec:
+            raise StackError(f"{p}: node '{name}' needs a 'package'")
+        nodes[name] = StackNode(
+            name=name,
+            package=str(spec["package"]),
+            namespace=str(spec.get("namespace", "")).strip("/"),
+            remaps=tuple((str(k), str(v)) for k, v in (spec.get("remaps") or {}).items()),
+            params=tuple((str(k), str(v)) for k, v in (spec.get("params") or {}).items()),
+            requires=tuple(str(r) for r in (spec.get("requires") or ())),
+        )
+    presets = {str(k): tuple(str(n) for n in v) for k, v in (raw.get("presets") or {}).items()}
+    for preset, members in presets.items():
+        for m in members:
+            if m not in nodes:
+                raise StackError(f"{p}: preset '{preset}' names unknown node '{m}'")
+    return Stack(nodes=nodes, presets=presets)
+
+
+def resolve_selection(stack: Stack, names: list[str]) -> list[StackNode]:
+    """Node names and preset names -> the nodes to start, in stack order, without repeats."""
+    wanted: set[str] = set()
+    for n in names:
+        if n in stack.presets:
+            wanted.update(stack.presets[n])
+        elif n in stack.nodes:
+            wanted.add(n)
+        else:
+            known = ", ".join(sorted(set(stack.nodes) | set(stack.presets)))
+            raise StackError(f"unknown node or preset '{n}' (known: {known})")
+    return [node for name, node in stack.nodes.items() if name in wanted]
+
+
+def _join_ns(*parts: str) -> str:
+    segs = [s.strip("/") for s in parts if s and s.strip("/")]
+    return "/" + "/".join(segs)
+
+
+def fill_template(template: str, args: Mapping[str, Any]) -> str:
+    try:
+        return template.format(**args)
+    except KeyError as exc:
+        raise StackError(f"parameter template '{template}' needs launch argument {exc}") from None
+
+
+@dataclass(frozen=True)
+class NodeLaunch:
+    name: str
+    argv: tuple[str, ...]
+    namespace: str  # fully qualified
+
+
+def node_command(
+    node: StackNode,
+    executable: str,
+    params_file: str | None,
+    args: Mapping[str, Any],
+    launch_namespace: str = "",
+    overrides: Mapping[str, str] | None = None,
+    extra_remaps: tuple[tuple[str, str], ...] = (),
+) -> NodeLaunch:
+    """The argv that starts ``node`` as its own process with its YAML, remaps and overrides."""
+    for req in node.requires:
+        if not args.get(req):
+            raise StackError(f"node '{node.name}' needs --{req}")
+    ns = _join_ns(launch_namespace, node.namespace)
+    argv = [executable, "--ros-args", "-r", f"__node:={node.name}", "-r", f"__ns:={ns}"]
+    if params_file:
+        argv += ["--params-file", params_file]
+    for key, template in node.params:
+        value = fill_template(template, args)
+        if value != "":
+            argv += ["-p", f"{key}:={value}"]
+    for key, value in (overrides or {}).items():
+        argv += ["-p", f"{key}:={value}"]
+    for src, dst in (*node.remaps, *extra_remaps):
+        target = _join_ns(launch_namespace, dst) if dst.startswith("/") else dst
+        argv += ["-r", f"{src}:={target}"]
+    return NodeLaunch(node.name, tuple(argv), ns)

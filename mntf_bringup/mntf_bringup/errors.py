@@ -1,0 +1,13 @@
+"""Narrow errors of mntf_bringup."""
+
+from __future__ import annotations
+
+from mntf_common.errors import MntfError
+
+
+class StackError(MntfError):
+    """The stack definition or a launch request is invalid (unknown node, bad remap, ...)."""
+
+
+class NodeDied(MntfError):
+    """A supervised node process exited without being asked to."""

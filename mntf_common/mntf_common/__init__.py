@@ -1,0 +1,1 @@
+"""Shared pieces of the mntf stack: world I/O, grid maps, parameters and QoS."""

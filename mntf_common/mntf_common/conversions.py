@@ -1,0 +1,86 @@
+"""Conversions between nav_msgs/geometry_msgs messages and mntf_common's numpy types."""
+
+from __future__ import annotations
+
+import array
+import math
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Pose, PoseStamped, Quaternion
+from nav_msgs.msg import OccupancyGrid, Path
+
+from mntf_common.core.grid import GridMap
+from mntf_common.errors import GridError
+
+
+def grid_from_msg(msg: OccupancyGrid) -> GridMap:
+    """OccupancyGrid -> GridMap; raises GridError for empty or inconsistent grids."""
+    w, h = int(msg.info.width), int(msg.info.height)
+    if w == 0 or h == 0:
+        raise GridError(f"occupancy grid has size {w} x {h}")
+    if len(msg.data) != w * h:
+        raise GridError(f"occupancy grid holds {len(msg.data)} cells, header says {w} x {h}")
+    q = msg.info.origin.orientation
+    if abs(yaw_from_quaternion(q)) > 1e-6:
+        raise GridError("rotated occupancy grid origins are not supported")
+    raw = msg.data
+    flat = np.frombuffer(raw, dtype=np.int8) if isinstance(raw, array.array) else np.asarray(raw, dtype=np.int8)
+    data = flat.reshape(h, w).copy()
+    # The message carries float32: 0.05 arrives as 0.0500000007; 7 digits recover the intent.
+    resolution = float(f"{msg.info.resolution:.7g}")
+    return GridMap(data, resolution, msg.info.origin.position.x, msg.info.origin.position.y)
+
+
+def grid_to_msg(grid: GridMap, stamp: Time, frame_id: str = "map") -> OccupancyGrid:
+    msg = OccupancyGrid()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.info.map_load_time = stamp
+    msg.info.resolution = float(grid.resolution)
+    msg.info.width = grid.cols
+    msg.info.height = grid.rows
+    msg.info.origin.position.x = float(grid.origin_x)
+    msg.info.origin.position.y = float(grid.origin_y)
+    msg.info.origin.orientation.w = 1.0
+    # array.array from bytes is far faster than a list of ints for large maps.
+    msg.data = array.array("b", grid.data.astype(np.int8).tobytes())
+    return msg
+
+
+def yaw_from_quaternion(q: Quaternion) -> float:
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+def quaternion_from_yaw(yaw: float) -> Quaternion:
+    q = Quaternion()
+    q.z = math.sin(yaw / 2.0)
+    q.w = math.cos(yaw / 2.0)
+    return q
+
+
+def pose_xy(pose: Pose) -> tuple[float, float]:
+    return float(pose.position.x), float(pose.position.y)
+
+
+def path_to_msg(points: np.ndarray, stamp: Time, frame_id: str = "map") -> Path:
+    """(N, 2) polyline [m] -> nav_msgs/Path with headings along the path."""
+    msg = Path()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    n = len(points)
+    for i in range(n):
+        ps = PoseStamped()
+        ps.header = msg.header
+        ps.pose.position.x = float(points[i, 0])
+        ps.pose.position.y = float(points[i, 1])
+        j = min(i + 1, n - 1)
+        k = j - 1 if j == i else i
+        yaw = math.atan2(points[j, 1] - points[k, 1], points[j, 0] - points[k, 0]) if n > 1 else 0.0
+        ps.pose.orientation = quaternion_from_yaw(yaw)
+        msg.poses.append(ps)
+    return msg
+
+
+def path_from_msg(msg: Path) -> np.ndarray:
+    return np.array([[p.pose.position.x, p.pose.position.y] for p in msg.poses], dtype=float).reshape(-1, 2)

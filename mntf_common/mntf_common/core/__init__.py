@@ -1,0 +1,1 @@
+"""Pure algorithms shared by every mntf package (no rclpy, no message imports)."""

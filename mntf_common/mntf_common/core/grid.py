@@ -1,0 +1,92 @@
+"""Occupancy grid as a numpy array with its geometry.
+
+Conventions follow nav_msgs/OccupancyGrid and REP-105: cell (row 0, col 0) is the lower-left
+cell whose corner sits at ``origin``; rows grow along +y, columns along +x; values are -1
+unknown, 0 free, 100 occupied (anything in 1..100 is treated as occupied above
+``occupied_threshold``). Rotated origins are not supported (map_server worlds have yaw 0 in
+practice); a non-zero yaw is refused by the loaders rather than silently misused.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from mntf_common.errors import GridError
+
+UNKNOWN = -1
+FREE = 0
+OCCUPIED = 100
+
+
+@dataclass(frozen=True, eq=False)
+class GridMap:
+    """A 2-D occupancy grid with its placement in the map frame."""
+
+    data: npt.NDArray[np.int8]  # (rows, cols), row 0 at y = origin_y
+    resolution: float  # [m/cell]
+    origin_x: float  # [m] x of the lower-left corner of cell (0, 0), frame map
+    origin_y: float  # [m] y of the lower-left corner of cell (0, 0), frame map
+
+    def __post_init__(self) -> None:
+        if self.data.ndim != 2:
+            raise GridError(f"grid must be 2-D, got shape {self.data.shape}")
+        if not np.isfinite(self.resolution) or self.resolution <= 0.0:
+            raise GridError(f"grid resolution must be positive, got {self.resolution}")
+        if not (np.isfinite(self.origin_x) and np.isfinite(self.origin_y)):
+            raise GridError("grid origin must be finite")
+
+    @property
+    def rows(self) -> int:
+        return int(self.data.shape[0])
+
+    @property
+    def cols(self) -> int:
+        return int(self.data.shape[1])
+
+    @property
+    def width_m(self) -> float:
+        return self.cols * self.resolution
+
+    @property
+    def height_m(self) -> float:
+        return self.rows * self.resolution
+
+    def free_mask(self) -> npt.NDArray[np.bool_]:
+        return self.data == FREE
+
+    def occupied_mask(self, threshold: int = 50) -> npt.NDArray[np.bool_]:
+        return self.data >= threshold
+
+    def unknown_mask(self) -> npt.NDArray[np.bool_]:
+        return self.data < 0
+
+    def world_to_cell(
+        self, x: npt.ArrayLike, y: npt.ArrayLike
+    ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+        """Return (row, col) indices of the cells holding map-frame points (may be outside)."""
+        col = np.floor((np.asarray(x, dtype=float) - self.origin_x) / self.resolution)
+        row = np.floor((np.asarray(y, dtype=float) - self.origin_y) / self.resolution)
+        return row.astype(np.int64), col.astype(np.int64)
+
+    def cell_to_world(
+        self, row: npt.ArrayLike, col: npt.ArrayLike
+    ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+        """Return the map-frame centre (x, y) of cells."""
+        x = self.origin_x + (np.asarray(col, dtype=float) + 0.5) * self.resolution
+        y = self.origin_y + (np.asarray(row, dtype=float) + 0.5) * self.resolution
+        return x, y
+
+    def in_bounds(self, row: npt.ArrayLike, col: npt.ArrayLike) -> npt.NDArray[np.bool_]:
+        r = np.asarray(row)
+        c = np.asarray(col)
+        return (r >= 0) & (r < self.rows) & (c >= 0) & (c < self.cols)
+
+    def contains(self, x: float, y: float) -> bool:
+        r, c = self.world_to_cell(x, y)
+        return bool(self.in_bounds(r, c))
+
+    def with_data(self, data: npt.NDArray[np.int8]) -> GridMap:
+        return GridMap(data, self.resolution, self.origin_x, self.origin_y)

@@ -1,0 +1,22 @@
+"""Narrow error types of mntf_common; callers translate them at their boundary."""
+
+from __future__ import annotations
+
+
+class MntfError(Exception):
+    """Base of every error the mntf packages raise on purpose."""
+
+
+class WorldError(MntfError):
+    """A map_server world (YAML + image) cannot be read or is malformed.
+
+    The message names the file and the problem in one line.
+    """
+
+
+class GridError(MntfError):
+    """A grid map has an impossible shape, resolution or content."""
+
+
+class ConfigError(MntfError):
+    """A configuration value is out of range or of the wrong type."""

@@ -1,0 +1,105 @@
+"""Declare a node's parameters from a frozen config dataclass, once, with descriptors.
+
+Each config field carries its description (with unit) and optional range in its metadata,
+built with :func:`param`. :func:`declare_config` declares every field as a read-only ROS
+parameter (the YAML file or command-line overrides set it at start-up; changing it at run
+time is refused with a clear reason) and returns the filled, frozen dataclass the core gets.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import typing
+from dataclasses import MISSING, field
+from typing import Any, TypeVar
+
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+from rclpy.node import Node
+
+from mntf_common.errors import ConfigError
+
+T = TypeVar("T")
+
+
+def param(
+    default: Any,
+    description: str,
+    *,
+    lo: float | None = None,
+    hi: float | None = None,
+) -> Any:
+    """A dataclass field with the metadata :func:`declare_config` turns into a descriptor."""
+    meta = {"description": description, "lo": lo, "hi": hi}
+    if isinstance(default, list):
+        raise TypeError("use a tuple default, never a mutable list")
+    return field(default=default, metadata=meta)
+
+
+_PTYPES: dict[Any, int] = {
+    float: ParameterType.PARAMETER_DOUBLE,
+    int: ParameterType.PARAMETER_INTEGER,
+    bool: ParameterType.PARAMETER_BOOL,
+    str: ParameterType.PARAMETER_STRING,
+    tuple[float, ...]: ParameterType.PARAMETER_DOUBLE_ARRAY,
+    tuple[int, ...]: ParameterType.PARAMETER_INTEGER_ARRAY,
+    tuple[str, ...]: ParameterType.PARAMETER_STRING_ARRAY,
+}
+
+
+def parameter_names(cls: type) -> list[str]:
+    """Names a config dataclass declares (what its YAML file must hold)."""
+    return [f.name for f in dataclasses.fields(cls)]
+
+
+def descriptor_for(cls: type, name: str) -> ParameterDescriptor:
+    hints = typing.get_type_hints(cls)
+    f = next(f for f in dataclasses.fields(cls) if f.name == name)
+    ptype = _PTYPES.get(hints[name])
+    if ptype is None:
+        raise ConfigError(f"{cls.__name__}.{name}: unsupported parameter type {hints[name]}")
+    desc = ParameterDescriptor(
+        name=name,
+        type=ptype,
+        description=str(f.metadata.get("description", "")),
+        read_only=True,
+    )
+    lo, hi = f.metadata.get("lo"), f.metadata.get("hi")
+    if lo is not None or hi is not None:
+        if ptype == ParameterType.PARAMETER_DOUBLE:
+            desc.floating_point_range = [
+                FloatingPointRange(
+                    from_value=float(lo if lo is not None else -1e300),
+                    to_value=float(hi if hi is not None else 1e300),
+                    step=0.0,
+                )
+            ]
+        elif ptype == ParameterType.PARAMETER_INTEGER:
+            desc.integer_range = [
+                IntegerRange(
+                    from_value=int(lo if lo is not None else -(2**62)),
+                    to_value=int(hi if hi is not None else 2**62),
+                    step=1,
+                )
+            ]
+    return desc
+
+
+def declare_config(node: Node, cls: type[T]) -> T:
+    """Declare every field of ``cls`` on ``node`` and return the config read back."""
+    hints = typing.get_type_hints(cls)
+    values: dict[str, Any] = {}
+    for f in dataclasses.fields(cls):  # type: ignore[arg-type]
+        if f.default is MISSING:
+            raise ConfigError(f"{cls.__name__}.{f.name} needs a default")
+        default = list(f.default) if isinstance(f.default, tuple) else f.default
+        node.declare_parameter(f.name, default, descriptor_for(cls, f.name))
+        value = node.get_parameter(f.name).value
+        if hints[f.name] is float and isinstance(value, int):
+            value = float(value)
+        if isinstance(value, list):
+            value = tuple(value)
+        values[f.name] = value
+    try:
+        return cls(**values)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"{cls.__name__}: {exc}") from exc

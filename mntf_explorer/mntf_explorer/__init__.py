@@ -1,0 +1,1 @@
+"""mntf_explorer: frontier exploration with backtracking, and the path follower."""

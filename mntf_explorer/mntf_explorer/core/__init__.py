@@ -1,0 +1,1 @@
+"""Exploration algorithms (no rclpy, no message imports)."""

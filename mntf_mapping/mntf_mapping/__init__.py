@@ -1,0 +1,1 @@
+"""mntf_mapping: occupancy mapping, room segmentation and the navigation graph."""

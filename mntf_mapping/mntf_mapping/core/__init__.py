@@ -1,0 +1,1 @@
+"""Mapping algorithms (no rclpy, no message imports)."""

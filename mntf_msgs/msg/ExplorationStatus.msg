@@ -1,0 +1,22 @@
+# Progress of the frontier explorer (paper Sec. IV.C).
+uint8 STATE_IDLE = 0
+uint8 STATE_EXPLORING = 1
+uint8 STATE_BACKTRACKING = 2        # driving to the pose from which the current view was seen
+uint8 STATE_PAUSED = 3
+uint8 STATE_FINISHED = 4            # no frontier left, or all frontiers are DBSCAN noise
+uint8 STATE_FAILED = 5
+
+std_msgs/Header header              # frame_id "map"
+uint8 state                         # one of STATE_*
+uint32 frontier_cell_count          # frontier cells (free next to unknown)
+geometry_msgs/Point[] frontier_centres  # [m] DBSCAN cluster centres, frame map
+geometry_msgs/PoseStamped current_goal  # next best view (or backtracking point), frame map
+bool has_goal                       # false when current_goal is unset
+bool backtracking                   # true while driving to a backtracking point
+float64 coverage                    # [1] explored free area / estimated reachable free area (0..1)
+float64 explored_area               # [m^2] free area mapped so far
+float64 distance_travelled          # [m] odometry path length since start
+uint32 rooms_found
+uint32 rooms_confirmed
+float64 elapsed                     # [s] since exploration started (sim time when use_sim_time)
+string message                      # human-readable detail

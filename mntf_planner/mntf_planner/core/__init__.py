@@ -1,0 +1,1 @@
+"""Planning algorithms (no rclpy, no message imports)."""

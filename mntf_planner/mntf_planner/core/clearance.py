@@ -1,0 +1,97 @@
+"""Clearance of a disc robot on an occupancy grid, and the one path checker of the stack.
+
+Collision rule (used by planning, validation and every benchmark, so that all planners are
+judged alike): obstacle cells are occupied **or unknown** cells; ``D(c)`` is the Euclidean
+distance from the centre of cell ``c`` to the centre of the nearest obstacle cell (exact EDT,
+scipy). A point is safe for a disc of radius ``r`` when the cell that contains it satisfies
+``D(c) >= r + resolution / 2``, i.e. the disc centred on that cell keeps ``r`` from the
+nearest obstacle cell's face. A polyline is safe when every point of it, densified to a quarter
+cell, is safe. Points outside the grid are never safe.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+from scipy import ndimage
+
+from mntf_common.core.grid import GridMap
+
+
+@dataclass(frozen=True, eq=False)
+class ClearanceMap:
+    """The grid, its EDT [m] and the safe-cell mask for one robot radius."""
+
+    grid: GridMap
+    robot_radius: float  # [m]
+    occupied_threshold: int = 50  # [occupancy value] at or above which a cell is an obstacle
+    edt: npt.NDArray[np.float64] = field(init=False)  # [m] centre-to-centre distance to obstacles
+    safe: npt.NDArray[np.bool_] = field(init=False)
+
+    def __post_init__(self) -> None:
+        data = self.grid.data
+        obstacle = (data >= self.occupied_threshold) | (data < 0)
+        if obstacle.any():
+            edt = ndimage.distance_transform_edt(~obstacle) * self.grid.resolution
+        else:
+            edt = np.full(data.shape, np.inf)
+        object.__setattr__(self, "edt", np.asarray(edt, dtype=np.float64))
+        margin = self.robot_radius + 0.5 * self.grid.resolution
+        object.__setattr__(self, "safe", self.edt >= margin - 1e-9)
+
+    def cells(self, points: npt.NDArray[np.float64]) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.bool_]]:
+        r, c = self.grid.world_to_cell(points[..., 0], points[..., 1])
+        inside = self.grid.in_bounds(r, c)
+        return np.where(inside, r, 0), np.where(inside, c, 0), inside
+
+    def points_safe(self, points: npt.NDArray[np.float64]) -> npt.NDArray[np.bool_]:
+        """Safe flag of each (x, y) point [m]."""
+        r, c, inside = self.cells(np.asarray(points, dtype=float))
+        return inside & self.safe[r, c]
+
+    def clearance_at(self, points: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        """[m] distance to the nearest obstacle cell's face (negative inside), -inf outside."""
+        r, c, inside = self.cells(np.asarray(points, dtype=float))
+        return np.where(inside, self.edt[r, c] - 0.5 * self.grid.resolution, -np.inf)
+
+
+def densify(points: npt.NDArray[np.float64], step: float) -> npt.NDArray[np.float64]:
+    """Resample a polyline so that consecutive points are at most ``step`` [m] apart."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    if len(pts) < 2:
+        return pts
+    seg = np.diff(pts, axis=0)
+    lengths = np.hypot(seg[:, 0], seg[:, 1])
+    counts = np.maximum(np.ceil(lengths / step).astype(np.int64), 1)
+    # Parameter t in [0, 1) for each sub-point of each segment, then the final vertex.
+    idx = np.repeat(np.arange(len(seg)), counts)
+    offs = np.arange(int(counts.sum())) - np.repeat(np.cumsum(counts) - counts, counts)
+    t = offs / np.repeat(counts, counts)
+    out = pts[idx] + seg[idx] * t[:, None]
+    return np.vstack([out, pts[-1:]])
+
+
+def polyline_length(points: npt.NDArray[np.float64]) -> float:
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    if len(pts) < 2:
+        return 0.0
+    d = np.diff(pts, axis=0)
+    return float(np.hypot(d[:, 0], d[:, 1]).sum())
+
+
+def first_unsafe_index(cmap: ClearanceMap, points: npt.NDArray[np.float64]) -> int:
+    """Index into the densified polyline of the first unsafe point, or -1 when all are safe."""
+    dense = densify(points, 0.25 * cmap.grid.resolution)
+    ok = cmap.points_safe(dense)
+    bad = np.flatnonzero(~ok)
+    return int(bad[0]) if len(bad) else -1
+
+
+def path_is_safe(cmap: ClearanceMap, points: npt.NDArray[np.float64]) -> bool:
+    """The checker: every densified point of the polyline is safe (module docstring)."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    if len(pts) == 0 or not np.all(np.isfinite(pts)):
+        return False
+    return first_unsafe_index(cmap, pts) < 0

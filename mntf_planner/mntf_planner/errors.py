@@ -1,0 +1,62 @@
+"""Narrow planning errors; each carries the PlanPath error code the node answers with."""
+
+from __future__ import annotations
+
+from mntf_common.errors import MntfError
+from mntf_planner.core.codes import PlanErrorCode
+
+
+class PlanningError(MntfError):
+    code: PlanErrorCode = PlanErrorCode.UNKNOWN
+
+
+class InvalidRequest(PlanningError):
+    code = PlanErrorCode.INVALID_REQUEST
+
+
+class NoMap(PlanningError):
+    code = PlanErrorCode.INVALID_PLANNER
+
+
+class WrongFrame(PlanningError):
+    code = PlanErrorCode.TF_ERROR
+
+
+class StartOutsideMap(PlanningError):
+    code = PlanErrorCode.START_OUTSIDE_MAP
+
+
+class GoalOutsideMap(PlanningError):
+    code = PlanErrorCode.GOAL_OUTSIDE_MAP
+
+
+class StartOccupied(PlanningError):
+    code = PlanErrorCode.START_OCCUPIED
+
+
+class GoalOccupied(PlanningError):
+    code = PlanErrorCode.GOAL_OCCUPIED
+
+
+class StartUnknown(PlanningError):
+    code = PlanErrorCode.START_UNKNOWN
+
+
+class GoalUnknown(PlanningError):
+    code = PlanErrorCode.GOAL_UNKNOWN
+
+
+class PlanTimeout(PlanningError):
+    code = PlanErrorCode.TIMEOUT
+
+
+class NoValidPath(PlanningError):
+    code = PlanErrorCode.NO_VALID_PATH
+
+
+class NoRouteInGraph(PlanningError):
+    code = PlanErrorCode.NO_ROUTE_IN_GRAPH
+
+
+class EmptyGraph(PlanningError):
+    code = PlanErrorCode.EMPTY_GRAPH

@@ -1,0 +1,1 @@
+"""Simulation algorithms (no rclpy, no message imports)."""

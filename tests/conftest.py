@@ -1,0 +1,79 @@
+"""Test harness: real node processes over real DDS, confined to loopback.
+
+At import, before anything can create a DDS participant, this sets
+``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and a ``ROS_DOMAIN_ID`` unique to this test run,
+for this process (the in-process test clients) and every child it starts. ``launch_stack``
+starts stack nodes as separate processes through the product's own launcher and always tears
+them down; ``ros_node`` is an rclpy node in the test process for client calls.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import sys
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SHARED_WORLDS = ROOT.parent / "shared" / "worlds"
+SHARED_WORLD_NAMES = ("ipa_Freiburg52_scan", "ipa_lab_c_scan", "ipa_office_d", "kth_50052751")
+
+# A domain per run: the pid spreads concurrent runs; an explicit MNTF_TEST_DOMAIN_ID wins.
+_DOMAIN = int(os.environ.get("MNTF_TEST_DOMAIN_ID") or random.Random(os.getpid() ^ time.time_ns()).randint(1, 101))
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+os.environ["ROS_DOMAIN_ID"] = str(_DOMAIN)
+os.environ.pop("ROS_LOCALHOST_ONLY", None)
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+
+def shared_world(name: str) -> Path:
+    path = SHARED_WORLDS / f"{name}.yaml"
+    if not path.exists():
+        pytest.skip(f"shared world {path} not present")
+    return path
+
+
+@pytest.fixture(scope="session")
+def domain_id() -> int:
+    return _DOMAIN
+
+
+@pytest.fixture
+def ros_node() -> Iterator[object]:
+    import rclpy
+
+    rclpy.init()
+    node = rclpy.create_node(f"test_client_{os.getpid()}")
+    try:
+        yield node
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+@pytest.fixture
+def launch_stack(tmp_path: Path) -> Iterator[Callable[..., object]]:
+    """Factory: ``launch_stack(nodes, world=..., overrides=...)`` -> a started Launch."""
+    from mntf_bringup.launcher import Launch, LaunchOptions
+
+    started: list[Launch] = []
+
+    def start(nodes: tuple[str, ...], **kw: object) -> Launch:
+        kw.setdefault("log_dir", str(tmp_path / f"logs{len(started)}"))
+        kw.setdefault("echo", False)
+        launch = Launch(LaunchOptions(nodes=nodes, domain_id=_DOMAIN, **kw))  # type: ignore[arg-type]
+        assert launch.env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+        launch.__enter__()
+        started.append(launch)
+        return launch
+
+    try:
+        yield start
+    finally:
+        for launch in started:
+            launch.__exit__(None, None, None)

@@ -1,0 +1,69 @@
+"""``mntf launch`` as a user runs it: starts nodes, stops on Ctrl-C, names a node that dies."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+from conftest import shared_world
+
+pytestmark = pytest.mark.ros
+
+
+def _mntf(*args: str, **kw) -> subprocess.Popen:  # type: ignore[no-untyped-def]
+    return subprocess.Popen(
+        ["mntf", *args], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=os.environ.copy(), **kw
+    )
+
+
+def test_ctrl_c_stops_every_node(tmp_path: Path) -> None:
+    world = shared_world("ipa_Freiburg52_scan")
+    proc = _mntf("launch", "known_map", "--world", str(world), "--log-dir", str(tmp_path), start_new_session=True)
+    # Wait until both nodes have logged their start-up lines.
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline:
+        logs = {p.stem: p.read_text() for p in tmp_path.glob("*.log")}
+        if "published" in logs.get("map_publisher", "") and "map received" in logs.get("planner", ""):
+            break
+        assert proc.poll() is None, proc.communicate()[0]
+        time.sleep(0.2)
+    else:
+        pytest.fail(f"nodes did not come up: {logs}")
+    os.killpg(proc.pid, signal.SIGINT)
+    out, _ = proc.communicate(timeout=30)
+    assert proc.returncode == 0, out
+    assert "[planner]" in out and "[map_publisher]" in out
+    assert f"ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']}" in out
+    assert "all nodes stopped" in out
+    ps = subprocess.run(["pgrep", "-f", f"lib/mntf_planner/planner.*{tmp_path.name}"], capture_output=True)
+    assert ps.returncode == 1  # no planner left behind
+
+
+def test_a_dying_node_stops_the_run_and_is_named(tmp_path: Path) -> None:
+    world = shared_world("ipa_Freiburg52_scan")
+    # A parameter of the wrong type makes the planner refuse to start.
+    proc = _mntf("launch", "known_map", "--world", str(world), "--param", "planner.robot_radius:=wide")
+    out, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 1, out
+    assert "node 'planner' exited unexpectedly" in out
+
+
+def test_unknown_node_is_a_clear_error() -> None:
+    proc = _mntf("launch", "warp_drive")
+    out, _ = proc.communicate(timeout=30)
+    assert proc.returncode == 2
+    assert "unknown node or preset 'warp_drive'" in out
+    assert "Traceback" not in out
+
+
+def test_every_subcommand_has_help() -> None:
+    out = subprocess.run(["mntf", "--help"], capture_output=True, text=True, check=True).stdout
+    subs = [s for s in ("launch", "world", "demo") if s in out]
+    assert len(subs) == 3
+    for sub in subs:
+        text = subprocess.run(["mntf", sub, "--help"], capture_output=True, text=True, check=True).stdout
+        assert "usage: mntf " + sub in text

@@ -1,0 +1,58 @@
+"""The one collision rule of the stack (clearance.py) on hand-made grids."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mntf_common.core.grid import OCCUPIED, UNKNOWN, GridMap
+from mntf_planner.core.clearance import ClearanceMap, densify, path_is_safe, polyline_length
+
+
+def corridor(width_cells: int = 20, length_cells: int = 60, res: float = 0.05) -> GridMap:
+    data = np.zeros((width_cells + 2, length_cells), np.int8)
+    data[0, :] = OCCUPIED
+    data[-1, :] = OCCUPIED
+    return GridMap(data, res, 0.0, 0.0)
+
+
+def test_clearance_and_safe_band() -> None:
+    g = corridor()
+    cm = ClearanceMap(g, 0.3)
+    # Corridor interior spans y in [0.05, 1.05]; its centre line has 0.5 m to each wall face.
+    assert cm.clearance_at(np.array([[1.0, 0.55]]))[0] == pytest.approx(0.5, abs=0.03)
+    assert cm.points_safe(np.array([[1.0, 0.55]]))[0]
+    assert not cm.points_safe(np.array([[1.0, 0.2]]))[0]
+    assert not cm.points_safe(np.array([[-1.0, 0.55]]))[0]  # outside the grid
+
+
+def test_unknown_counts_as_obstacle() -> None:
+    g = corridor()
+    data = g.data.copy()
+    data[:, 30] = UNKNOWN
+    cm = ClearanceMap(g.with_data(data), 0.3)
+    assert not path_is_safe(cm, np.array([[0.5, 0.55], [2.5, 0.55]]))
+    assert path_is_safe(cm, np.array([[0.4, 0.55], [1.0, 0.55]]))
+
+
+def test_thin_diagonal_wall_is_not_crossed() -> None:
+    data = np.zeros((40, 40), np.int8)
+    for i in range(40):
+        data[i, i] = OCCUPIED  # one-cell diagonal wall
+    cm = ClearanceMap(GridMap(data, 0.05, 0.0, 0.0), 0.0)
+    a, b = np.array([0.5, 1.5]), np.array([1.5, 0.5])
+    assert not path_is_safe(cm, np.array([a, b]))
+
+
+def test_densify_and_length() -> None:
+    pts = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 2.0]])
+    d = densify(pts, 0.1)
+    assert np.max(np.hypot(*np.diff(d, axis=0).T)) <= 0.1 + 1e-9
+    assert np.allclose(d[0], pts[0]) and np.allclose(d[-1], pts[-1])
+    assert polyline_length(d) == pytest.approx(3.0)
+
+
+def test_non_finite_paths_are_unsafe() -> None:
+    cm = ClearanceMap(corridor(), 0.1)
+    assert not path_is_safe(cm, np.array([[1.0, 0.55], [np.nan, 0.55]]))
+    assert not path_is_safe(cm, np.zeros((0, 2)))

@@ -1,0 +1,95 @@
+"""Planner core: FMM paths on the shared worlds and every request error code."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import shared_world
+
+from mntf_common.core.world import load_world
+from mntf_planner.core.clearance import path_is_safe
+from mntf_planner.core.codes import PlanErrorCode
+from mntf_planner.core.fmm import plan_fmm
+from mntf_planner.core.planner import Planner, PlannerOptions
+from mntf_planner.errors import NoMap, PlanningError
+
+
+@pytest.fixture(scope="module")
+def office() -> Planner:
+    planner = Planner(PlannerOptions(robot_radius=0.3))
+    planner.set_map(load_world(shared_world("ipa_office_d")).grid)
+    return planner
+
+
+def random_safe_points(planner: Planner, n: int, seed: int) -> np.ndarray:
+    cm = planner.clearance()
+    cells = np.argwhere(cm.safe)
+    pick = cells[np.random.default_rng(seed).integers(len(cells), size=n)]
+    x, y = cm.grid.cell_to_world(pick[:, 0], pick[:, 1])
+    return np.column_stack([x, y])
+
+
+def test_random_pairs_give_valid_paths_close_to_the_geodesic(office: Planner) -> None:
+    pts = random_safe_points(office, 20, seed=1)
+    cm = office.clearance()
+    ratios = []
+    for a, b in zip(pts[::2], pts[1::2]):
+        try:
+            gp = plan_fmm(cm, tuple(a), tuple(b))
+        except PlanningError as exc:
+            assert exc.code == PlanErrorCode.NO_VALID_PATH  # a disconnected pocket of the plan
+            continue
+        assert path_is_safe(cm, gp.points)
+        assert np.allclose(gp.points[0], a) and np.allclose(gp.points[-1], b)
+        ratios.append(gp.length / max(gp.geodesic, 1e-6))
+    assert len(ratios) >= 7
+    # Shortcutting keeps the path at or below the staircase FMM geodesic, never far above.
+    assert float(np.median(ratios)) < 1.05
+
+
+@pytest.mark.parametrize(
+    ("start", "goal", "code"),
+    [
+        ((-5.0, 5.0), (10.0, 10.0), PlanErrorCode.START_OUTSIDE_MAP),
+        ("free", (500.0, 5.0), PlanErrorCode.GOAL_OUTSIDE_MAP),
+        ((float("nan"), 1.0), "free", PlanErrorCode.INVALID_REQUEST),
+        ("wall", "free", PlanErrorCode.START_OCCUPIED),
+        ("free", "wall", PlanErrorCode.GOAL_OCCUPIED),
+        ("unknown", "free", PlanErrorCode.START_UNKNOWN),
+        ("free", "unknown", PlanErrorCode.GOAL_UNKNOWN),
+    ],
+)
+def test_bad_requests_get_their_code(office: Planner, start: object, goal: object, code: PlanErrorCode) -> None:
+    grid = office.grid
+    assert grid is not None
+    free = tuple(random_safe_points(office, 1, seed=3)[0])
+    wall_cell = np.argwhere(grid.data == 100)[0]
+    unknown_cell = np.argwhere(grid.data < 0)[0]
+    named = {
+        "free": free,
+        "wall": tuple(float(v) for v in grid.cell_to_world(*wall_cell)),
+        "unknown": tuple(float(v) for v in grid.cell_to_world(*unknown_cell)),
+    }
+    s = named.get(start, start) if isinstance(start, str) else start
+    g = named.get(goal, goal) if isinstance(goal, str) else goal
+    with pytest.raises(PlanningError) as err:
+        office.plan(s, g)  # type: ignore[arg-type]
+    assert err.value.code == code
+    assert str(err.value)
+
+
+def test_no_map_and_bad_radius() -> None:
+    p = Planner(PlannerOptions())
+    with pytest.raises(NoMap):
+        p.plan((0.0, 0.0), (1.0, 1.0))
+    p.set_map(load_world(shared_world("ipa_Freiburg52_scan")).grid)
+    with pytest.raises(PlanningError) as err:
+        p.plan((1.0, 1.0), (2.0, 2.0), robot_radius=-1.0)
+    assert err.value.code == PlanErrorCode.INVALID_REQUEST
+
+
+def test_codes_match_the_service_definition() -> None:
+    from mntf_msgs.srv import PlanPath
+
+    for code in PlanErrorCode:
+        assert getattr(PlanPath.Response, code.name) == int(code)
