@@ -75,6 +75,10 @@ export CMAKE_PREFIX_PATH="$VENV"
 export VIRTUAL_ENV="$VENV"
 # Packages live at the top level of the repository; ros2_ws/ holds build, install and log.
 PKGS=(mntf_msgs mntf_common mntf_sim mntf_mapping mntf_planner mntf_explorer mntf_bringup)
+# tf2_msgs is not among the wheels: build the one-message compatibility package only then.
+if ! "$VENV/bin/python" -c "import tf2_msgs.msg" >/dev/null 2>&1 || [ -d "$WS/install/tf2_msgs" ]; then
+  PKGS+=(compat/tf2_msgs)
+fi
 src_hash="$fix_hash-$(cd "$ROOT" && find "${PKGS[@]}" -type f -not -path '*/__pycache__/*' \
   -not -name '*.pyc' -print0 | sort -z | xargs -0 sha256sum | sha256sum | cut -d' ' -f1)"
 if [ "$(cat "$WS/.mntf_build" 2>/dev/null)" != "$src_hash" ] || [ ! -f "$WS/install/setup.bash" ]; then

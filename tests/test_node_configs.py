@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
+import math
 from pathlib import Path
 
 import pytest
@@ -36,8 +37,12 @@ def test_yaml_keys_match_declarations(node) -> None:  # type: ignore[no-untyped-
         assert desc.description, f"{f.name} lacks a description"
         default = f.default
         value = raw[node.name]["ros__parameters"][f.name]
-        assert (tuple(value) if isinstance(value, list) else value) == default, f.name
+        value = tuple(value) if isinstance(value, list) else value
+        if isinstance(default, float) and math.isnan(default):
+            assert isinstance(value, float) and math.isnan(value), f.name
+        else:
+            assert value == default, f.name
 
 
 def test_every_stack_node_with_a_module_is_checked() -> None:
-    assert {n.name for n in IMPLEMENTED} >= {"planner", "map_publisher"}
+    assert {n.name for n in IMPLEMENTED} >= {"planner", "map_publisher", "simulator"}

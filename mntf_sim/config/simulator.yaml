@@ -1,0 +1,34 @@
+simulator:
+  ros__parameters:
+    world: ""
+    wall_height: 2.5
+    start_x: .nan
+    start_y: .nan
+    start_yaw: 0.0
+    real_time_factor: 1.0
+    publish_clock: false
+    physics_rate: 50.0
+    azimuth_step_deg: 0.18
+    lidar_rate: 10.0
+    min_range: 0.05
+    max_range: 120.0
+    range_noise_std: 0.0
+    dropout_prob: 0.0
+    lidar_x: 0.25
+    lidar_y: 0.0
+    lidar_z: 0.55
+    lidar_yaw: 0.0
+    robot_radius: 0.30
+    max_vx: 1.2
+    max_vy: 0.5
+    max_wz: 1.5
+    max_ax: 1.5
+    max_ay: 1.0
+    max_aw: 3.0
+    cmd_timeout: 0.5
+    odom_noise: 0.0
+    seed: 0
+    map_frame: map
+    odom_frame: odom
+    base_frame: base_link
+    lidar_frame: hesai_lidar

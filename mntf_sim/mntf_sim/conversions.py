@@ -1,0 +1,102 @@
+"""PointCloud2 in the Hesai driver's layout <-> structured numpy arrays; odometry messages."""
+
+from __future__ import annotations
+
+import array
+import math
+
+import numpy as np
+import numpy.typing as npt
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import TransformStamped
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import PointCloud2, PointField
+
+from mntf_common.conversions import quaternion_from_yaw
+from mntf_sim.core.lidar import POINT_DTYPE
+from mntf_sim.core.robot import BodyState
+
+_FIELD_TYPES = {np.dtype("<f4"): PointField.FLOAT32, np.dtype("<u2"): PointField.UINT16, np.dtype("<f8"): PointField.FLOAT64}
+_NUMPY_TYPES = {
+    PointField.INT8: "i1", PointField.UINT8: "u1", PointField.INT16: "<i2", PointField.UINT16: "<u2",
+    PointField.INT32: "<i4", PointField.UINT32: "<u4", PointField.FLOAT32: "<f4", PointField.FLOAT64: "<f8",
+}
+
+
+def stamp_from_seconds(t: float) -> Time:
+    sec = math.floor(t)
+    return Time(sec=int(sec), nanosec=int(round((t - sec) * 1e9)) % 1_000_000_000)
+
+
+def seconds_from_stamp(stamp: Time) -> float:
+    return float(stamp.sec) + 1e-9 * float(stamp.nanosec)
+
+
+def cloud_to_msg(points: npt.NDArray[np.void], stamp: Time, frame_id: str) -> PointCloud2:
+    msg = PointCloud2()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.height = 1
+    msg.width = int(len(points))
+    msg.fields = [
+        PointField(name=name, offset=int(POINT_DTYPE.fields[name][1]), datatype=_FIELD_TYPES[POINT_DTYPE.fields[name][0]], count=1)
+        for name in POINT_DTYPE.names or ()
+    ]
+    msg.is_bigendian = False
+    msg.point_step = POINT_DTYPE.itemsize
+    msg.row_step = msg.point_step * msg.width
+    msg.is_dense = False
+    msg.data = array.array("B", np.ascontiguousarray(points, dtype=POINT_DTYPE).tobytes())
+    return msg
+
+
+def cloud_from_msg(msg: PointCloud2, required: tuple[str, ...] = ("x", "y", "z")) -> npt.NDArray[np.void]:
+    """Decode any little-endian PointCloud2 into a structured array with its own field layout."""
+    if msg.is_bigendian:
+        raise ValueError("big-endian point clouds are not supported")
+    names = {f.name: f for f in msg.fields}
+    missing = [n for n in required if n not in names]
+    if missing:
+        raise ValueError(f"point cloud lacks the fields {missing} (has {sorted(names)})")
+    n = int(msg.width) * int(msg.height)
+    if msg.point_step <= 0 or len(msg.data) < n * msg.point_step:
+        raise ValueError(f"point cloud data holds {len(msg.data)} bytes, {n} points of {msg.point_step} need more")
+    dtype = np.dtype(
+        {
+            "names": [f.name for f in msg.fields],
+            "formats": [_NUMPY_TYPES[f.datatype] for f in msg.fields],
+            "offsets": [f.offset for f in msg.fields],
+            "itemsize": msg.point_step,
+        }
+    )
+    raw = msg.data
+    buf = raw.tobytes() if isinstance(raw, array.array) else bytes(raw)
+    return np.frombuffer(buf, dtype=dtype, count=n)
+
+
+def odometry_msg(state: BodyState, stamp: Time, frame_id: str, child_frame_id: str) -> Odometry:
+    msg = Odometry()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.child_frame_id = child_frame_id
+    msg.pose.pose.position.x = float(state.x)
+    msg.pose.pose.position.y = float(state.y)
+    msg.pose.pose.orientation = quaternion_from_yaw(state.yaw)
+    msg.twist.twist.linear.x = float(state.vx)
+    msg.twist.twist.linear.y = float(state.vy)
+    msg.twist.twist.angular.z = float(state.wz)
+    return msg
+
+
+def transform_msg(
+    x: float, y: float, z: float, yaw: float, stamp: Time, parent: str, child: str
+) -> TransformStamped:
+    t = TransformStamped()
+    t.header.stamp = stamp
+    t.header.frame_id = parent
+    t.child_frame_id = child
+    t.transform.translation.x = float(x)
+    t.transform.translation.y = float(y)
+    t.transform.translation.z = float(z)
+    t.transform.rotation = quaternion_from_yaw(yaw)
+    return t
