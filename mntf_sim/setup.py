@@ -5,7 +5,7 @@ from setuptools import find_packages, setup
 PACKAGE = "mntf_sim"
 # Console scripts go to lib/mntf_sim (where ros2 run and launch_ros look); the small wrappers in
 # bin/ put the same executables on PATH after sourcing the workspace.
-EXECUTABLES = ['simulator']
+EXECUTABLES = ['simulator', 'recorder', 'player']
 
 setup(
     name=PACKAGE,
@@ -27,6 +27,8 @@ setup(
     entry_points={
         "console_scripts": [
             "simulator = mntf_sim.nodes.simulator_node:main",
+            "recorder = mntf_sim.nodes.recorder_node:main",
+            "player = mntf_sim.nodes.player_node:main",
         ],
     },
 )

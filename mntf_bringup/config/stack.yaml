@@ -7,6 +7,11 @@ nodes:
   simulator:
     package: mntf_sim
     params: {world: "{world}", use_sim_time: "{use_sim_time}"}
+  recorder:
+    package: mntf_sim
+    params: {use_sim_time: "{use_sim_time}"}
+  player:
+    package: mntf_sim
   map_publisher:
     package: mntf_mapping
     params: {yaml_filename: "{world}", use_sim_time: "{use_sim_time}"}

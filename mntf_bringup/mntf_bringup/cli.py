@@ -13,9 +13,9 @@ from collections.abc import Sequence
 
 from mntf_common.errors import MntfError
 
-from mntf_bringup.commands import demo, launch, world
+from mntf_bringup.commands import bags, demo, launch, world
 
-COMMANDS = (launch, world, demo)
+COMMANDS = (launch, bags, world, demo)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,165 @@
+"""Bag writer and reader without ROS: round trip, killed recordings, bad bags."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from rosbags.typesys import Stores, get_typestore
+
+from mntf_sim.core.bag import RECORDING_SUFFIX, BagReader, BagWriter, typestore_with
+from mntf_sim.errors import BagError
+
+ROOT = Path(__file__).resolve().parents[2]
+STORE = get_typestore(Stores.ROS2_JAZZY)
+
+
+def odom(i: int) -> bytes:
+    Header = STORE.types["std_msgs/msg/Header"]
+    Time = STORE.types["builtin_interfaces/msg/Time"]
+    base = _default_odom()
+    base.header = Header(stamp=Time(sec=i, nanosec=7), frame_id="odom")
+    base.pose.pose.position.x = float(i) * 0.5
+    return bytes(STORE.serialize_cdr(base, "nav_msgs/msg/Odometry"))
+
+
+def _default_odom():  # type: ignore[no-untyped-def]
+    from rosbags.typesys.stores.ros2_jazzy import (
+        builtin_interfaces__msg__Time as Time,
+        geometry_msgs__msg__Point as Point,
+        geometry_msgs__msg__Pose as Pose,
+        geometry_msgs__msg__PoseWithCovariance as PWC,
+        geometry_msgs__msg__Quaternion as Quat,
+        geometry_msgs__msg__Twist as Twist,
+        geometry_msgs__msg__TwistWithCovariance as TWC,
+        geometry_msgs__msg__Vector3 as V3,
+        nav_msgs__msg__Odometry as Odometry,
+        std_msgs__msg__Header as Header,
+    )
+    import numpy as np
+
+    return Odometry(
+        header=Header(stamp=Time(sec=0, nanosec=0), frame_id=""),
+        child_frame_id="base_link",
+        pose=PWC(pose=Pose(position=Point(x=0.0, y=0.0, z=0.0), orientation=Quat(x=0.0, y=0.0, z=0.0, w=1.0)), covariance=np.zeros(36)),
+        twist=TWC(twist=Twist(linear=V3(x=0.0, y=0.0, z=0.0), angular=V3(x=0.0, y=0.0, z=0.0)), covariance=np.zeros(36)),
+    )
+
+
+def test_round_trip(tmp_path: Path) -> None:
+    w = BagWriter(tmp_path / "bag", typestore_with())
+    w.add_topic("/odom", "nav_msgs/msg/Odometry")
+    payloads = [odom(i) for i in range(20)]
+    for i, p in enumerate(payloads):
+        w.write("/odom", 1_000_000_000 + i * 10_000_000, p)
+    assert (tmp_path / ("bag" + RECORDING_SUFFIX)).is_dir() and not (tmp_path / "bag").exists()
+    w.close()
+    assert not (tmp_path / ("bag" + RECORDING_SUFFIX)).exists()
+    assert (tmp_path / "bag" / "bag.mcap").exists()
+    with BagReader(tmp_path / "bag") as r:
+        assert not r.recovered
+        assert [(t.name, t.msgtype, t.count) for t in r.topics] == [("/odom", "nav_msgs/msg/Odometry", 20)]
+        msgs = list(r.messages())
+    assert [m.data for m in msgs] == payloads
+    assert msgs[3].timestamp == 1_030_000_000
+    decoded = STORE.deserialize_cdr(msgs[5].data, "nav_msgs/msg/Odometry")
+    assert decoded.pose.pose.position.x == 2.5
+
+
+def test_custom_types_are_embedded(tmp_path: Path) -> None:
+    msg_dir = ROOT / "mntf_msgs" / "msg"
+    store = typestore_with([msg_dir])
+    assert "mntf_msgs/msg/SimStatus" in store.fielddefs
+    w = BagWriter(tmp_path / "b", store)
+    w.add_topic("/sim/status", "mntf_msgs/msg/SimStatus")
+    w.close()
+    with BagReader(tmp_path / "b") as r:
+        assert "collision_count" in r.msgdefs["mntf_msgs/msg/SimStatus"]
+
+
+def test_unknown_type_and_existing_output(tmp_path: Path) -> None:
+    w = BagWriter(tmp_path / "b", typestore_with())
+    with pytest.raises(BagError, match="no known message definition"):
+        w.add_topic("/x", "nope_msgs/msg/Nothing")
+    w.close()
+    with pytest.raises(BagError, match="already exists"):
+        BagWriter(tmp_path / "b", typestore_with())
+
+
+_KILLED = """
+import sys, time
+sys.path[:0] = {paths!r}
+from mntf_sim.core.bag import BagWriter, typestore_with
+from test_bag import odom
+w = BagWriter({out!r}, typestore_with(), flush_period=0.05)
+w.add_topic("/odom", "nav_msgs/msg/Odometry")
+i = 0
+while True:
+    w.write("/odom", 1_000_000_000 + i * 1_000_000, odom(i))
+    i += 1
+    if i == 200:
+        print("ready", flush=True)
+    time.sleep(0.001)
+"""
+
+
+def test_killed_recorder_leaves_a_readable_bag(tmp_path: Path) -> None:
+    out = tmp_path / "killed"
+    code = _KILLED.format(paths=[str(Path(__file__).parent), *sys.path], out=str(out))
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    assert proc.stdout is not None
+    assert proc.stdout.readline().strip() == "ready"
+    time.sleep(0.3)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    partial = tmp_path / ("killed" + RECORDING_SUFFIX)
+    assert partial.is_dir() and not out.exists()
+    with BagReader(partial) as r:
+        assert r.recovered
+        msgs = list(r.messages())
+    assert len(msgs) >= 200
+    ts = [m.timestamp for m in msgs]
+    assert ts == sorted(ts) and ts[0] == 1_000_000_000
+    assert STORE.deserialize_cdr(msgs[150].data, "nav_msgs/msg/Odometry").pose.pose.position.x == 75.0
+
+
+def test_bad_bags_name_the_file(tmp_path: Path) -> None:
+    with pytest.raises(BagError, match="bag not found"):
+        BagReader(tmp_path / "missing")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(BagError, match="no MCAP file"):
+        BagReader(tmp_path / "empty")
+    junk = tmp_path / "junk.mcap"
+    junk.write_bytes(b"definitely not mcap" * 10)
+    with pytest.raises(BagError, match="junk.mcap"):
+        BagReader(junk)
+
+
+def test_truncated_closed_bag_is_read_up_to_the_cut(tmp_path: Path) -> None:
+    w = BagWriter(tmp_path / "t", typestore_with(), flush_period=0.0)
+    w.add_topic("/odom", "nav_msgs/msg/Odometry")
+    for i in range(50):
+        w.write("/odom", 1_000 + i, odom(i))
+    w.close()
+    mcap = tmp_path / "t" / "t.mcap"
+    data = mcap.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) // 2])
+    with BagReader(cut) as r:
+        assert r.recovered
+        n = len(list(r.messages()))
+    assert 0 < n < 50
+
+
+@pytest.mark.skipif(not (ROOT / "bags" / "sample_default" / "metadata.yaml").exists(), reason="sample bag absent")
+def test_sample_bag_is_readable() -> None:
+    with BagReader(ROOT / "bags" / "sample_default") as r:
+        topics = {t.name: t for t in r.topics}
+        assert topics["/lidar_points"].count > 300
+        assert topics["/lidar_points"].msgtype == "sensor_msgs/msg/PointCloud2"
+        assert {"/odom", "/tf", "/tf_static", "/sim/ground_truth", "/clock"} <= set(topics)
