@@ -24,7 +24,6 @@ setup(
     description="Frontier exploration and path following.",
     license="Apache-2.0",
     entry_points={
-        "console_scripts": [
-        ],
+        "console_scripts": [],
     },
 )

@@ -5,7 +5,7 @@ from setuptools import find_packages, setup
 PACKAGE = "mntf_mapping"
 # Console scripts go to lib/mntf_mapping (where ros2 run and launch_ros look); the small wrappers in
 # bin/ put the same executables on PATH after sourcing the workspace.
-EXECUTABLES = ['map_publisher']
+EXECUTABLES = ["map_publisher"]
 
 setup(
     name=PACKAGE,

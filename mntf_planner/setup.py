@@ -5,7 +5,7 @@ from setuptools import find_packages, setup
 PACKAGE = "mntf_planner"
 # Console scripts go to lib/mntf_planner (where ros2 run and launch_ros look); the small wrappers in
 # bin/ put the same executables on PATH after sourcing the workspace.
-EXECUTABLES = ['planner']
+EXECUTABLES = ["planner"]
 
 setup(
     name=PACKAGE,

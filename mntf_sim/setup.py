@@ -5,7 +5,7 @@ from setuptools import find_packages, setup
 PACKAGE = "mntf_sim"
 # Console scripts go to lib/mntf_sim (where ros2 run and launch_ros look); the small wrappers in
 # bin/ put the same executables on PATH after sourcing the workspace.
-EXECUTABLES = ['simulator', 'recorder', 'player']
+EXECUTABLES = ["simulator", "recorder", "player"]
 
 setup(
     name=PACKAGE,

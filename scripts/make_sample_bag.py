@@ -69,8 +69,11 @@ def main() -> int:
         node = rclpy.create_node("sample_driver")
         pose: list[tuple[float, float, float]] = []
         node.create_subscription(
-            Odometry, "/sim/ground_truth",
-            lambda m: pose.append((m.pose.pose.position.x, m.pose.pose.position.y, yaw_from_quaternion(m.pose.pose.orientation))),
+            Odometry,
+            "/sim/ground_truth",
+            lambda m: pose.append(
+                (m.pose.pose.position.x, m.pose.pose.position.y, yaw_from_quaternion(m.pose.pose.orientation))
+            ),
             RELIABLE,
         )
         pub = node.create_publisher(Twist, "/cmd_vel", RELIABLE)

@@ -16,7 +16,9 @@ def spin_for(node: Node, seconds: float) -> None:
         rclpy.spin_once(node, timeout_sec=0.05, executor=None)
 
 
-def wait_for_message(node: Node, msg_type: Any, topic: str, qos: QoSProfile | int = 10, timeout: float = 20.0, supervisor: Any = None) -> Any:
+def wait_for_message(
+    node: Node, msg_type: Any, topic: str, qos: QoSProfile | int = 10, timeout: float = 20.0, supervisor: Any = None
+) -> Any:
     got: list[Any] = []
     sub = node.create_subscription(msg_type, topic, got.append, qos)
     try:

@@ -20,7 +20,9 @@ from mntf_common.params import descriptor_for, parameter_names
 
 ROOT = Path(__file__).resolve().parents[1]
 STACK = load_stack(ROOT / "mntf_bringup" / "config" / "stack.yaml")
-IMPLEMENTED = [n for n in STACK.nodes.values() if (ROOT / n.package / n.package / "nodes" / f"{n.name}_node.py").exists()]
+IMPLEMENTED = [
+    n for n in STACK.nodes.values() if (ROOT / n.package / n.package / "nodes" / f"{n.name}_node.py").exists()
+]
 
 
 @pytest.mark.parametrize("node", IMPLEMENTED, ids=lambda n: n.name)

@@ -40,8 +40,15 @@ def _nodes(context, *args, **kwargs):  # type: ignore[no-untyped-def]
         ]
         ns = "/".join(p for p in (namespace, node.namespace) if p)
         actions.append(
-            Node(package=node.package, executable=node.name, name=node.name, namespace=ns or None,
-                 parameters=params, remappings=remaps, output="screen")
+            Node(
+                package=node.package,
+                executable=node.name,
+                name=node.name,
+                namespace=ns or None,
+                parameters=params,
+                remappings=remaps,
+                output="screen",
+            )
         )
     return actions
 
@@ -49,7 +56,9 @@ def _nodes(context, *args, **kwargs):  # type: ignore[no-untyped-def]
 def generate_launch_description() -> LaunchDescription:
     return LaunchDescription(
         [
-            DeclareLaunchArgument("nodes", default_value="known_map", description="comma-separated nodes or presets of stack.yaml"),
+            DeclareLaunchArgument(
+                "nodes", default_value="known_map", description="comma-separated nodes or presets of stack.yaml"
+            ),
             DeclareLaunchArgument("world", default_value="", description="map_server world YAML"),
             DeclareLaunchArgument("bundle", default_value="", description="map bundle directory"),
             DeclareLaunchArgument("out", default_value="", description="output directory"),

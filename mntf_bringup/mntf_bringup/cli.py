@@ -11,9 +11,8 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from mntf_common.errors import MntfError
-
 from mntf_bringup.commands import bags, demo, launch, world
+from mntf_common.errors import MntfError
 
 COMMANDS = (launch, bags, world, demo)
 

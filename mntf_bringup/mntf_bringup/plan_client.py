@@ -15,10 +15,10 @@ from __future__ import annotations
 
 import time
 
-from mntf_msgs.srv import PlanPath
 from rclpy.node import Node
 
 from mntf_common.conversions import quaternion_from_yaw
+from mntf_msgs.srv import PlanPath
 
 
 class PlanClient:

@@ -15,5 +15,7 @@ def request_xy(pose: PoseStamped, frame_id: str, which: str) -> tuple[float, flo
     """
     frame = pose.header.frame_id.lstrip("/")
     if frame and frame != frame_id:
-        raise WrongFrame(f"{which} is in frame '{pose.header.frame_id}', the planner plans in '{frame_id}' and has no transform")
+        raise WrongFrame(
+            f"{which} is in frame '{pose.header.frame_id}', the planner plans in '{frame_id}' and has no transform"
+        )
     return pose_xy(pose.pose)

@@ -16,10 +16,20 @@ from mntf_common.conversions import quaternion_from_yaw
 from mntf_sim.core.lidar import POINT_DTYPE
 from mntf_sim.core.robot import BodyState
 
-_FIELD_TYPES = {np.dtype("<f4"): PointField.FLOAT32, np.dtype("<u2"): PointField.UINT16, np.dtype("<f8"): PointField.FLOAT64}
+_FIELD_TYPES = {
+    np.dtype("<f4"): PointField.FLOAT32,
+    np.dtype("<u2"): PointField.UINT16,
+    np.dtype("<f8"): PointField.FLOAT64,
+}
 _NUMPY_TYPES = {
-    PointField.INT8: "i1", PointField.UINT8: "u1", PointField.INT16: "<i2", PointField.UINT16: "<u2",
-    PointField.INT32: "<i4", PointField.UINT32: "<u4", PointField.FLOAT32: "<f4", PointField.FLOAT64: "<f8",
+    PointField.INT8: "i1",
+    PointField.UINT8: "u1",
+    PointField.INT16: "<i2",
+    PointField.UINT16: "<u2",
+    PointField.INT32: "<i4",
+    PointField.UINT32: "<u4",
+    PointField.FLOAT32: "<f4",
+    PointField.FLOAT64: "<f8",
 }
 
 
@@ -39,7 +49,12 @@ def cloud_to_msg(points: npt.NDArray[np.void], stamp: Time, frame_id: str) -> Po
     msg.height = 1
     msg.width = int(len(points))
     msg.fields = [
-        PointField(name=name, offset=int(POINT_DTYPE.fields[name][1]), datatype=_FIELD_TYPES[POINT_DTYPE.fields[name][0]], count=1)
+        PointField(
+            name=name,
+            offset=int(POINT_DTYPE.fields[name][1]),
+            datatype=_FIELD_TYPES[POINT_DTYPE.fields[name][0]],
+            count=1,
+        )
         for name in POINT_DTYPE.names or ()
     ]
     msg.is_bigendian = False
@@ -88,9 +103,7 @@ def odometry_msg(state: BodyState, stamp: Time, frame_id: str, child_frame_id: s
     return msg
 
 
-def transform_msg(
-    x: float, y: float, z: float, yaw: float, stamp: Time, parent: str, child: str
-) -> TransformStamped:
+def transform_msg(x: float, y: float, z: float, yaw: float, stamp: Time, parent: str, child: str) -> TransformStamped:
     t = TransformStamped()
     t.header.stamp = stamp
     t.header.frame_id = parent

@@ -43,8 +43,12 @@ def qos_to_rosbags(profile: QoSProfile) -> Qos:
     return Qos(
         history=QosHistory.KEEP_LAST,
         depth=int(profile.depth or 0),
-        reliability=QosReliability.RELIABLE if profile.reliability == ReliabilityPolicy.RELIABLE else QosReliability.BEST_EFFORT,
-        durability=QosDurability.TRANSIENT_LOCAL if profile.durability == DurabilityPolicy.TRANSIENT_LOCAL else QosDurability.VOLATILE,
+        reliability=QosReliability.RELIABLE
+        if profile.reliability == ReliabilityPolicy.RELIABLE
+        else QosReliability.BEST_EFFORT,
+        durability=QosDurability.TRANSIENT_LOCAL
+        if profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
+        else QosDurability.VOLATILE,
         deadline=zero,
         lifespan=zero,
         liveliness=QosLiveliness.AUTOMATIC,
@@ -70,7 +74,9 @@ def qos_from_rosbags(offered: tuple[Qos, ...], depth: int = 10) -> QoSProfile:
 def subscription_qos(publisher_profiles: list[QoSProfile]) -> QoSProfile:
     """rosbag2's adaptive choice: best effort if any publisher is; latched if all are."""
     best_effort = any(p.reliability == ReliabilityPolicy.BEST_EFFORT for p in publisher_profiles)
-    latched = bool(publisher_profiles) and all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in publisher_profiles)
+    latched = bool(publisher_profiles) and all(
+        p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in publisher_profiles
+    )
     return QoSProfile(
         depth=100,
         history=HistoryPolicy.KEEP_LAST,

@@ -27,7 +27,9 @@ def test_record_replay_round_trip(launch_stack, ros_node, tmp_path: Path) -> Non
     world = shared_world("ipa_lab_c_scan")
     bag = tmp_path / "rec"
     sim = launch_stack(("simulator",), world=str(world), overrides={"simulator": {"azimuth_step_deg": "1.0"}})
-    rec = launch_stack(("recorder",), overrides={"recorder": {"output": str(bag), "topics": "['/lidar_points','/odom']"}})
+    rec = launch_stack(
+        ("recorder",), overrides={"recorder": {"output": str(bag), "topics": "['/lidar_points','/odom']"}}
+    )
     deadline = time.monotonic() + 30
     while not (bag.parent / "rec.recording").exists() or time.monotonic() < deadline - 26:
         assert time.monotonic() < deadline
@@ -57,8 +59,14 @@ def test_record_replay_round_trip(launch_stack, ros_node, tmp_path: Path) -> Non
     ros_node.create_subscription(Clock, "/clock", clocks.append, RELIABLE)
     play = launch_stack(
         ("player",),
-        overrides={"player": {"bag": str(bag), "rate": "1.0", "remap": "['/lidar_points:=/replayed/lidar_points']",
-                              "wait_for_subscribers": "2.0"}},
+        overrides={
+            "player": {
+                "bag": str(bag),
+                "rate": "1.0",
+                "remap": "['/lidar_points:=/replayed/lidar_points']",
+                "wait_for_subscribers": "2.0",
+            }
+        },
     )
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline:
@@ -91,10 +99,16 @@ def test_replay_skips_unknown_types_and_reads_unfinished_bags(tmp_path: Path) ->
     Probe = store.types["alien_msgs/msg/Probe"]
     for i in range(5):
         w.write("/probe", 1_000_000 * i, bytes(store.serialize_cdr(Probe(value=i), "alien_msgs/msg/Probe")))
-        w.write("/chatter", 1_000_000 * i + 1, bytes(store.serialize_cdr(String(data=f"hi {i}"), "std_msgs/msg/String")))
+        w.write(
+            "/chatter", 1_000_000 * i + 1, bytes(store.serialize_cdr(String(data=f"hi {i}"), "std_msgs/msg/String"))
+        )
     w.flush()  # leave it unfinished: no metadata.yaml, no MCAP summary
-    out = subprocess.run(["mntf", "replay", str(tmp_path / "mixed.recording"), "--rate", "10"],
-                         capture_output=True, text=True, timeout=60)
+    out = subprocess.run(
+        ["mntf", "replay", str(tmp_path / "mixed.recording"), "--rate", "10"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert out.returncode == 0, out.stdout + out.stderr
     assert "skipping /probe: type alien_msgs/msg/Probe is not available" in out.stdout
     assert "unfinished recording" in out.stdout

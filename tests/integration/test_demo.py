@@ -16,7 +16,10 @@ def test_demo_writes_report(tmp_path: Path) -> None:
     out = tmp_path / "demo"
     proc = subprocess.run(
         ["mntf", "demo", "--out", str(out), "--pairs", "4", "--time-budget", "120"],
-        capture_output=True, text=True, timeout=300, env=os.environ.copy(),
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=os.environ.copy(),
     )
     assert proc.returncode == 0, proc.stdout + proc.stderr
     metrics = json.loads((out / "metrics.json").read_text())

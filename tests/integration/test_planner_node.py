@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -33,17 +34,17 @@ def _pose(x: float, y: float, frame: str = "map"):  # type: ignore[no-untyped-de
 
 
 def test_map_and_plans_over_dds(launch_stack, ros_node) -> None:  # type: ignore[no-untyped-def]
-    from mntf_msgs.srv import PlanPath
     from nav_msgs.msg import OccupancyGrid
     from nav_msgs.srv import GetPlan
 
     from mntf_common.qos import LATCHED
+    from mntf_msgs.srv import PlanPath
 
     world = shared_world("ipa_Freiburg52_scan")
     launch = launch_stack(("known_map",), world=str(world))
     # Every node process runs confined to loopback in this run's domain.
     for proc in launch.supervisor._procs.values():
-        environ = open(f"/proc/{proc.popen.pid}/environ", "rb").read().split(b"\0")
+        environ = Path(f"/proc/{proc.popen.pid}/environ").read_bytes().split(b"\0")
         assert b"ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST" in environ
         assert f"ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']}".encode() in environ
 

@@ -20,12 +20,12 @@ pytestmark = pytest.mark.ros
 def test_simulator_clouds_and_odometry(launch_stack, ros_node) -> None:  # type: ignore[no-untyped-def]
     import rclpy
     from geometry_msgs.msg import Twist
-    from mntf_msgs.msg import SimStatus
     from nav_msgs.msg import Odometry
     from sensor_msgs.msg import PointCloud2
     from tf2_msgs.msg import TFMessage
 
     from mntf_common.qos import LATCHED, RELIABLE, SENSOR
+    from mntf_msgs.msg import SimStatus
     from mntf_sim.conversions import cloud_from_msg
 
     world = shared_world("ipa_office_d")
@@ -35,7 +35,12 @@ def test_simulator_clouds_and_odometry(launch_stack, ros_node) -> None:  # type:
     assert cloud_msg.header.frame_id == "hesai_lidar"
     assert cloud_msg.point_step == 26 and cloud_msg.height == 1 and not cloud_msg.is_dense
     assert [(f.name, f.offset, f.datatype) for f in cloud_msg.fields] == [
-        ("x", 0, 7), ("y", 4, 7), ("z", 8, 7), ("intensity", 12, 7), ("ring", 16, 4), ("timestamp", 18, 8)
+        ("x", 0, 7),
+        ("y", 4, 7),
+        ("z", 8, 7),
+        ("intensity", 12, 7),
+        ("ring", 16, 4),
+        ("timestamp", 18, 8),
     ]
     assert cloud_msg.width == 16 * 500
     pts = cloud_from_msg(cloud_msg)
@@ -56,8 +61,9 @@ def test_simulator_clouds_and_odometry(launch_stack, ros_node) -> None:  # type:
         rclpy.spin_once(ros_node, timeout_sec=0.05)
     odom1 = wait_for_message(ros_node, Odometry, "/odom", RELIABLE, supervisor=sup)
     assert odom1.header.frame_id == "odom" and odom1.child_frame_id == "base_link"
-    moved = math.hypot(odom1.pose.pose.position.x - odom0.pose.pose.position.x,
-                       odom1.pose.pose.position.y - odom0.pose.pose.position.y)
+    moved = math.hypot(
+        odom1.pose.pose.position.x - odom0.pose.pose.position.x, odom1.pose.pose.position.y - odom0.pose.pose.position.y
+    )
     assert 0.3 < moved < 1.5
     assert yaw_from_quaternion(odom1.pose.pose.orientation) > 0.2
 
@@ -94,13 +100,14 @@ def test_simulator_clouds_and_odometry(launch_stack, ros_node) -> None:  # type:
 def test_collision_stops_and_counts(launch_stack, ros_node) -> None:  # type: ignore[no-untyped-def]
     import rclpy
     from geometry_msgs.msg import Twist
-    from mntf_msgs.msg import SimStatus
 
     from mntf_common.qos import RELIABLE
+    from mntf_msgs.msg import SimStatus
 
     world = shared_world("ipa_Freiburg52_scan")
     launch = launch_stack(
-        ("simulator",), world=str(world),
+        ("simulator",),
+        world=str(world),
         overrides={"simulator": {"azimuth_step_deg": "3.0", "real_time_factor": "4.0", "publish_clock": "true"}},
     )
     pub = ros_node.create_publisher(Twist, "/cmd_vel", RELIABLE)

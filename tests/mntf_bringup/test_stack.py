@@ -31,7 +31,11 @@ def test_node_command_namespaces_remaps_and_params() -> None:
         params=(("bundle", "{bundle}"), ("use_sim_time", "{use_sim_time}")),
     )
     launch = node_command(
-        node, "/x/planner", "/x/planner.yaml", {"bundle": "", "use_sim_time": "true"}, "robot1",
+        node,
+        "/x/planner",
+        "/x/planner.yaml",
+        {"bundle": "", "use_sim_time": "true"},
+        "robot1",
         overrides={"robot_radius": "0.25"},
     )
     argv = launch.argv

@@ -44,7 +44,9 @@ def test_unexpected_death_is_named() -> None:
 
 def test_stop_escalates_for_processes_ignoring_sigint() -> None:
     sup = Supervisor(ros_environment(domain_id=5), echo=False)
-    sup.start("stubborn", [PY, "-c", "import signal, time; signal.signal(signal.SIGINT, signal.SIG_IGN); time.sleep(60)"])
+    sup.start(
+        "stubborn", [PY, "-c", "import signal, time; signal.signal(signal.SIGINT, signal.SIG_IGN); time.sleep(60)"]
+    )
     time.sleep(0.5)
     t0 = time.monotonic()
     codes = sup.stop(timeout=1.0)

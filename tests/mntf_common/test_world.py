@@ -16,8 +16,15 @@ from mntf_common.errors import WorldError
 
 def write_world(tmp: Path, img: np.ndarray, **meta: object) -> Path:
     cv2.imwrite(str(tmp / "w.png"), img)
-    fields = {"image": "w.png", "resolution": 0.05, "origin": [1.0, -2.0, 0.0], "negate": 0,
-              "occupied_thresh": 0.65, "free_thresh": 0.196, "mode": "trinary"}
+    fields = {
+        "image": "w.png",
+        "resolution": 0.05,
+        "origin": [1.0, -2.0, 0.0],
+        "negate": 0,
+        "occupied_thresh": 0.65,
+        "free_thresh": 0.196,
+        "mode": "trinary",
+    }
     fields.update(meta)
     text = "\n".join(f"{k}: {v}" for k, v in fields.items())
     (tmp / "w.yaml").write_text(text)

@@ -33,7 +33,7 @@ def test_random_pairs_give_valid_paths_close_to_the_geodesic(office: Planner) ->
     pts = random_safe_points(office, 20, seed=1)
     cm = office.clearance()
     ratios = []
-    for a, b in zip(pts[::2], pts[1::2]):
+    for a, b in zip(pts[::2], pts[1::2], strict=False):
         try:
             gp = plan_fmm(cm, tuple(a), tuple(b))
         except PlanningError as exc:

@@ -29,25 +29,28 @@ def odom(i: int) -> bytes:
 
 
 def _default_odom():  # type: ignore[no-untyped-def]
-    from rosbags.typesys.stores.ros2_jazzy import (
-        builtin_interfaces__msg__Time as Time,
-        geometry_msgs__msg__Point as Point,
-        geometry_msgs__msg__Pose as Pose,
-        geometry_msgs__msg__PoseWithCovariance as PWC,
-        geometry_msgs__msg__Quaternion as Quat,
-        geometry_msgs__msg__Twist as Twist,
-        geometry_msgs__msg__TwistWithCovariance as TWC,
-        geometry_msgs__msg__Vector3 as V3,
-        nav_msgs__msg__Odometry as Odometry,
-        std_msgs__msg__Header as Header,
-    )
     import numpy as np
+    from rosbags.typesys.stores.ros2_jazzy import builtin_interfaces__msg__Time as Time
+    from rosbags.typesys.stores.ros2_jazzy import geometry_msgs__msg__Point as Point
+    from rosbags.typesys.stores.ros2_jazzy import geometry_msgs__msg__Pose as Pose
+    from rosbags.typesys.stores.ros2_jazzy import geometry_msgs__msg__PoseWithCovariance as PWC
+    from rosbags.typesys.stores.ros2_jazzy import geometry_msgs__msg__Quaternion as Quat
+    from rosbags.typesys.stores.ros2_jazzy import geometry_msgs__msg__Twist as Twist
+    from rosbags.typesys.stores.ros2_jazzy import geometry_msgs__msg__TwistWithCovariance as TWC
+    from rosbags.typesys.stores.ros2_jazzy import geometry_msgs__msg__Vector3 as V3
+    from rosbags.typesys.stores.ros2_jazzy import nav_msgs__msg__Odometry as Odometry
+    from rosbags.typesys.stores.ros2_jazzy import std_msgs__msg__Header as Header
 
     return Odometry(
         header=Header(stamp=Time(sec=0, nanosec=0), frame_id=""),
         child_frame_id="base_link",
-        pose=PWC(pose=Pose(position=Point(x=0.0, y=0.0, z=0.0), orientation=Quat(x=0.0, y=0.0, z=0.0, w=1.0)), covariance=np.zeros(36)),
-        twist=TWC(twist=Twist(linear=V3(x=0.0, y=0.0, z=0.0), angular=V3(x=0.0, y=0.0, z=0.0)), covariance=np.zeros(36)),
+        pose=PWC(
+            pose=Pose(position=Point(x=0.0, y=0.0, z=0.0), orientation=Quat(x=0.0, y=0.0, z=0.0, w=1.0)),
+            covariance=np.zeros(36),
+        ),
+        twist=TWC(
+            twist=Twist(linear=V3(x=0.0, y=0.0, z=0.0), angular=V3(x=0.0, y=0.0, z=0.0)), covariance=np.zeros(36)
+        ),
     )
 
 

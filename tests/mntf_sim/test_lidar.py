@@ -19,7 +19,14 @@ def scene_of(grid: GridMap, height: float = 2.5) -> Scene:
 
 
 def test_layout_matches_the_hesai_driver() -> None:
-    assert [POINT_DTYPE.fields[n][1] for n in ("x", "y", "z", "intensity", "ring", "timestamp")] == [0, 4, 8, 12, 16, 18]
+    assert [POINT_DTYPE.fields[n][1] for n in ("x", "y", "z", "intensity", "ring", "timestamp")] == [
+        0,
+        4,
+        8,
+        12,
+        16,
+        18,
+    ]
     assert POINT_DTYPE.itemsize == 26
     assert LidarOptions().points_per_sweep == 32000
     assert ELEVATIONS_DEG[0] == 15.0 and ELEVATIONS_DEG[-1] == -15.0 and len(ELEVATIONS_DEG) == 16

@@ -7,7 +7,6 @@ import sys
 import time
 
 from mntf_bringup.commands.launch import add_launch_arguments, options_from_args
-from mntf_bringup.errors import NodeDied
 from mntf_bringup.launcher import Launch
 
 
@@ -18,7 +17,9 @@ def _yaml_list(items: list[str]) -> str:
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     fmt = argparse.ArgumentDefaultsHelpFormatter
     s = sub.add_parser(
-        "sim", help="start the simulated B1 + PandarXT-16 on a world", formatter_class=fmt,
+        "sim",
+        help="start the simulated B1 + PandarXT-16 on a world",
+        formatter_class=fmt,
         description="Start the simulator node (a separate process) on a map_server world, default the "
         "bundled one. It publishes /lidar_points, /odom, /tf, /sim/ground_truth, /sim/status and follows /cmd_vel.",
     )
@@ -31,7 +32,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     s.set_defaults(func=run_sim)
 
     r = sub.add_parser(
-        "record", help="record topics to a rosbag2 MCAP bag", formatter_class=fmt,
+        "record",
+        help="record topics to a rosbag2 MCAP bag",
+        formatter_class=fmt,
         description="Record topics into OUT/ (a rosbag2 directory: metadata.yaml + MCAP with message "
         "definitions and QoS). The bag is written as OUT.recording/ and renamed when recording stops; "
         "a killed recorder leaves OUT.recording/ readable up to its last flushed chunk.",
@@ -46,7 +49,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     r.set_defaults(func=run_record)
 
     p = sub.add_parser(
-        "replay", help="play a bag with its original timing", formatter_class=fmt,
+        "replay",
+        help="play a bag with its original timing",
+        formatter_class=fmt,
         description="Publish a bag's topics (rosbag2 directory from ros2 bag record or mntf record, "
         "a .mcap file, or an unfinished OUT.recording/) with the original timing and /clock.",
     )
@@ -69,8 +74,11 @@ def _run(args: argparse.Namespace, node: str, overrides: dict[str, str], duratio
     from dataclasses import replace
 
     launch = Launch(replace(opts, overrides=merged))
-    print(f"[mntf {args.command}] ROS_DOMAIN_ID={launch.domain_id} ROS_AUTOMATIC_DISCOVERY_RANGE="
-          f"{launch.env['ROS_AUTOMATIC_DISCOVERY_RANGE']}", flush=True)
+    print(
+        f"[mntf {args.command}] ROS_DOMAIN_ID={launch.domain_id} ROS_AUTOMATIC_DISCOVERY_RANGE="
+        f"{launch.env['ROS_AUTOMATIC_DISCOVERY_RANGE']}",
+        flush=True,
+    )
     until = time.monotonic() + duration if duration > 0 else None
     with launch:
         try:
@@ -91,7 +99,11 @@ def _run(args: argparse.Namespace, node: str, overrides: dict[str, str], duratio
 def run_sim(args: argparse.Namespace) -> int:
     args.world = args.sim_world or args.world
     clock = args.clock or args.rtf != 1.0
-    overrides = {"real_time_factor": str(args.rtf), "publish_clock": str(clock).lower(), "azimuth_step_deg": str(args.azimuth_step)}
+    overrides = {
+        "real_time_factor": str(args.rtf),
+        "publish_clock": str(clock).lower(),
+        "azimuth_step_deg": str(args.azimuth_step),
+    }
     return _run(args, "simulator", overrides, args.duration, finishes=False)
 
 
@@ -99,8 +111,13 @@ def run_record(args: argparse.Namespace) -> int:
     if not args.topics and not args.all:
         print("mntf record: error: name topics or pass --all", file=sys.stderr)
         return 2
-    overrides = {"output": args.out, "topics": _yaml_list(args.topics), "all_topics": str(args.all).lower(),
-                 "flush_period": str(args.flush_period), "compress": str(args.compress).lower()}
+    overrides = {
+        "output": args.out,
+        "topics": _yaml_list(args.topics),
+        "all_topics": str(args.all).lower(),
+        "flush_period": str(args.flush_period),
+        "compress": str(args.compress).lower(),
+    }
     return _run(args, "recorder", overrides, args.duration, finishes=True)
 
 
@@ -117,7 +134,13 @@ def run_replay(args: argparse.Namespace) -> int:
                 print(f"  {t.name:30s} {t.msgtype:40s} {t.count:8d} messages")
         return 0
     bag = str(Path(args.bag).resolve())
-    overrides = {"bag": bag, "rate": str(args.rate), "loop": str(args.loop).lower(),
-                 "start_offset": str(args.start_offset), "remap": _yaml_list(args.topic_remap),
-                 "topics": _yaml_list(args.topics), "publish_clock": str(not args.no_clock).lower()}
+    overrides = {
+        "bag": bag,
+        "rate": str(args.rate),
+        "loop": str(args.loop).lower(),
+        "start_offset": str(args.start_offset),
+        "remap": _yaml_list(args.topic_remap),
+        "topics": _yaml_list(args.topics),
+        "publish_clock": str(not args.no_clock).lower(),
+    }
     return _run(args, "player", overrides, 0.0, finishes=True)

@@ -9,6 +9,7 @@ OUT/metrics.json and OUT/paths.png.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import sys
@@ -41,7 +42,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.set_defaults(func=run)
 
 
-def sample_pairs(world_yaml: str, n: int, seed: int, radius: float) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+def sample_pairs(
+    world_yaml: str, n: int, seed: int, radius: float
+) -> list[tuple[tuple[float, float], tuple[float, float]]]:
     from mntf_planner.core.clearance import ClearanceMap
 
     grid = load_world(world_yaml).grid
@@ -76,10 +79,10 @@ def run(args: argparse.Namespace) -> int:
     # This process is a ROS client of the stack: same confinement, same domain.
     os.environ.update({k: launch.env[k] for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID")})
     import rclpy
-    from mntf_msgs.srv import PlanPath
 
     from mntf_bringup.plan_client import PlanClient
     from mntf_common.conversions import path_from_msg
+    from mntf_msgs.srv import PlanPath
     from mntf_planner.core.clearance import ClearanceMap, path_is_safe
 
     print(f"[mntf demo] world {world}; ROS_DOMAIN_ID={launch.domain_id}; logs in {out / 'logs'}", flush=True)
@@ -126,11 +129,11 @@ def run(args: argparse.Namespace) -> int:
                     }
                 )
             if args.keep_running:
-                print(f"[mntf demo] serving /mntf/plan_path on ROS_DOMAIN_ID={launch.domain_id}; Ctrl-C stops", flush=True)
-                try:
+                print(
+                    f"[mntf demo] serving /mntf/plan_path on ROS_DOMAIN_ID={launch.domain_id}; Ctrl-C stops", flush=True
+                )
+                with contextlib.suppress(KeyboardInterrupt):
                     launch.supervisor.wait()
-                except KeyboardInterrupt:
-                    pass
         except NodeDied as exc:
             print(f"[mntf demo] {exc}; see {out / 'logs'}", file=sys.stderr)
             return 1

@@ -33,8 +33,15 @@ def add_launch_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--param", action="append", default=[], metavar="NODE.NAME:=VALUE", help="parameter override")
     p.add_argument("--remap", action="append", default=[], metavar="NODE:FROM:=TO", help="topic or service remap")
     p.add_argument("--use-sim-time", action="store_true", help="every node follows /clock")
-    p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else one picked for this run)")
-    p.add_argument("--discovery-range", default="LOCALHOST", choices=DISCOVERY_RANGES, help="ROS_AUTOMATIC_DISCOVERY_RANGE")
+    p.add_argument(
+        "--domain-id",
+        type=int,
+        default=None,
+        help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else one picked for this run)",
+    )
+    p.add_argument(
+        "--discovery-range", default="LOCALHOST", choices=DISCOVERY_RANGES, help="ROS_AUTOMATIC_DISCOVERY_RANGE"
+    )
     p.add_argument("--log-dir", default="", help="also write each node's output to LOG_DIR/NODE.log")
     p.add_argument("--quiet", action="store_true", help="do not echo node output on the console")
     p.add_argument("--stack", default="", help="stack definition YAML (default: the installed one)")

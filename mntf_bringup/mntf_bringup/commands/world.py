@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from mntf_common.core.world import load_world, save_labels, save_world
+from mntf_common.core.world import load_world, save_world
 from mntf_sim.core.building import BuildingOptions, generate_building
 from mntf_sim.core.heights import save_heights
 

@@ -8,6 +8,7 @@ the run ends non-zero naming it (:class:`mntf_bringup.errors.NodeDied`).
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import subprocess
@@ -113,10 +114,8 @@ class Supervisor:
             if not alive:
                 break
             for p in alive:
-                try:
+                with contextlib.suppress(ProcessLookupError):
                     os.killpg(p.popen.pid, sig)
-                except ProcessLookupError:
-                    pass
             deadline = time.monotonic() + grace
             while time.monotonic() < deadline and any(p.popen.poll() is None for p in alive):
                 time.sleep(0.05)

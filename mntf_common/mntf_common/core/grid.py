@@ -55,17 +55,15 @@ class GridMap:
         return self.rows * self.resolution
 
     def free_mask(self) -> npt.NDArray[np.bool_]:
-        return self.data == FREE
+        return np.asarray(self.data == FREE)
 
     def occupied_mask(self, threshold: int = 50) -> npt.NDArray[np.bool_]:
-        return self.data >= threshold
+        return np.asarray(self.data >= threshold)
 
     def unknown_mask(self) -> npt.NDArray[np.bool_]:
-        return self.data < 0
+        return np.asarray(self.data < 0)
 
-    def world_to_cell(
-        self, x: npt.ArrayLike, y: npt.ArrayLike
-    ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+    def world_to_cell(self, x: npt.ArrayLike, y: npt.ArrayLike) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
         """Return (row, col) indices of the cells holding map-frame points (may be outside)."""
         col = np.floor((np.asarray(x, dtype=float) - self.origin_x) / self.resolution)
         row = np.floor((np.asarray(y, dtype=float) - self.origin_y) / self.resolution)

@@ -122,9 +122,9 @@ def image_to_grid(img: npt.NDArray[Any], meta: WorldMeta) -> npt.NDArray[np.int8
     if img.dtype == np.uint16:
         gray = gray / 257.0
     if meta.mode == "raw":
-        out = np.clip(gray, -1, 100).astype(np.int8)
-        out[gray > 100] = UNKNOWN
-        return np.flipud(out).copy()
+        raw = np.clip(gray, -1, 100).astype(np.int8)
+        raw[gray > 100] = UNKNOWN
+        return np.asarray(np.flipud(raw).copy(), dtype=np.int8)
     p = gray / 255.0 if meta.negate else (255.0 - gray) / 255.0
     out = np.full(gray.shape, UNKNOWN, dtype=np.int8)
     out[p > meta.occupied_thresh] = OCCUPIED
@@ -133,7 +133,7 @@ def image_to_grid(img: npt.NDArray[Any], meta: WorldMeta) -> npt.NDArray[np.int8
         mid = (p >= meta.free_thresh) & (p <= meta.occupied_thresh)
         scaled = 99.0 * (p - meta.free_thresh) / max(meta.occupied_thresh - meta.free_thresh, 1e-9)
         out[mid] = np.clip(np.rint(scaled[mid]), 1, 99).astype(np.int8)
-    return np.flipud(out).copy()
+    return np.asarray(np.flipud(out).copy(), dtype=np.int8)
 
 
 @dataclass(frozen=True, eq=False)

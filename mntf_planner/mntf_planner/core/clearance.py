@@ -41,7 +41,9 @@ class ClearanceMap:
         margin = self.robot_radius + 0.5 * self.grid.resolution
         object.__setattr__(self, "safe", self.edt >= margin - 1e-9)
 
-    def cells(self, points: npt.NDArray[np.float64]) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.bool_]]:
+    def cells(
+        self, points: npt.NDArray[np.float64]
+    ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.bool_]]:
         r, c = self.grid.world_to_cell(points[..., 0], points[..., 1])
         inside = self.grid.in_bounds(r, c)
         return np.where(inside, r, 0), np.where(inside, c, 0), inside

@@ -81,9 +81,13 @@ def _check_endpoint(cmap: ClearanceMap, xy: tuple[float, float], is_start: bool)
         raise cls_u(f"{which} ({x:.2f}, {y:.2f}) m is in unexplored space")
     if not cmap.safe[r, c]:
         cls_o = StartOccupied if is_start else GoalOccupied
-        what = "inside an obstacle" if value >= cmap.occupied_threshold else (
-            f"within the robot radius {cmap.robot_radius:.2f} m of an obstacle "
-            f"(clearance {max(cmap.edt[r, c] - 0.5 * grid.resolution, 0.0):.2f} m)"
+        what = (
+            "inside an obstacle"
+            if value >= cmap.occupied_threshold
+            else (
+                f"within the robot radius {cmap.robot_radius:.2f} m of an obstacle "
+                f"(clearance {max(cmap.edt[r, c] - 0.5 * grid.resolution, 0.0):.2f} m)"
+            )
         )
         raise cls_o(f"{which} ({x:.2f}, {y:.2f}) m is {what}")
 

@@ -12,7 +12,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import rclpy
-from mntf_msgs.srv import PlanPath
 from nav_msgs.msg import OccupancyGrid, Path
 from nav_msgs.srv import GetPlan
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
@@ -23,9 +22,10 @@ from mntf_common.conversions import grid_from_msg, path_to_msg
 from mntf_common.errors import GridError
 from mntf_common.params import declare_config, param
 from mntf_common.qos import LATCHED, RELIABLE
+from mntf_msgs.srv import PlanPath
 from mntf_planner.conversions import request_xy
 from mntf_planner.core.codes import PlanErrorCode
-from mntf_planner.core.planner import PlanOutcome, Planner, PlannerOptions
+from mntf_planner.core.planner import Planner, PlannerOptions, PlanOutcome
 from mntf_planner.errors import PlanningError
 
 

@@ -155,7 +155,12 @@ class BagReader:
             except Exception as exc:
                 raise BagError(f"{self.path}: cannot read bag ({exc})") from exc
             self.topics = [
-                TopicInfo(c.topic, c.msgtype, c.msgcount, tuple(c.ext.offered_qos_profiles) if isinstance(c.ext, ConnectionExtRosbag2) else ())
+                TopicInfo(
+                    c.topic,
+                    c.msgtype,
+                    c.msgcount,
+                    tuple(c.ext.offered_qos_profiles) if isinstance(c.ext, ConnectionExtRosbag2) else (),
+                )
                 for c in self._reader.connections
             ]
             self.msgdefs = {c.msgtype: c.msgdef.data for c in self._reader.connections}

@@ -52,6 +52,15 @@ class Building:
     room_count: int  # labelled rooms, corridors included
 
 
+@dataclass(frozen=True)
+class _Wing:
+    top: list[int]  # [cells] widths of the rooms above the corridor
+    bot: list[int]  # [cells] widths of the rooms below
+    top_depth: int  # [cells]
+    bot_depth: int  # [cells]
+    corr: int  # [cells] corridor width
+
+
 def _cells(v: float, res: float) -> int:
     return max(1, int(round(v / res)))
 
@@ -67,20 +76,20 @@ def generate_building(opts: BuildingOptions) -> Building:
     counts = [per_wing] * (n_wings - 1) + [opts.rooms - per_wing * (n_wings - 1)]
 
     # Draw every wing's geometry in cells: rows of (width) for top and bottom sides.
-    wings = []
+    wings: list[_Wing] = []
     for n in counts:
         top_n = (n + 1) // 2
         bot_n = n - top_n
         top = [_cells(rng.uniform(*opts.room_width), res) for _ in range(top_n)]
         bot = [_cells(rng.uniform(*opts.room_width), res) for _ in range(bot_n)]
         wings.append(
-            {
-                "top": top,
-                "bot": bot,
-                "top_depth": _cells(rng.uniform(*opts.room_depth), res),
-                "bot_depth": _cells(rng.uniform(*opts.room_depth), res),
-                "corr": _cells(rng.uniform(*opts.corridor_width), res),
-            }
+            _Wing(
+                top=top,
+                bot=bot,
+                top_depth=_cells(rng.uniform(*opts.room_depth), res),
+                bot_depth=_cells(rng.uniform(*opts.room_depth), res),
+                corr=_cells(rng.uniform(*opts.corridor_width), res),
+            )
         )
     spine_w = _cells(rng.uniform(*opts.corridor_width), res)
     margin = _cells(opts.outside_margin, res)
@@ -88,8 +97,8 @@ def generate_building(opts: BuildingOptions) -> Building:
     def row_len(widths: list[int]) -> int:
         return sum(widths) + wt * (len(widths) + 1)
 
-    wing_len = max(max(row_len(w["top"]), row_len(w["bot"]) if w["bot"] else 0) for w in wings)
-    wing_h = [w["bot_depth"] * (1 if w["bot"] else 0) + w["corr"] + w["top_depth"] + 4 * wt for w in wings]
+    wing_len = max(max(row_len(w.top), row_len(w.bot) if w.bot else 0) for w in wings)
+    wing_h = [w.bot_depth * (1 if w.bot else 0) + w.corr + w.top_depth + 4 * wt for w in wings]
     width = margin * 2 + wt + spine_w + wing_len
     height = margin * 2 + sum(wing_h) - wt * (n_wings - 1)
     occ = np.zeros((height, width), dtype=bool)  # True = wall
@@ -119,15 +128,15 @@ def generate_building(opts: BuildingOptions) -> Building:
         return start, start + dw
 
     yb = y0
-    for w, h in zip(wings, wing_h):
+    for w, h in zip(wings, wing_h, strict=False):
         cx0 = sx1 + wt  # wing starts right of the spine's wall
-        bot_depth = w["bot_depth"] if w["bot"] else 0
+        bot_depth = w.bot_depth if w.bot else 0
         # Rows from bottom to top: [wall][bot rooms][wall][corridor][wall][top rooms][wall]
         r_bot0 = yb + wt
-        r_corr0 = r_bot0 + (bot_depth + wt if w["bot"] else 0)
-        r_corr1 = r_corr0 + w["corr"]
+        r_corr0 = r_bot0 + (bot_depth + wt if w.bot else 0)
+        r_corr1 = r_corr0 + w.corr
         r_top0 = r_corr1 + wt
-        r_top1 = r_top0 + w["top_depth"]
+        r_top1 = r_top0 + w.top_depth
         corr_id = next_id
         next_id += 1
         corr_end = cx0 + wing_len - wt
@@ -138,9 +147,9 @@ def generate_building(opts: BuildingOptions) -> Building:
         occ[r_corr0:r_corr1, cx0 - wt : cx0] = True
         occ[d0:d1, cx0 - wt : cx0] = False
         labels[d0:d1, cx0 - wt : cx0] = corr_id
-        for side, widths, r0, r1, door_row in (
-            ("top", w["top"], r_top0, r_top1, (r_corr1, r_top0)),
-            ("bot", w["bot"], r_bot0, r_bot0 + bot_depth, (r_bot0 + bot_depth, r_corr0)),
+        for widths, r0, r1, door_row in (
+            (w.top, r_top0, r_top1, (r_corr1, r_top0)),
+            (w.bot, r_bot0, r_bot0 + bot_depth, (r_bot0 + bot_depth, r_corr0)),
         ):
             c = cx0
             prev = None
@@ -167,7 +176,7 @@ def generate_building(opts: BuildingOptions) -> Building:
     # Furniture.
     fm = _cells(opts.furniture_margin, res)
     lo_n, hi_n = opts.furniture_per_room
-    for rid, r0, r1, c0, c1 in room_boxes:
+    for _rid, r0, r1, c0, c1 in room_boxes:
         for _ in range(int(rng.integers(lo_n, hi_n + 1))):
             for _attempt in range(20):
                 bh = _cells(rng.uniform(*opts.furniture_size), res)

@@ -28,7 +28,9 @@ def save_heights(heights: npt.NDArray[np.floating], yaml_path: str | os.PathLike
     return save_labels(mm, heights_path_for(yaml_path))
 
 
-def load_heights(grid: GridMap, yaml_path: str | os.PathLike[str] | None, default_height: float) -> npt.NDArray[np.float32]:
+def load_heights(
+    grid: GridMap, yaml_path: str | os.PathLike[str] | None, default_height: float
+) -> npt.NDArray[np.float32]:
     """[m] obstacle height per cell (grid orientation); 0 on free cells."""
     solid = (grid.data >= 50) | (grid.data < 0)
     heights = np.where(solid, np.float32(default_height), np.float32(0.0)).astype(np.float32)

@@ -68,8 +68,12 @@ class Scene:
 
 
 def cast_2d(
-    scene: Scene, origin: tuple[float, float], angles: npt.NDArray[np.float64], max_range: float,
-    chunk_cells: int = 96, blocker: tuple[float, float] | None = None,
+    scene: Scene,
+    origin: tuple[float, float],
+    angles: npt.NDArray[np.float64],
+    max_range: float,
+    chunk_cells: int = 96,
+    blocker: tuple[float, float] | None = None,
 ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float64], npt.NDArray[np.float32]]:
     """Obstacle-cell crossings of each ray, sorted by ray then distance.
 
@@ -192,7 +196,7 @@ def sweep(
     z0 = opts.mount_z
     ncol = opts.columns
     az = np.arange(ncol) * (2.0 * math.pi / ncol)  # sensor frame, counter-clockwise from x
-    world_angles = az + byaw + opts.mount_yaw
+    world_angles = np.asarray(az + byaw + opts.mount_yaw, dtype=np.float64)
     tans = np.tan(np.radians(np.array(ELEVATIONS_DEG)))
     ray, dist, hgt = cast_2d(
         scene, (ox, oy), world_angles, opts.max_range, opts.chunk_cells, blocker=(z0, float(tans.max()))

@@ -83,13 +83,28 @@ def sim_options(c: SimulatorConfig) -> SimOptions:
     return SimOptions(
         physics_rate=c.physics_rate,
         lidar=LidarOptions(
-            azimuth_step_deg=c.azimuth_step_deg, rate_hz=c.lidar_rate, min_range=c.min_range, max_range=c.max_range,
-            range_noise_std=c.range_noise_std, dropout_prob=c.dropout_prob, mount_x=c.lidar_x, mount_y=c.lidar_y,
-            mount_z=c.lidar_z, mount_yaw=c.lidar_yaw,
+            azimuth_step_deg=c.azimuth_step_deg,
+            rate_hz=c.lidar_rate,
+            min_range=c.min_range,
+            max_range=c.max_range,
+            range_noise_std=c.range_noise_std,
+            dropout_prob=c.dropout_prob,
+            mount_x=c.lidar_x,
+            mount_y=c.lidar_y,
+            mount_z=c.lidar_z,
+            mount_yaw=c.lidar_yaw,
         ),
         robot=RobotOptions(
-            radius=c.robot_radius, max_vx=c.max_vx, max_vy=c.max_vy, max_wz=c.max_wz, max_ax=c.max_ax,
-            max_ay=c.max_ay, max_aw=c.max_aw, cmd_timeout=c.cmd_timeout, odom_noise=c.odom_noise, seed=c.seed,
+            radius=c.robot_radius,
+            max_vx=c.max_vx,
+            max_vy=c.max_vy,
+            max_wz=c.max_wz,
+            max_ax=c.max_ax,
+            max_ay=c.max_ay,
+            max_aw=c.max_aw,
+            cmd_timeout=c.cmd_timeout,
+            odom_noise=c.odom_noise,
+            seed=c.seed,
         ),
         seed=c.seed,
     )
@@ -123,7 +138,9 @@ class SimulatorNode(Node):
         if TFMessage:
             static = self.create_publisher(TFMessage, "/tf_static", LATCHED)
             x, y, z, yaw = self.sim.lidar_in_base()
-            static.publish(TFMessage(transforms=[transform_msg(x, y, z, yaw, stamp_from_seconds(t0), c.base_frame, c.lidar_frame)]))
+            static.publish(
+                TFMessage(transforms=[transform_msg(x, y, z, yaw, stamp_from_seconds(t0), c.base_frame, c.lidar_frame)])
+            )
             self._static_pub = static
         else:
             self.get_logger().warn("tf2_msgs is not available: /tf and /tf_static are not published")
@@ -166,7 +183,9 @@ class SimulatorNode(Node):
                 self._truth_pub.publish(odometry_msg(state, stamp, c.map_frame, c.base_frame))
                 if self._tf_pub is not None:
                     self._tf_pub.publish(
-                        TFMessage(transforms=[transform_msg(odom.x, odom.y, 0.0, odom.yaw, stamp, c.odom_frame, c.base_frame)])
+                        TFMessage(
+                            transforms=[transform_msg(odom.x, odom.y, 0.0, odom.yaw, stamp, c.odom_frame, c.base_frame)]
+                        )
                     )
                 if sweep_due:
                     pts = sim.sweep()
