@@ -5,7 +5,7 @@ from setuptools import find_packages, setup
 PACKAGE = "mntf_mapping"
 # Console scripts go to lib/mntf_mapping (where ros2 run and launch_ros look); the small wrappers in
 # bin/ put the same executables on PATH after sourcing the workspace.
-EXECUTABLES = ["map_publisher"]
+EXECUTABLES = ["map_publisher", "occupancy_mapper", "room_segmenter"]
 
 setup(
     name=PACKAGE,
@@ -26,6 +26,8 @@ setup(
     entry_points={
         "console_scripts": [
             "map_publisher = mntf_mapping.nodes.map_publisher_node:main",
+            "occupancy_mapper = mntf_mapping.nodes.occupancy_mapper_node:main",
+            "room_segmenter = mntf_mapping.nodes.room_segmenter_node:main",
         ],
     },
 )

@@ -19,6 +19,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/SubnetworkStatusArray.msg"
   "msg/ExplorationStatus.msg"
   "msg/SimStatus.msg"
+  "msg/RoomLabels.msg"
   "srv/PlanPath.srv"
   "srv/SaveMap.srv"
   "srv/LoadMap.srv"

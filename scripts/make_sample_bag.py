@@ -49,7 +49,12 @@ def main() -> int:
         world=world,
         use_sim_time=True,
         overrides={
-            "simulator": {"azimuth_step_deg": "2.0", "real_time_factor": "2.0", "publish_clock": "true"},
+            "simulator": {
+                "azimuth_step_deg": "2.0",
+                "real_time_factor": "2.0",
+                "publish_clock": "true",
+                "odom_origin_at_start": "false",
+            },
             "recorder": {"output": str(out), "topics": topics, "compress": "true"},
         },
         echo=False,

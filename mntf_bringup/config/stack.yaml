@@ -16,11 +16,21 @@ nodes:
     package: mntf_mapping
     params: {yaml_filename: "{world}", use_sim_time: "{use_sim_time}"}
     requires: [world]
+  occupancy_mapper:
+    package: mntf_mapping
+    params: {use_sim_time: "{use_sim_time}"}
+  room_segmenter:
+    package: mntf_mapping
+    namespace: mntf
+    remaps: {map: /map}
+    params: {use_sim_time: "{use_sim_time}"}
   planner:
     package: mntf_planner
     namespace: mntf
     remaps: {map: /map}
     params: {use_sim_time: "{use_sim_time}"}
 presets:
+  # Build the map and the rooms from a robot (or the simulator, or a bag).
+  mapping: [occupancy_mapper, room_segmenter]
   # A known floor plan served by the planner (no exploration).
   known_map: [map_publisher, planner]

@@ -9,9 +9,21 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Pose, PoseStamped, Quaternion
 from nav_msgs.msg import OccupancyGrid, Path
+from sensor_msgs.msg import PointCloud2, PointField
 
 from mntf_common.core.grid import GridMap
-from mntf_common.errors import GridError
+from mntf_common.errors import GridError, MessageError
+
+_NUMPY_TYPES = {
+    PointField.INT8: "i1",
+    PointField.UINT8: "u1",
+    PointField.INT16: "<i2",
+    PointField.UINT16: "<u2",
+    PointField.INT32: "<i4",
+    PointField.UINT32: "<u4",
+    PointField.FLOAT32: "<f4",
+    PointField.FLOAT64: "<f8",
+}
 
 
 def grid_from_msg(msg: OccupancyGrid) -> GridMap:
@@ -84,3 +96,30 @@ def path_to_msg(points: np.ndarray, stamp: Time, frame_id: str = "map") -> Path:
 
 def path_from_msg(msg: Path) -> np.ndarray:
     return np.array([[p.pose.position.x, p.pose.position.y] for p in msg.poses], dtype=float).reshape(-1, 2)
+
+
+def cloud_from_msg(msg: PointCloud2, required: tuple[str, ...] = ("x", "y", "z")) -> np.ndarray:
+    """Decode any little-endian PointCloud2 into a structured array with its own field layout."""
+    if msg.is_bigendian:
+        raise MessageError("big-endian point clouds are not supported")
+    names = {f.name: f for f in msg.fields}
+    missing = [n for n in required if n not in names]
+    if missing:
+        raise MessageError(f"point cloud lacks the fields {missing} (has {sorted(names)})")
+    n = int(msg.width) * int(msg.height)
+    if msg.point_step <= 0 or len(msg.data) < n * msg.point_step:
+        raise MessageError(f"point cloud data holds {len(msg.data)} bytes, {n} points of {msg.point_step} need more")
+    unknown = [f.name for f in msg.fields if f.datatype not in _NUMPY_TYPES]
+    if unknown:
+        raise MessageError(f"point cloud fields {unknown} have unknown datatypes")
+    dtype = np.dtype(
+        {
+            "names": [f.name for f in msg.fields],
+            "formats": [_NUMPY_TYPES[f.datatype] for f in msg.fields],
+            "offsets": [f.offset for f in msg.fields],
+            "itemsize": msg.point_step,
+        }
+    )
+    raw = msg.data
+    buf = raw.tobytes() if isinstance(raw, array.array) else bytes(raw)
+    return np.frombuffer(buf, dtype=dtype, count=n)

@@ -20,3 +20,7 @@ class GridError(MntfError):
 
 class ConfigError(MntfError):
     """A configuration value is out of range or of the wrong type."""
+
+
+class MessageError(MntfError):
+    """A received message is malformed (missing fields, inconsistent sizes, ...)."""

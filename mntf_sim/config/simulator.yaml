@@ -27,6 +27,7 @@ simulator:
     max_aw: 3.0
     cmd_timeout: 0.5
     odom_noise: 0.0
+    odom_origin_at_start: true
     seed: 0
     map_frame: map
     odom_frame: odom

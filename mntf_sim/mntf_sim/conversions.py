@@ -65,30 +65,6 @@ def cloud_to_msg(points: npt.NDArray[np.void], stamp: Time, frame_id: str) -> Po
     return msg
 
 
-def cloud_from_msg(msg: PointCloud2, required: tuple[str, ...] = ("x", "y", "z")) -> npt.NDArray[np.void]:
-    """Decode any little-endian PointCloud2 into a structured array with its own field layout."""
-    if msg.is_bigendian:
-        raise ValueError("big-endian point clouds are not supported")
-    names = {f.name: f for f in msg.fields}
-    missing = [n for n in required if n not in names]
-    if missing:
-        raise ValueError(f"point cloud lacks the fields {missing} (has {sorted(names)})")
-    n = int(msg.width) * int(msg.height)
-    if msg.point_step <= 0 or len(msg.data) < n * msg.point_step:
-        raise ValueError(f"point cloud data holds {len(msg.data)} bytes, {n} points of {msg.point_step} need more")
-    dtype = np.dtype(
-        {
-            "names": [f.name for f in msg.fields],
-            "formats": [_NUMPY_TYPES[f.datatype] for f in msg.fields],
-            "offsets": [f.offset for f in msg.fields],
-            "itemsize": msg.point_step,
-        }
-    )
-    raw = msg.data
-    buf = raw.tobytes() if isinstance(raw, array.array) else bytes(raw)
-    return np.frombuffer(buf, dtype=dtype, count=n)
-
-
 def odometry_msg(state: BodyState, stamp: Time, frame_id: str, child_frame_id: str) -> Odometry:
     msg = Odometry()
     msg.header.stamp = stamp

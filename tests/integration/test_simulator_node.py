@@ -24,9 +24,9 @@ def test_simulator_clouds_and_odometry(launch_stack, ros_node) -> None:  # type:
     from sensor_msgs.msg import PointCloud2
     from tf2_msgs.msg import TFMessage
 
+    from mntf_common.conversions import cloud_from_msg
     from mntf_common.qos import LATCHED, RELIABLE, SENSOR
     from mntf_msgs.msg import SimStatus
-    from mntf_sim.conversions import cloud_from_msg
 
     world = shared_world("ipa_office_d")
     launch = launch_stack(("simulator",), world=str(world), overrides={"simulator": {"azimuth_step_deg": "0.72"}})

@@ -15,6 +15,7 @@ from nav_msgs.msg import OccupancyGrid
 from nav_msgs.srv import LoadMap
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 
 from mntf_common.conversions import grid_to_msg
 from mntf_common.core.world import load_world
@@ -66,7 +67,9 @@ class MapPublisherNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
+    # SIGINT raises KeyboardInterrupt here instead of shutting the context down under the
+    # executor (which rclpy reports as an RCLError during a clean stop).
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = MapPublisherNode()
     try:
         rclpy.spin(node)

@@ -5,7 +5,8 @@ lateral ``vy`` and yaw rate ``wz``; all three are followed with the limits below
 the range of the B1's walking gait). The footprint is a disc of ``radius``; a step that would
 bring the disc into an obstacle cell (occupied, or unknown: the outside of a building) is not
 taken, the body stops, and ``collisions`` counts it. Odometry integrates the same motion with
-optional multiplicative drift noise (default none), starting at the initial pose.
+optional multiplicative drift noise (default none), starting at the initial pose (or, with
+``odom_at_start`` False, expressed in the map frame).
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ class RobotOptions:
     max_aw: float = 3.0  # [rad/s^2]
     cmd_timeout: float = 0.5  # [s] stop when no command arrived for this long
     odom_noise: float = 0.0  # [1] std of multiplicative noise on odometry increments
+    odom_at_start: bool = True  # odom frame at the start pose (a real robot); False: at the map origin
     seed: int = 0
 
 
@@ -60,7 +62,9 @@ class Body:
             ndimage.distance_transform_edt(~solid) * grid.resolution, dtype=np.float64
         )
         self.state = BodyState(*start)
-        self.odom = BodyState(0.0, 0.0, 0.0)
+        # With odom_at_start False the odom frame is the map frame: a known initial pose, which
+        # makes maps built from odometry line up with the world for evaluation.
+        self.odom = BodyState(0.0, 0.0, 0.0) if opts.odom_at_start else BodyState(*start)
         self.collisions = 0
         self.distance = 0.0  # [m] travelled
         self._cmd = (0.0, 0.0, 0.0)

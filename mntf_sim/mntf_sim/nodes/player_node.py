@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
 from mntf_common.params import declare_config, param
@@ -37,7 +38,9 @@ class PlayerConfig:
     topics: tuple[str, ...] = param(("",), "Only these topics (empty: all)")
     publish_clock: bool = param(True, "Publish /clock with the bag's time")
     clock_rate: float = param(100.0, "/clock messages per second while waiting [Hz]", lo=1.0, hi=1000.0)
-    wait_for_subscribers: float = param(0.5, "Pause this long before playing so subscribers match [s]", lo=0.0, hi=60.0)
+    wait_for_subscribers: float = param(
+        0.5, "Before playing, wait up to this long until every topic has a subscriber [s]", lo=0.0, hi=600.0
+    )
 
 
 NODE_CONFIG = PlayerConfig
@@ -91,7 +94,11 @@ class PlayerNode(Node):
     def _play(self) -> None:
         c = self.config
         try:
-            time.sleep(c.wait_for_subscribers)
+            deadline = time.monotonic() + c.wait_for_subscribers
+            while time.monotonic() < deadline and not all(p.get_subscription_count() for p in self._pubs.values()):
+                time.sleep(0.05)
+            # Matching is seen here before the subscriber has seen us; give it a moment more.
+            time.sleep(min(0.5, c.wait_for_subscribers))
             while rclpy.ok(context=self.context):
                 self._play_once()
                 if not c.loop:
@@ -126,7 +133,9 @@ class PlayerNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
+    # SIGINT raises KeyboardInterrupt here instead of shutting the context down under the
+    # executor (which rclpy reports as an RCLError during a clean stop).
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     try:
         node = PlayerNode()
     except BagError as exc:

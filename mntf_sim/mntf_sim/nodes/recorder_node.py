@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 
 from mntf_common.params import declare_config, param
 from mntf_sim.core.bag import BagWriter, typestore_with
@@ -86,7 +87,9 @@ class RecorderNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
+    # SIGINT raises KeyboardInterrupt here instead of shutting the context down under the
+    # executor (which rclpy reports as an RCLError during a clean stop).
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     try:
         node = RecorderNode()
     except BagError as exc:

@@ -20,6 +20,7 @@ from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import PointCloud2
 
@@ -69,6 +70,9 @@ class SimulatorConfig:
     max_aw: float = param(3.0, "Yaw acceleration limit [rad/s^2]", lo=0.01, hi=50.0)
     cmd_timeout: float = param(0.5, "Stop when no cmd_vel arrived for this long [s]", lo=0.05, hi=10.0)
     odom_noise: float = param(0.0, "Std of multiplicative odometry drift noise [1]", lo=0.0, hi=0.5)
+    odom_origin_at_start: bool = param(
+        True, "Odometry starts at (0, 0, 0); false: odom is the map frame (known initial pose)"
+    )
     seed: int = param(0, "Seed of noise and dropout", lo=0, hi=2**31 - 1)
     map_frame: str = param("map", "Map frame")
     odom_frame: str = param("odom", "Odometry frame")
@@ -104,6 +108,7 @@ def sim_options(c: SimulatorConfig) -> SimOptions:
             max_aw=c.max_aw,
             cmd_timeout=c.cmd_timeout,
             odom_noise=c.odom_noise,
+            odom_at_start=c.odom_origin_at_start,
             seed=c.seed,
         ),
         seed=c.seed,
@@ -225,7 +230,9 @@ class SimulatorNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
+    # SIGINT raises KeyboardInterrupt here instead of shutting the context down under the
+    # executor (which rclpy reports as an RCLError during a clean stop).
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     try:
         node = SimulatorNode()
     except MntfError as exc:

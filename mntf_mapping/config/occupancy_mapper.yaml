@@ -1,0 +1,20 @@
+occupancy_mapper:
+  ros__parameters:
+    resolution: 0.05        # [m]
+    z_min: 0.10             # [m] above the floor
+    z_max: 1.80             # [m]
+    p_hit: 0.7
+    p_miss: 0.4
+    p_min: 0.12
+    p_max: 0.97
+    max_free_range: 15.0    # [m]
+    min_range: 0.3          # [m]
+    lidar_x: 0.25           # [m] Hesai on the B1 (simulator default)
+    lidar_y: 0.0
+    lidar_z: 0.55
+    lidar_yaw: 0.0
+    lidar_frame: hesai_lidar
+    map_frame: map
+    publish_period: 0.5     # [s]
+    max_odom_gap: 0.5       # [s]
+    max_odom_speed: 5.0     # [m/s]

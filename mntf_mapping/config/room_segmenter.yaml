@@ -1,0 +1,13 @@
+room_segmenter:
+  ros__parameters:
+    erosion_levels: [0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0]   # [m]
+    max_room_area: 40.0        # [m^2]
+    min_seed_area: 0.3         # [m^2]
+    min_room_area: 1.0         # [m^2]
+    min_component_area: 8.0    # [m^2]
+    estimate: grid
+    nominal_speed: 1.0         # [m/s]
+    min_overlap: 0.5
+    max_size: 12.0             # [m]
+    period: 1.0                # [s]
+    map_frame: map

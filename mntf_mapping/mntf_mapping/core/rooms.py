@@ -1,0 +1,261 @@
+"""Morphological room segmentation with confirmed-room freezing (paper Sec. IV.A.1).
+
+1. Free space ``F`` (grid value 0; occupied and unknown cells are walls) is eroded, via the
+   exact EDT, by growing radii so that doorways close; connected components of what is left
+   become candidate rooms as soon as they are small enough (see ``_seeds``: the iterative
+   scheme of ipa_room_segmentation, which copes with doorways of different widths).
+2. Rooms are grown back over ``F`` by a geodesic wavefront from the seeds (``_flood``), so no
+   room reaches through a wall. Free regions no seed reaches become rooms of their own if at
+   least ``min_room_area``; smaller ones stay unlabelled (unreachable specks).
+3. A room is *confirmed* when none of its boundary cells (8-neighbours outside the room) is
+   unknown. Confirmed rooms are frozen: later segmentations keep their id and their cells
+   exactly and only segment the free space outside them. Unconfirmed rooms take the id of the
+   previous room they overlap most, so ids stay stable while the map grows.
+
+Rooms live in a world-anchored cell frame (map-frame cells of the given resolution), so that a
+map whose origin moves as it grows keeps every frozen room in place.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+from scipy import ndimage
+
+from mntf_common.core.grid import GridMap
+
+_EIGHT = np.ones((3, 3), dtype=bool)
+
+
+@dataclass(frozen=True)
+class SegmentationOptions:
+    erosion_levels: tuple[float, ...] = (0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0)  # [m] erosion radii tried in turn
+    max_room_area: float = 40.0  # [m^2] eroded area under which a component becomes a room
+    min_seed_area: float = 0.3  # [m^2] eroded components smaller than this are noise
+    min_room_area: float = 1.0  # [m^2] seedless free regions at least this large become rooms
+    min_component_area: float = 8.0  # [m^2] enclosed free pockets smaller than this (hollow walls) get no room
+    free_threshold: int = 0  # [occupancy] cells at or below this (and >= 0) are free
+
+
+@dataclass(frozen=True, eq=False)
+class Room:
+    id: int
+    cells: npt.NDArray[np.int64]  # (N, 2) world-anchored (row, col) cells, sorted
+    confirmed: bool
+
+    @property
+    def area_cells(self) -> int:
+        return len(self.cells)
+
+
+@dataclass(frozen=True, eq=False)
+class Segmentation:
+    """Labels on the grid it was computed from (0 = no room) plus the rooms by id."""
+
+    grid: GridMap
+    labels: npt.NDArray[np.int32]
+    rooms: dict[int, Room]
+    offset: tuple[int, int]  # world-anchored (row, col) of grid cell (0, 0)
+
+
+def anchor_offset(grid: GridMap) -> tuple[int, int]:
+    """World-anchored index of the grid's cell (0, 0): map-frame origin at cell (0, 0)."""
+    return int(round(grid.origin_y / grid.resolution)), int(round(grid.origin_x / grid.resolution))
+
+
+def free_mask(grid: GridMap, opts: SegmentationOptions) -> npt.NDArray[np.bool_]:
+    return np.asarray((grid.data >= 0) & (grid.data <= opts.free_threshold))
+
+
+def _flood(labels: npt.NDArray[np.int32], free: npt.NDArray[np.bool_]) -> npt.NDArray[np.int32]:
+    """Grow labels over free cells, one 4-neighbour ring per pass, until nothing changes.
+
+    A label only ever moves to a free 4-neighbour, so no room reaches through a wall.
+    """
+    lab = labels.copy()
+    todo = free & (lab == 0)
+    while todo.any():
+        grown = np.zeros_like(lab)
+        grown[1:, :] = np.maximum(grown[1:, :], lab[:-1, :])
+        grown[:-1, :] = np.maximum(grown[:-1, :], lab[1:, :])
+        grown[:, 1:] = np.maximum(grown[:, 1:], lab[:, :-1])
+        grown[:, :-1] = np.maximum(grown[:, :-1], lab[:, 1:])
+        take = todo & (grown > 0)
+        if not take.any():
+            break
+        lab[take] = grown[take]
+        todo &= ~take
+    return lab
+
+
+def _grow(seeds: npt.NDArray[np.int32], free: npt.NDArray[np.bool_]) -> npt.NDArray[np.int32]:
+    """Geodesic growth of seeds over free space, fast: nearest seed first, then repair.
+
+    Every free cell first takes its Euclidean-nearest seed (one EDT). Where that reached
+    through a wall, the piece is not connected to its seed through free cells of its label:
+    such pieces are cleared and re-grown from their neighbours by ``_flood``, which only takes
+    a few passes because they are small.
+    """
+    if not seeds.any():
+        return np.zeros_like(seeds)
+    _, (ir, ic) = ndimage.distance_transform_edt(seeds == 0, return_indices=True)
+    labels = np.where(free, seeds[ir, ic], 0).astype(np.int32)
+    for lab, sl in enumerate(ndimage.find_objects(labels), start=1):
+        if sl is None:
+            continue
+        m = labels[sl] == lab
+        cc, k = ndimage.label(m)
+        if k <= 1:
+            continue
+        held = np.unique(cc[(seeds[sl] == lab) & m])
+        orphan = m & ~np.isin(cc, held[held > 0])
+        labels[sl][orphan] = 0
+    return _flood(labels, free)
+
+
+def _seeds(edt: npt.NDArray[np.float64], opts: SegmentationOptions, res: float) -> npt.NDArray[np.int32]:
+    """Multi-level erosion seeds (ipa_room_segmentation's scheme, on the EDT).
+
+    Eroding by growing radii r (``erosion_levels``), each connected component of
+    ``{EDT > r}`` that no earlier seed covers becomes a room seed once its eroded area is at
+    most ``max_room_area``; larger components keep eroding, and whatever is left at the last
+    level is accepted too. Rooms behind narrow doorways thus split off early, and large halls
+    joined by wide openings split later, at the radius that separates them.
+    """
+    seeds = np.zeros(edt.shape, np.int32)
+    n_seeds = 0
+    cell_area = res * res
+    levels = list(opts.erosion_levels)
+    for i, r in enumerate(levels):
+        core = (edt > r) & (seeds == 0)
+        comp, n = ndimage.label(core, structure=_EIGHT)
+        if n == 0:
+            break
+        # Components overlapping an existing seed's dilation belong to it already.
+        sizes = np.bincount(comp.ravel(), minlength=n + 1) * cell_area
+        last = i == len(levels) - 1
+        accept = (sizes >= opts.min_seed_area) & ((sizes <= opts.max_room_area) | last)
+        accept[0] = False
+        if n_seeds:
+            # A component still touching an accepted seed at this level is its remnant.
+            near = ndimage.binary_dilation(seeds > 0, structure=_EIGHT, iterations=2)
+            accept[np.unique(comp[near & (comp > 0)])] = False
+        ids = np.flatnonzero(accept)
+        if len(ids):
+            remap = np.zeros(n + 1, np.int32)
+            remap[ids] = np.arange(n_seeds + 1, n_seeds + 1 + len(ids), dtype=np.int32)
+            new = remap[comp]
+            seeds = np.where(new > 0, new, seeds)
+            n_seeds += len(ids)
+    return seeds
+
+
+class RoomSegmenter:
+    """Stateful segmenter: remembers confirmed rooms and previous ids across calls."""
+
+    def __init__(self, opts: SegmentationOptions) -> None:
+        self.opts = opts
+        self._frozen: dict[int, Room] = {}
+        self._previous: dict[int, Room] = {}
+        self._next_id = 1
+
+    @property
+    def confirmed_rooms(self) -> dict[int, Room]:
+        return dict(self._frozen)
+
+    def segment(self, grid: GridMap) -> Segmentation:
+        o = self.opts
+        res = grid.resolution
+        off = anchor_offset(grid)
+        free = free_mask(grid, o)
+        rows, cols = grid.rows, grid.cols
+        fixed = np.zeros((rows, cols), np.int32)
+        for room in self._frozen.values():
+            r = room.cells[:, 0] - off[0]
+            c = room.cells[:, 1] - off[1]
+            ok = (r >= 0) & (r < rows) & (c >= 0) & (c < cols)
+            fixed[r[ok], c[ok]] = room.id
+        # Enclosed specks of free space (the inside of hollow walls in scanned plans) are not rooms.
+        comps, nc = ndimage.label(free)
+        if nc:
+            csize = np.bincount(comps.ravel(), minlength=nc + 1) * res * res
+            tiny = csize < o.min_component_area
+            tiny[0] = False
+            free = free & ~tiny[comps]
+        open_free = free & (fixed == 0)
+        # 1. erosion -> seeds, at half resolution (a cell of the coarse grid is free only if its
+        #    four fine cells are): seeds need not be exact, and it is four times cheaper.
+        r2, c2 = rows // 2 * 2, cols // 2 * 2
+        coarse = (
+            open_free[:r2:2, :c2:2] & open_free[1:r2:2, :c2:2] & open_free[:r2:2, 1:c2:2] & open_free[1:r2:2, 1:c2:2]
+        )
+        edt = ndimage.distance_transform_edt(coarse) * (2 * res)
+        seeds_c = _seeds(edt, o, 2 * res)
+        seeds = np.zeros((rows, cols), np.int32)
+        seeds[:r2, :c2] = np.repeat(np.repeat(seeds_c, 2, axis=0), 2, axis=1)
+        seeds[~open_free] = 0
+        # 2. grow back over free space; free regions no seed reaches become rooms if big enough
+        labels = _grow(seeds, open_free)
+        pockets, k = ndimage.label(open_free & (labels == 0))
+        if k:
+            base = int(labels.max()) + 1
+            sizes = np.bincount(pockets.ravel(), minlength=k + 1)
+            big = np.flatnonzero(sizes * res * res >= o.min_room_area)
+            big = big[big > 0]
+            remap = np.zeros(k + 1, np.int32)
+            remap[big] = np.arange(base, base + len(big), dtype=np.int32)
+            labels = np.where(labels == 0, remap[pockets], labels)
+        # 3. ids: match to the previous unconfirmed rooms by overlap, else new; confirmation
+        unknown = grid.data < 0
+        # Room cells 8-adjacent to unknown space: a room holding any is not confirmed.
+        near_unknown = ndimage.binary_dilation(unknown, structure=_EIGHT)
+        out = fixed.copy()
+        rooms: dict[int, Room] = dict(self._frozen)
+        prev_lookup = np.zeros((rows, cols), np.int32)
+        for room in self._previous.values():
+            if room.id in self._frozen:
+                continue
+            r = room.cells[:, 0] - off[0]
+            c = room.cells[:, 1] - off[1]
+            ok = (r >= 0) & (r < rows) & (c >= 0) & (c < cols)
+            prev_lookup[r[ok], c[ok]] = room.id
+        taken: set[int] = set(self._frozen)
+        slices = ndimage.find_objects(labels)
+        sizes = np.bincount(labels.ravel(), minlength=len(slices) + 1)
+        # Largest candidates claim previous ids first, so a split keeps the id on the big part.
+        order = sorted(
+            (lab for lab, sl in enumerate(slices, start=1) if sl is not None), key=lambda lab: -int(sizes[lab])
+        )
+        for lab in order:
+            sl = slices[lab - 1]
+            assert sl is not None
+            m = labels[sl] == lab
+            prev = prev_lookup[sl][m]
+            prev = prev[prev > 0]
+            rid = 0
+            if len(prev):
+                vals, counts = np.unique(prev, return_counts=True)
+                for v in vals[np.argsort(-counts)]:
+                    if int(v) not in taken:
+                        rid = int(v)
+                        break
+            if rid == 0:
+                rid = self._next_id
+            self._next_id = max(self._next_id, rid + 1)
+            taken.add(rid)
+            out[sl][m] = rid
+            confirmed = not bool(near_unknown[sl][m].any())
+            rr, cc = np.nonzero(m)
+            cells = np.column_stack([rr + sl[0].start + off[0], cc + sl[1].start + off[1]]).astype(np.int64)
+            rooms[rid] = Room(rid, cells, confirmed)
+            if confirmed:
+                self._frozen[rid] = rooms[rid]
+        self._previous = rooms
+        return Segmentation(grid=grid, labels=out, rooms=rooms, offset=off)
+
+
+def segment_once(grid: GridMap, opts: SegmentationOptions | None = None) -> Segmentation:
+    """Segment a fully known map in one go (``mntf segment``, benchmarks)."""
+    return RoomSegmenter(opts or SegmentationOptions()).segment(grid)

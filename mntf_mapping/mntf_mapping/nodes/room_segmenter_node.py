@@ -1,0 +1,128 @@
+"""room_segmenter: ``map`` -> rooms, navigation graph, room labels and RViz markers.
+
+Wiring only (algorithms in mntf_mapping.core.pipeline). Re-segments at most every ``period``
+seconds when the map changed; confirmed rooms are frozen by the core. Predicted travel times
+from the trainer (``edge_weights``) replace the estimates. All outputs are latched.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import rclpy
+from nav_msgs.msg import OccupancyGrid
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+from visualization_msgs.msg import MarkerArray
+
+from mntf_common.conversions import grid_from_msg
+from mntf_common.errors import GridError
+from mntf_common.params import declare_config, param
+from mntf_common.qos import LATCHED, RELIABLE
+from mntf_mapping.conversions import graph_msg, labels_msg, markers_msg, rooms_msg
+from mntf_mapping.core.graph import GraphOptions
+from mntf_mapping.core.pipeline import RoomGraphBuilder
+from mntf_mapping.core.rooms import SegmentationOptions
+from mntf_msgs.msg import EdgeWeights, NavGraph, RoomArray, RoomLabels
+
+
+@dataclass(frozen=True)
+class RoomSegmenterConfig:
+    erosion_levels: tuple[float, ...] = param(
+        (0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0), "Erosion radii tried in turn; half the door widths to close [m]"
+    )
+    max_room_area: float = param(40.0, "Eroded area under which a component becomes a room [m^2]", lo=1.0, hi=10000.0)
+    min_seed_area: float = param(0.3, "Smaller eroded components are noise [m^2]", lo=0.0, hi=100.0)
+    min_room_area: float = param(1.0, "Seedless free regions at least this large become rooms [m^2]", lo=0.0, hi=100.0)
+    min_component_area: float = param(
+        8.0, "Enclosed free pockets smaller than this get no room [m^2]", lo=0.0, hi=1000.0
+    )
+    estimate: str = param("grid", "Edge estimate before training: grid (FMM in the room) or euclidean")
+    nominal_speed: float = param(1.0, "Converts distances to travel times [m/s]", lo=0.01, hi=10.0)
+    min_overlap: float = param(0.5, "Share of a room's box inside a subnetwork's box to join it [1]", lo=0.0, hi=1.0)
+    max_size: float = param(12.0, "Largest side of a subnetwork's bounding box [m]", lo=1.0, hi=1000.0)
+    period: float = param(1.0, "Re-segment at most this often [s]", lo=0.05, hi=60.0)
+    map_frame: str = param("map", "Frame of the outputs")
+
+
+NODE_CONFIG = RoomSegmenterConfig
+
+
+class RoomSegmenterNode(Node):
+    def __init__(self) -> None:
+        super().__init__("room_segmenter")
+        self.config = c = declare_config(self, RoomSegmenterConfig)
+        self.builder = RoomGraphBuilder(
+            SegmentationOptions(
+                erosion_levels=c.erosion_levels,
+                max_room_area=c.max_room_area,
+                min_seed_area=c.min_seed_area,
+                min_room_area=c.min_room_area,
+                min_component_area=c.min_component_area,
+            ),
+            GraphOptions(
+                estimate=c.estimate, nominal_speed=c.nominal_speed, min_overlap=c.min_overlap, max_size=c.max_size
+            ),
+        )
+        self._map: OccupancyGrid | None = None
+        self._fresh = False
+        self._rooms_pub = self.create_publisher(RoomArray, "rooms", LATCHED)
+        self._graph_pub = self.create_publisher(NavGraph, "nav_graph", LATCHED)
+        self._labels_pub = self.create_publisher(RoomLabels, "room_labels", LATCHED)
+        self._markers_pub = self.create_publisher(MarkerArray, "room_markers", LATCHED)
+        self.create_subscription(OccupancyGrid, "map", self._on_map, LATCHED)
+        self.create_subscription(EdgeWeights, "edge_weights", self._on_weights, RELIABLE)
+        self.create_timer(c.period, self._update)
+
+    def _on_map(self, msg: OccupancyGrid) -> None:
+        self._map = msg
+        self._fresh = True
+
+    def _on_weights(self, msg: EdgeWeights) -> None:
+        for e in msg.edges:
+            self.builder.predicted[(min(e.from_id, e.to_id), max(e.from_id, e.to_id))] = (e.travel_time, e.length)
+        self._fresh = self._map is not None
+
+    def _update(self) -> None:
+        if not self._fresh or self._map is None:
+            return
+        self._fresh = False
+        try:
+            grid = grid_from_msg(self._map)
+        except GridError as exc:
+            self.get_logger().warn(f"map skipped: {exc}", throttle_duration_sec=5.0)
+            return
+        t0 = time.perf_counter()
+        rg = self.builder.update(grid)
+        stamp = self._map.header.stamp
+        f = self.config.map_frame
+        self._rooms_pub.publish(rooms_msg(rg, stamp, f))
+        self._graph_pub.publish(graph_msg(rg, stamp, f))
+        self._labels_pub.publish(labels_msg(rg, stamp, f))
+        self._markers_pub.publish(markers_msg(rg, stamp, f))
+        n_conf = sum(r.confirmed for r in rg.segmentation.rooms.values())
+        self.get_logger().info(
+            f"{len(rg.segmentation.rooms)} rooms ({n_conf} confirmed), {len(rg.doors)} doorways, "
+            f"{len(set(rg.subnetworks.values()))} subnetworks in {time.perf_counter() - t0:.2f} s",
+            throttle_duration_sec=10.0,
+        )
+
+
+def main(args: list[str] | None = None) -> None:
+    # SIGINT raises KeyboardInterrupt here instead of shutting the context down under the
+    # executor (which rclpy reports as an RCLError during a clean stop).
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    node = RoomSegmenterNode()
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()
