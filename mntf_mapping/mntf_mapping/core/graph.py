@@ -209,12 +209,12 @@ def _room_distances(seg: Segmentation, rid: int, ds: list[Door]) -> npt.NDArray[
         phi = np.ones(coarse.shape)
         phi[pr, pc] = -1.0
         try:
-            d = np.ma.filled(skfmm.distance(np.ma.MaskedArray(phi, mask=~coarse), dx=2 * res), np.inf)
+            dist = np.ma.filled(skfmm.distance(np.ma.MaskedArray(phi, mask=~coarse), dx=2 * res), np.inf)
         except ValueError:
             continue
         for j, (qr, qc) in enumerate(cpts):
-            out[i, j] = abs(d[qr, qc]) + res if i != j else 0.0
-    return np.minimum(out, out.T)
+            out[i, j] = abs(dist[qr, qc]) + res if i != j else 0.0
+    return np.asarray(np.minimum(out, out.T), dtype=np.float64)
 
 
 @dataclass

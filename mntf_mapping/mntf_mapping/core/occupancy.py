@@ -7,8 +7,11 @@ Per sweep (design notes section 3):
   ``[z_min, z_max]`` marks its cell *hit*; returns below ``z_min`` are floor, above ``z_max``
   overhead: neither makes an obstacle.
 * Free space: every beam clears the cells its horizontal projection crosses while the beam is
-  inside the height band, up to its return (minus ``free_margin``) or, for a no-return, up to
-  ``max_free_range``. The 16 beams of one azimuth share that projection, so the cleared length
+  inside the height band, up to its return (minus ``free_margin``) and at most
+  ``max_free_range``. A no-return beam clears no farther than the farthest return of its
+  azimuth (a NaN may be the blind zone in front of a wall, not open space), and no beam clears
+  beyond the nearest in-band return of its azimuth (the pointcloud_to_laserscan projection:
+  a beam passing over a low box must not clear the box). The 16 beams of one azimuth share that projection, so the cleared length
   of an azimuth is the longest over its beams: one 2-D ray per azimuth, not per point.
 * Each cell hit in the sweep gets ``log(p_hit / (1 - p_hit))`` added, each cell cleared (and
   not hit) ``log(p_miss / (1 - p_miss))``, clamped to ``[p_min, p_max]`` (OctoMap's values).
@@ -149,15 +152,26 @@ class OccupancyMapper:
                 slope > 1e-9, (o.z_max - z0) / slope, np.where(slope < -1e-9, (o.z_min - z0) / slope, np.inf)
             )
         clear = np.where(valid, np.minimum(horiz - o.free_margin, exit_d), np.inf)
-        # No-return beams: their elevation from the ring (rings are evenly spread +15 .. -15 deg).
-        if (~valid).any():
+        # No-return beams (NaN: nothing within range, or the sensor's blind zone right at a wall)
+        # may clear only as far as a real return of the same azimuth reached: a column with no
+        # return at all clears nothing, so a robot nose-to-wall never maps through the wall.
+        finite = np.all(np.isfinite(p), axis=2)
+        too_close = finite & ~valid  # a return inside min_range: the robot itself; clears nothing
+        reach = np.max(np.where(valid, horiz, 0.0), axis=1)
+        if (~finite).any():
             elev = np.radians(np.linspace(15.0, -15.0, rings)) if rings > 1 else np.zeros(1)
             sl = np.tan(elev)[None, :].repeat(columns, axis=0)
             with np.errstate(divide="ignore", invalid="ignore"):
                 ex = np.where(sl > 1e-9, (o.z_max - z0) / sl, np.where(sl < -1e-9, (o.z_min - z0) / sl, np.inf))
-            clear = np.where(valid, clear, np.minimum(ex, o.max_free_range))
+            clear = np.where(finite, clear, np.minimum(ex, reach[:, None] - o.free_margin))
+        clear = np.where(too_close, 0.0, clear)
         clear = np.minimum(clear, o.max_free_range)
         col_clear = np.max(np.where(np.isfinite(clear), clear, 0.0), axis=1)
+        # The first obstacle in the band ends the column's free space, whatever higher beams
+        # passed over it (a table or box: its cells are occupied at some height in the band).
+        in_band = valid & (z >= o.z_min) & (z <= o.z_max)
+        nearest = np.min(np.where(in_band, horiz, np.inf), axis=1)
+        col_clear = np.where(np.isfinite(nearest), np.minimum(col_clear, nearest - o.free_margin), col_clear)
         # Azimuth per column: the first valid point's (exact), else the nominal one.
         first_valid = np.argmax(valid, axis=1)
         has = valid.any(axis=1)

@@ -1,0 +1,147 @@
+#!/usr/bin/env python3
+"""Occupancy mapping speed and accuracy on this machine.
+
+Speed: integration time of one full-resolution PandarXT-16 sweep (0.18 deg, 32,000 points)
+from random poses in each world (median, p95, max). Accuracy: the simulated robot drives a
+route through rooms (grid planner + pure pursuit, in the simulator core, no ROS), the mapper
+integrates a sweep every 0.1 s, and the observed cells are compared with the world (free vs.
+occupied-or-unknown). Also reports "broken walls": wall cells of the world that the map calls
+free.
+
+    python benchmarks/mapping.py [WORLD.yaml ...] [--goals 4] [--out results.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy import ndimage
+
+from mntf_common.core.world import load_world
+from mntf_explorer.core.follower import FollowerOptions, PathFollower
+from mntf_mapping.core.occupancy import Extrinsics, OccupancyMapper, OccupancyOptions, Pose2D
+from mntf_planner.core.planner import Planner, PlannerOptions
+from mntf_planner.errors import PlanningError
+from mntf_sim.core.heights import load_heights
+from mntf_sim.core.lidar import LidarOptions, Scene, sweep
+from mntf_sim.core.simulation import SimOptions, Simulation
+
+DEFAULT = ["ipa_Freiburg52_scan", "ipa_lab_c_scan", "ipa_office_d", "kth_50052751"]
+
+
+def compare(mapped, world) -> tuple[float, int, int]:  # type: ignore[no-untyped-def]
+    r0 = int(round((mapped.origin_y - world.origin_y) / world.resolution))
+    c0 = int(round((mapped.origin_x - world.origin_x) / world.resolution))
+    rr, cc = np.nonzero(mapped.data >= 0)
+    wr, wc = rr + r0, cc + c0
+    inside = (wr >= 0) & (wr < world.rows) & (wc >= 0) & (wc < world.cols)
+    truth = np.full(len(rr), 100, np.int16)
+    truth[inside] = world.data[wr[inside], wc[inside]]
+    mine = mapped.data[rr, cc]
+    ok = ((mine == 0) & (truth == 0)) | ((mine == 100) & (truth != 0))
+    broken = int(((mine == 0) & (truth >= 50)).sum())
+    return float(ok.mean()), len(rr), broken
+
+
+def run(world_path: str, goals: int, seed: int) -> dict[str, object]:
+    w = load_world(world_path)
+    scene = Scene(w.grid, load_heights(w.grid, w.yaml_path, 2.5))
+    lidar = LidarOptions()
+    ext = Extrinsics(lidar.mount_x, lidar.mount_y, lidar.mount_z, lidar.mount_yaw)
+    rng = np.random.default_rng(seed)
+    # Speed: full-resolution sweeps from random open poses.
+    edt = ndimage.distance_transform_edt(w.grid.data == 0) * w.grid.resolution
+    cells = np.argwhere(edt > 0.5)
+    mapper = OccupancyMapper(OccupancyOptions())
+    times = []
+    for _ in range(20):
+        r, c = cells[rng.integers(len(cells))]
+        x, y = (float(v) for v in w.grid.cell_to_world(r, c))
+        pts = sweep(scene, (x, y, float(rng.uniform(-math.pi, math.pi))), lidar, 0.0, rng)
+        xyz = np.column_stack([pts["x"], pts["y"], pts["z"]]).astype(np.float32)
+        t0 = time.perf_counter()
+        mapper.integrate(xyz, lidar.columns, Pose2D(x, y, 0.0), ext)
+        times.append(time.perf_counter() - t0)
+    # Accuracy: a drive through rooms, from the most open cell of the largest connected area.
+    planner = Planner(PlannerOptions(robot_radius=0.45))
+    planner.set_map(w.grid)
+    comp, _ = ndimage.label(planner.clearance().safe)
+    largest = comp == np.argmax(np.bincount(comp.ravel())[1:]) + 1
+    safe = np.argwhere(largest)
+    sr, sc = np.unravel_index(int(np.argmax(np.where(largest, edt, 0))), edt.shape)
+    start = tuple(float(v) for v in w.grid.cell_to_world(sr, sc))
+    sim = Simulation(scene, SimOptions(lidar=lidar), start=(start[0], start[1], 0.0))
+    mapper = OccupancyMapper(OccupancyOptions())
+    reached = 0
+    for _ in range(goals):
+        s = sim.body.state
+        for _attempt in range(50):
+            g = tuple(float(v) for v in w.grid.cell_to_world(*safe[rng.integers(len(safe))]))
+            if math.hypot(g[0] - s.x, g[1] - s.y) < 6:
+                continue
+            try:
+                path = planner.plan((s.x, s.y), g).points  # type: ignore[arg-type]
+                break
+            except PlanningError:
+                continue
+        else:
+            continue
+        follower = PathFollower(path, FollowerOptions(max_vx=0.9))
+        for _step in range(int(120 * sim.opts.physics_rate)):
+            st = sim.body.state
+            cmd = follower.command(st.x, st.y, st.yaw)
+            if cmd.done:
+                reached += 1
+                break
+            sim.body.command(cmd.vx, 0.0, cmd.wz)
+            if sim.step():
+                pts = sim.sweep()
+                xyz = np.column_stack([pts["x"], pts["y"], pts["z"]]).astype(np.float32)
+                b = sim.body.state
+                mapper.integrate(xyz, lidar.columns, Pose2D(b.x, b.y, b.yaw), ext)
+    score, observed, broken = compare(mapper.grid(), w.grid)
+    t = np.array(times)
+    return {
+        "world": w.name,
+        "sweep_ms_median": float(np.median(t) * 1e3),
+        "sweep_ms_p95": float(np.percentile(t, 95) * 1e3),
+        "sweep_ms_max": float(t.max() * 1e3),
+        "agreement": score,
+        "observed_m2": observed * w.grid.resolution**2,
+        "broken_wall_cells": broken,
+        "goals_reached": reached,
+        "sweeps": mapper.sweeps,
+        "collisions": sim.body.collisions,
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("worlds", nargs="*")
+    ap.add_argument("--goals", type=int, default=4)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", default="")
+    args = ap.parse_args()
+    worlds = args.worlds or [
+        str(Path(__file__).resolve().parents[2] / "shared" / "worlds" / f"{n}.yaml") for n in DEFAULT
+    ]
+    rows = [run(w, args.goals, args.seed) for w in worlds]
+    print(
+        f"{'world':22s} {'ms med':>7s} {'ms p95':>7s} {'ms max':>7s} {'agree':>7s} {'obs m2':>7s} {'broken':>6s} {'goals':>5s}"
+    )
+    for r in rows:
+        print(
+            f"{r['world']:22s} {r['sweep_ms_median']:7.1f} {r['sweep_ms_p95']:7.1f} {r['sweep_ms_max']:7.1f} "
+            f"{r['agreement'] * 100:6.2f}% {r['observed_m2']:7.0f} {r['broken_wall_cells']:6d} {r['goals_reached']:5d}"
+        )
+    if args.out:
+        Path(args.out).write_text(json.dumps(rows, indent=2))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,58 @@
+"""``mntf segment``: segment a fully known map_server world offline into rooms."""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+from mntf_common.core.world import load_world, save_labels
+from mntf_mapping.core.graph import GraphOptions
+from mntf_mapping.core.pipeline import RoomGraphBuilder
+from mntf_mapping.core.rooms import SegmentationOptions
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    d = SegmentationOptions()
+    p = sub.add_parser(
+        "segment",
+        help="segment a known world into rooms (16-bit label PNG)",
+        description="Segment a map_server world with the room_segmenter's code and parameters and write a "
+        "16-bit room-label PNG (same size as the world image, 0 = none, 1..N rooms), the convention of "
+        "the ground-truth NAME_rooms.png files.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    p.add_argument("world", help="map_server world YAML")
+    p.add_argument("--out", required=True, help="label PNG to write")
+    p.add_argument("--erosion-levels", type=float, nargs="+", default=list(d.erosion_levels), help="[m] erosion radii")
+    p.add_argument("--max-room-area", type=float, default=d.max_room_area, help="[m^2] eroded room area limit")
+    p.add_argument(
+        "--min-component-area",
+        type=float,
+        default=d.min_component_area,
+        help="[m^2] enclosed pockets below get no room",
+    )
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    world = load_world(args.world)
+    opts = SegmentationOptions(
+        erosion_levels=tuple(args.erosion_levels),
+        max_room_area=args.max_room_area,
+        min_component_area=args.min_component_area,
+    )
+    t0 = time.perf_counter()
+    rg = RoomGraphBuilder(opts, GraphOptions()).update(world.grid)
+    dt = time.perf_counter() - t0
+    seg = rg.segmentation
+    # Renumber 1..N in id order so that the file follows the ground-truth convention.
+    labels = seg.labels.copy()
+    for new, rid in enumerate(sorted(seg.rooms), start=1):
+        labels[seg.labels == rid] = new
+    save_labels(labels, args.out)
+    nets = len(set(rg.subnetworks.values()))
+    print(
+        f"{world.name}: {len(seg.rooms)} rooms, {len(rg.doors)} doorways, {len(rg.edges)} edges, "
+        f"{nets} subnetworks in {dt:.2f} s; wrote {args.out}"
+    )
+    return 0

@@ -1,0 +1,117 @@
+"""Room segmentation, doorways, graph and subnetworks on generated and real plans (pure)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import shared_world
+
+from mntf_common.core.grid import FREE, UNKNOWN, GridMap
+from mntf_common.core.world import labels_path_for, load_labels, load_world
+from mntf_mapping.core.graph import BBox, GraphOptions
+from mntf_mapping.core.pipeline import RoomGraphBuilder
+from mntf_mapping.core.rooms import RoomSegmenter, SegmentationOptions, segment_once
+from mntf_sim.core.building import BuildingOptions, generate_building
+
+
+def best_overlap_f1(pred: np.ndarray, gt: np.ndarray) -> float:
+    prec = []
+    for p in np.unique(pred[pred > 0]):
+        m = pred == p
+        v, c = np.unique(gt[m], return_counts=True)
+        prec.append(c[v > 0].max() / m.sum() if (v > 0).any() else 0.0)
+    rec = []
+    for g in np.unique(gt[gt > 0]):
+        m = gt == g
+        v, c = np.unique(pred[m], return_counts=True)
+        rec.append(c[v > 0].max() / m.sum() if (v > 0).any() else 0.0)
+    p, r = float(np.mean(prec)), float(np.mean(rec))
+    return 2 * p * r / (p + r)
+
+
+def test_generated_building_rooms_and_doors() -> None:
+    b = generate_building(BuildingOptions(rooms=8, seed=0, furniture_per_room=(0, 0)))
+    rg = RoomGraphBuilder(SegmentationOptions(), GraphOptions()).update(b.grid)
+    assert best_overlap_f1(rg.segmentation.labels, b.labels) > 0.9
+    # Every room reaches every other through the graph's doorways.
+    rooms = set(rg.segmentation.rooms)
+    adj: dict[int, set[int]] = {r: set() for r in rooms}
+    for d in rg.doors:
+        a, c = d.rooms
+        adj[a].add(c)
+        adj[c].add(a)
+    seen, todo = set(), [min(rooms)]
+    while todo:
+        r = todo.pop()
+        if r not in seen:
+            seen.add(r)
+            todo += list(adj[r])
+    assert seen == rooms
+    # Entry points sit in free cells; widths are doors (0.8-1.2 m) or openings where a corridor
+    # was split in two (up to its width plus the spine's).
+    for d in rg.doors:
+        r, c = (int(v) for v in b.grid.world_to_cell(d.x, d.y))
+        assert b.grid.data[r, c] == FREE
+        assert 0.2 <= d.width <= 5.0
+    # Edges join entry points of the same room with positive, finite estimates.
+    for e in rg.edges:
+        assert e.travel_time > 0 and np.isfinite(e.length) and not e.predicted
+
+
+@pytest.mark.parametrize("name", ["ipa_Freiburg52_scan", "ipa_office_d"])
+def test_shared_world_segmentation_quality(name: str) -> None:
+    w = load_world(shared_world(name))
+    gt = load_labels(labels_path_for(w.yaml_path), w.grid.data.shape)
+    seg = segment_once(w.grid)
+    assert best_overlap_f1(seg.labels, gt) > 0.9
+
+
+def test_confirmed_rooms_are_frozen_while_the_map_grows() -> None:
+    b = generate_building(BuildingOptions(rooms=6, seed=2, furniture_per_room=(0, 0)))
+    full = b.grid
+    seg = RoomSegmenter(SegmentationOptions())
+    # Reveal the building from left to right, as exploration would.
+    history: dict[int, set[tuple[int, int]]] = {}
+    for frac in (0.35, 0.55, 0.75, 1.0):
+        data = full.data.copy()
+        cut = int(full.cols * frac)
+        data[:, cut:] = UNKNOWN
+        s = seg.segment(GridMap(data, full.resolution, full.origin_x, full.origin_y))
+        for rid, room in s.rooms.items():
+            cells = set(map(tuple, room.cells.tolist()))
+            if rid in history:
+                assert cells == history[rid], f"confirmed room {rid} changed"
+            if room.confirmed:
+                history.setdefault(rid, cells)
+        # A room touching the unknown part is never confirmed.
+        for room in s.rooms.values():
+            if room.confirmed:
+                assert room.cells[:, 1].max() < cut - 1
+    assert len(history) >= 4
+
+
+def test_frozen_rooms_survive_a_moving_origin() -> None:
+    b = generate_building(BuildingOptions(rooms=4, seed=1, furniture_per_room=(0, 0)))
+    g = b.grid
+    seg = RoomSegmenter(SegmentationOptions())
+    first = seg.segment(g)
+    pad = 40  # the map grew by 2 m to the left and bottom
+    data = np.full((g.rows + pad, g.cols + pad), UNKNOWN, np.int8)
+    data[pad:, pad:] = g.data
+    second = seg.segment(GridMap(data, g.resolution, g.origin_x - pad * g.resolution, g.origin_y - pad * g.resolution))
+    for rid, room in first.rooms.items():
+        if room.confirmed:
+            assert np.array_equal(second.rooms[rid].cells, room.cells)
+            rr, cc = (room.cells - np.array(second.offset)).T
+            assert np.all(second.labels[rr, cc] == rid)
+
+
+def test_subnetwork_rule() -> None:
+    b = generate_building(BuildingOptions(rooms=10, seed=4, furniture_per_room=(0, 0)))
+    rg = RoomGraphBuilder(SegmentationOptions(), GraphOptions(min_overlap=0.0, max_size=1000.0)).update(b.grid)
+    # No size limit and no overlap requirement: connected rooms all join one network.
+    assert len(set(rg.subnetworks.values())) == 1
+    rg = RoomGraphBuilder(SegmentationOptions(), GraphOptions(min_overlap=0.0, max_size=6.0)).update(b.grid)
+    builder_nets = set(rg.subnetworks.values())
+    assert len(builder_nets) > 1
+    assert BBox(0, 0, 2, 2).intersection_area(BBox(1, 1, 3, 3)) == 1.0
