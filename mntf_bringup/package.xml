@@ -10,6 +10,7 @@
   <exec_depend>mntf_common</exec_depend>
   <exec_depend>mntf_sim</exec_depend>
   <exec_depend>mntf_mapping</exec_depend>
+  <exec_depend>mntf_fields</exec_depend>
   <exec_depend>mntf_planner</exec_depend>
   <exec_depend>mntf_explorer</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

@@ -61,9 +61,12 @@ def test_unknown_node_is_a_clear_error() -> None:
 
 
 def test_every_subcommand_has_help() -> None:
+    from mntf_bringup.cli import build_parser
+
     out = subprocess.run(["mntf", "--help"], capture_output=True, text=True, check=True).stdout
-    subs = [s for s in ("launch", "world", "demo") if s in out]
-    assert len(subs) == 3
+    subs = list(build_parser()._subparsers._group_actions[0].choices)  # type: ignore[union-attr]
+    assert {"launch", "sim", "record", "replay", "segment", "fields-bench", "demo"} <= set(subs)
     for sub in subs:
+        assert sub in out
         text = subprocess.run(["mntf", sub, "--help"], capture_output=True, text=True, check=True).stdout
         assert "usage: mntf " + sub in text

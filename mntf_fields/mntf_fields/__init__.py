@@ -1,0 +1,1 @@
+"""mntf_fields: per-room neural arrival-time fields and their trainer."""

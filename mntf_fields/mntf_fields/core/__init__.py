@@ -1,0 +1,1 @@
+"""Neural time field algorithms (pure PyTorch + numpy; no rclpy, no message imports)."""

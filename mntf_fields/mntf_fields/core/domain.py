@@ -1,0 +1,165 @@
+"""A subnetwork's training domain: ground-truth speed and normals, normalisation, sampling.
+
+Ground truth (paper Sec. IV.B.1): the configuration space of the disc robot is the free space
+eroded by its radius; obstacle cells are occupied *or unknown*. For a point ``q`` the nearest
+obstacle point ``qbar`` comes from the exact EDT of the whole map (so walls outside the room
+count), its clearance is ``|q - qbar| - res/2 - robot_radius`` [m], the speed is
+``S* = clip(clearance, d_min, d_max) / d_max`` and the normal ``N* = (qbar - q) / |qbar - q|``
+points to the obstacle. Coordinates are normalised as in the paper's Eq. 2 but with one scale
+for both axes (the larger extent of the bounding box), so that the Eikonal equation stays
+isotropic: ``q* = (q - centre) / extent``, inside [-0.5, 0.5]^2.
+
+Sampling: ``near_fraction`` of the pairs start near obstacles (clearance below ``d_max``) with
+goals at a normally distributed offset (std ``sigma``) in a uniform direction, snapped to the
+nearest valid sample with a KD-tree (the paper's adaptive sampling); ``span_fraction`` join
+random points or entry points across the whole domain so long queries are learned too; the
+rest start anywhere with a near-style goal.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+from scipy import ndimage
+from scipy.spatial import cKDTree
+
+from mntf_common.core.grid import GridMap
+from mntf_fields.core.config import SamplingConfig, SpeedConfig
+from mntf_fields.errors import EmptyDomain
+
+
+@dataclass(frozen=True, eq=False)
+class Domain:
+    grid: GridMap  # the whole map
+    mask: npt.NDArray[np.bool_]  # (rows, cols) cells of the domain
+    valid: npt.NDArray[np.float64]  # (N, 2) [m] centres of domain cells in C-free
+    nearest_r: npt.NDArray[np.int64]  # (rows, cols) row of the nearest obstacle cell
+    nearest_c: npt.NDArray[np.int64]
+    centre: tuple[float, float]  # [m]
+    extent: float  # [m] larger side of the bounding box (plus margin)
+    entries: npt.NDArray[np.float64]  # (K, 2) [m] entry points
+    speed: SpeedConfig
+
+    def normalise(self, q: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        return np.asarray((np.asarray(q, dtype=np.float64) - np.array(self.centre)) / self.extent, dtype=np.float64)
+
+    def denormalise(self, q: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        return np.asarray(np.asarray(q, dtype=np.float64) * self.extent + np.array(self.centre), dtype=np.float64)
+
+    def clearance(self, q: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        """[m] C-space clearance at points ``q`` (negative: the robot would touch an obstacle)."""
+        g = self.grid
+        r, c = g.world_to_cell(q[:, 0], q[:, 1])
+        r = np.clip(r, 0, g.rows - 1)
+        c = np.clip(c, 0, g.cols - 1)
+        bx, by = g.cell_to_world(self.nearest_r[r, c], self.nearest_c[r, c])
+        return np.asarray(np.hypot(bx - q[:, 0], by - q[:, 1]) - 0.5 * g.resolution - self.speed.robot_radius)
+
+    def ground_truth(self, q: npt.NDArray[np.float64]) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+        """(S*, N*) at points ``q`` [m]; N* is a unit vector in the (isotropic) normalised frame."""
+        g = self.grid
+        r, c = g.world_to_cell(q[:, 0], q[:, 1])
+        r = np.clip(r, 0, g.rows - 1)
+        c = np.clip(c, 0, g.cols - 1)
+        bx, by = g.cell_to_world(self.nearest_r[r, c], self.nearest_c[r, c])
+        vec = np.column_stack([bx - q[:, 0], by - q[:, 1]])
+        dist = np.hypot(vec[:, 0], vec[:, 1])
+        clearance = dist - 0.5 * g.resolution - self.speed.robot_radius
+        s = np.clip(clearance, self.speed.d_min, self.speed.d_max) / self.speed.d_max
+        n = vec / np.maximum(dist, 1e-9)[:, None]
+        return s, n
+
+
+def build_domain(
+    grid: GridMap,
+    mask: npt.NDArray[np.bool_],
+    speed: SpeedConfig,
+    entries: npt.NDArray[np.float64] | None = None,
+    margin: float = 0.2,
+) -> Domain:
+    """The domain of the cells ``mask`` (a room or the union of a subnetwork's rooms)."""
+    obstacle = (grid.data >= 50) | (grid.data < 0)
+    edt, (ir, ic) = ndimage.distance_transform_edt(~obstacle, return_indices=True)
+    clearance = edt * grid.resolution - 0.5 * grid.resolution - speed.robot_radius
+    cfree = mask & (clearance >= 0.0) & (grid.data == 0)
+    if not cfree.any():
+        raise EmptyDomain(
+            f"no cell of the domain ({int(mask.sum())} cells) has room for a {speed.robot_radius} m robot"
+        )
+    rows, cols = np.nonzero(mask)
+    x0, y0 = grid.cell_to_world(rows.min(), cols.min())
+    x1, y1 = grid.cell_to_world(rows.max(), cols.max())
+    extent = float(max(x1 - x0, y1 - y0) + 2 * margin + grid.resolution)
+    vr, vc = np.nonzero(cfree)
+    vx, vy = grid.cell_to_world(vr, vc)
+    return Domain(
+        grid=grid,
+        mask=mask,
+        valid=np.column_stack([vx, vy]),
+        nearest_r=ir.astype(np.int64),
+        nearest_c=ic.astype(np.int64),
+        centre=(float((x0 + x1) / 2), float((y0 + y1) / 2)),
+        extent=extent,
+        entries=np.zeros((0, 2)) if entries is None else np.asarray(entries, dtype=np.float64).reshape(-1, 2),
+        speed=speed,
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class PairBatch:
+    """Training pairs in normalised coordinates with their ground truth."""
+
+    qs: npt.NDArray[np.float32]  # (N, 2)
+    qg: npt.NDArray[np.float32]
+    ss: npt.NDArray[np.float32]  # (N,) S*(qs)
+    sg: npt.NDArray[np.float32]
+    ns: npt.NDArray[np.float32]  # (N, 2) N*(qs)
+    ng: npt.NDArray[np.float32]
+
+
+def sample_pairs(dom: Domain, cfg: SamplingConfig, rng: np.random.Generator) -> PairBatch:
+    n = cfg.pool_pairs
+    res = dom.grid.resolution
+    pts = dom.valid
+    tree = cKDTree(pts)
+    s_all, _ = dom.ground_truth(pts)
+    near = np.flatnonzero(s_all < 1.0)
+    n_near = int(n * cfg.near_fraction) if len(near) else 0
+    n_span = int(n * cfg.span_fraction)
+    n_rest = n - n_near - n_span
+
+    def jitter(q: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        return np.asarray(q + rng.uniform(-0.5 * res, 0.5 * res, q.shape), dtype=np.float64)
+
+    def offset_goals(starts: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        length = np.abs(rng.normal(0.0, cfg.sigma, len(starts))) * dom.extent
+        ang = rng.uniform(0.0, 2.0 * np.pi, len(starts))
+        cand = starts + np.column_stack([np.cos(ang), np.sin(ang)]) * length[:, None]
+        _, idx = tree.query(cand)
+        return np.asarray(pts[idx], dtype=np.float64)
+
+    starts = [pts[near[rng.integers(len(near), size=n_near)]]] if n_near else []
+    goals = [offset_goals(starts[0])] if n_near else []
+    a = pts[rng.integers(len(pts), size=n_span)]
+    b = pts[rng.integers(len(pts), size=n_span)]
+    if len(dom.entries) and n_span:
+        k = n_span // 3
+        _, idx = tree.query(dom.entries)
+        b[:k] = pts[idx[rng.integers(len(idx), size=k)]]
+    starts.append(a)
+    goals.append(b)
+    r = pts[rng.integers(len(pts), size=n_rest)]
+    starts.append(r)
+    goals.append(offset_goals(r))
+    qs = jitter(np.vstack(starts))
+    qg = jitter(np.vstack(goals))
+    swap = rng.random(len(qs)) < 0.5  # the metric is symmetric; train both orders
+    qs[swap], qg[swap] = qg[swap].copy(), qs[swap].copy()
+    ss, ns = dom.ground_truth(qs)
+    sg, ng = dom.ground_truth(qg)
+    f = np.float32
+    return PairBatch(
+        dom.normalise(qs).astype(f), dom.normalise(qg).astype(f), ss.astype(f), sg.astype(f), ns.astype(f), ng.astype(f)
+    )

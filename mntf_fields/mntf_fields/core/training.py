@@ -1,0 +1,178 @@
+"""Self-supervised training of a time field on the Eikonal equation (paper Eqs. 3-6, TDM).
+
+For a batch of pairs with ground-truth speeds and normals at both ends:
+
+* Eikonal ``L_E = (sqrt(S* |grad T|) - 1)^2`` at each end (``S = 1 / |grad T|``, autograd);
+* temporal difference ``L_TD = (T - T(q', other) - dt / S*)^2`` with ``q' = q - dt S* grad T``
+  (one step along the optimal policy, the target without gradient), zero where ``T < dt/S*``;
+* normal alignment ``L_N = (1 - S*) |S* grad T - N*|^2``, with ``N*`` pointing to the obstacle
+  (near a wall the arrival time grows towards it: the sign the prototype and the field agree on);
+* causality weight ``L_C = exp(-c T)`` (detached), so short pairs are learned first;
+``L = mean[(l_E L_E + l_TD L_TD + l_N L_N) L_C]``.
+
+The loop is seeded, bounded by iterations and wall time, keeps in-memory snapshots and rolls
+back (halving the learning rate) when the loss jumps above ``rollback_factor`` x the recent
+best or turns NaN; training continues from the current weights when called again (a room grew).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from mntf_fields.core.config import FieldConfig, LossConfig
+from mntf_fields.core.domain import Domain, PairBatch, sample_pairs
+from mntf_fields.core.model import TimeField
+
+
+def pick_device(name: str) -> torch.device:
+    if name.startswith("cuda") and torch.cuda.is_available():
+        return torch.device(name)
+    return torch.device("cpu")
+
+
+def loss_terms(model: TimeField, b: dict[str, torch.Tensor], cfg: LossConfig) -> tuple[torch.Tensor, dict[str, float]]:
+    n = b["qs"].shape[0]
+    # One encoder pass for both ends (and one more for both TD steps): the encoder dominates.
+    q = torch.cat([b["qs"], b["qg"]]).requires_grad_(True)
+    z = model.encode(q)
+    zs, zg = z[:n], z[n:]
+    t = model.metric(zs, zg)
+    (grad,) = torch.autograd.grad(t.sum(), [q], create_graph=True)
+    gs, gg = grad[:n], grad[n:]
+    ss, sg = b["ss"], b["sg"]
+    le = (torch.sqrt(ss * gs.norm(dim=-1) + 1e-9) - 1.0) ** 2 + (torch.sqrt(sg * gg.norm(dim=-1) + 1e-9) - 1.0) ** 2
+    total = cfg.eikonal * le
+    ltd = torch.zeros_like(le)
+    if cfg.use_td:
+        with torch.no_grad():
+            q_next = torch.cat([b["qs"] - cfg.dt * ss[:, None] * gs, b["qg"] - cfg.dt * sg[:, None] * gg])
+            zn = model.encode(q_next)
+            tgt_s = model.metric(zn[:n], zg) + cfg.dt / ss
+            tgt_g = model.metric(zs, zn[n:]) + cfg.dt / sg
+        ltd = torch.where(t > cfg.dt / sg, (t - tgt_g) ** 2, 0.0) + torch.where(t > cfg.dt / ss, (t - tgt_s) ** 2, 0.0)
+        total = total + cfg.td * ltd
+    lno = torch.zeros_like(le)
+    if cfg.use_normal:
+        lno = (1.0 - ss) * ((ss[:, None] * gs - b["ns"]) ** 2).sum(-1) + (1.0 - sg) * (
+            (sg[:, None] * gg - b["ng"]) ** 2
+        ).sum(-1)
+        total = total + cfg.normal * lno
+    if cfg.causality > 0:
+        total = total * torch.exp(-cfg.causality * t.detach())
+    loss = total.mean()
+    parts = {
+        "eikonal": float(le.detach().mean()),
+        "td": float(ltd.detach().mean()),
+        "normal": float(lno.detach().mean()),
+    }
+    return loss, parts
+
+
+@dataclass
+class TrainState:
+    """What a trainer keeps per subnetwork between training slices."""
+
+    model: TimeField
+    optimiser: torch.optim.Optimizer
+    iterations: int = 0
+    train_time: float = 0.0  # [s]
+    loss: float = math.nan
+    lr: float = 0.0
+    rollbacks: int = 0
+    history: list[float] = field(default_factory=list)
+    validation: float = math.nan  # [1] share of validation rollouts that met without collision
+
+
+def new_state(cfg: FieldConfig) -> TrainState:
+    torch.manual_seed(cfg.seed)
+    model = TimeField(cfg.model, cfg.seed).to(pick_device(cfg.train.device))
+    opt = torch.optim.AdamW(model.parameters(), lr=cfg.train.lr, weight_decay=cfg.train.weight_decay)
+    return TrainState(model=model, optimiser=opt, lr=cfg.train.lr)
+
+
+def _to_torch(batch: PairBatch, idx: np.ndarray, device: torch.device) -> dict[str, torch.Tensor]:
+    return {k: torch.from_numpy(getattr(batch, k)[idx]).to(device) for k in ("qs", "qg", "ss", "sg", "ns", "ng")}
+
+
+def validation_score(model: TimeField, dom: Domain, cfg: FieldConfig, pairs: tuple[np.ndarray, np.ndarray]) -> float:
+    """Share of rollouts that meet and keep the robot in C-free (the planner's success, cheaply)."""
+    from mntf_fields.core.rollout import rollout
+
+    a, b = pairs
+    ro = rollout(model, dom, a, b, cfg.rollout)
+    ok = [bool(ro.met[i]) and float(dom.clearance(ro.paths[i]).min()) >= -1e-6 for i in range(len(a))]
+    return float(np.mean(ok))
+
+
+def train(
+    state: TrainState,
+    dom: Domain,
+    cfg: FieldConfig,
+    iterations: int | None = None,
+    time_budget: float | None = None,
+    pairs: PairBatch | None = None,
+) -> TrainState:
+    """Train ``state`` in place for at most ``iterations`` steps / ``time_budget`` seconds."""
+    tc = cfg.train
+    torch.set_num_threads(tc.threads)
+    device = next(state.model.parameters()).device
+    rng = np.random.default_rng(cfg.seed + state.iterations)
+    pool = pairs if pairs is not None else sample_pairs(dom, cfg.sampling, rng)
+    n_iter = tc.iterations if iterations is None else iterations
+    budget = tc.time_budget if time_budget is None else time_budget
+    snapshot = (copy.deepcopy(state.model.state_dict()), copy.deepcopy(state.optimiser.state_dict()))
+    best = math.inf
+    # Rollout success does not fall monotonically with the loss (saddles appear and vanish as
+    # the field trains), so the weights kept are the best on held-out rollouts.
+    val_pairs = None
+    best_val, best_weights = -1.0, None
+    if tc.validate_pairs > 0 and len(dom.valid) > 1:
+        vrng = np.random.default_rng(cfg.seed + 7)
+        ij = vrng.integers(len(dom.valid), size=(tc.validate_pairs, 2))
+        val_pairs = (dom.valid[ij[:, 0]], dom.valid[ij[:, 1]])
+    ema = math.nan
+    t0 = time.perf_counter()
+    for _ in range(n_iter):
+        if time.perf_counter() - t0 > budget:
+            break
+        idx = rng.integers(len(pool.qs), size=tc.batch_pairs)
+        loss, _ = loss_terms(state.model, _to_torch(pool, idx, device), cfg.loss)
+        value = float(loss.detach())
+        if not math.isfinite(value) or (math.isfinite(best) and value > tc.rollback_factor * max(best, 1e-12) * 4):
+            # NaN or a blow-up: back to the last snapshot with half the learning rate.
+            state.model.load_state_dict(snapshot[0])
+            state.optimiser.load_state_dict(snapshot[1])
+            state.lr *= 0.5
+            for grp in state.optimiser.param_groups:
+                grp["lr"] = state.lr
+            state.rollbacks += 1
+            continue
+        state.optimiser.zero_grad(set_to_none=True)
+        loss.backward()  # type: ignore[no-untyped-call]
+        state.optimiser.step()
+        state.iterations += 1
+        ema = value if not math.isfinite(ema) else 0.9 * ema + 0.1 * value
+        state.history.append(value)
+        if val_pairs is not None and state.iterations % tc.validate_every == 0:
+            score = validation_score(state.model, dom, cfg, val_pairs)
+            if score >= best_val:
+                best_val, best_weights = score, copy.deepcopy(state.model.state_dict())
+        if state.iterations % tc.snapshot_every == 0:
+            if ema <= tc.rollback_factor * best or not math.isfinite(best):
+                snapshot = (copy.deepcopy(state.model.state_dict()), copy.deepcopy(state.optimiser.state_dict()))
+            best = min(best, ema)
+    if val_pairs is not None:
+        final = validation_score(state.model, dom, cfg, val_pairs)
+        if best_weights is not None and best_val > final:
+            state.model.load_state_dict(best_weights)
+            final = best_val
+        state.validation = final
+    state.train_time += time.perf_counter() - t0
+    state.loss = ema
+    return state

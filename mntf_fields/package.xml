@@ -1,0 +1,22 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>mntf_fields</name>
+  <version>0.1.0</version>
+  <description>Per-room neural time fields (TDM, mNTFields Sec. IV.B): Fourier-feature PirateNet encoder, L1/Linf metric, Eikonal + TD + normal losses, bidirectional rollout, and the online subnetwork trainer.</description>
+  <maintainer email="maintainers@mntf-project.org">mntf maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>mntf_msgs</exec_depend>
+  <exec_depend>mntf_common</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-torch</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,105 @@
+"""Neural time fields: metric properties, ground truth, training, rollout, checkpoints."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from mntf_fields.core.checkpoint import load_checkpoint, save_checkpoint
+from mntf_fields.core.config import FieldConfig, ModelConfig, SamplingConfig, SpeedConfig
+from mntf_fields.core.domain import build_domain, sample_pairs
+from mntf_fields.core.model import TimeField
+from mntf_fields.core.rollout import predict_time, rollout
+from mntf_fields.core.training import new_state, train
+from mntf_fields.errors import CheckpointError, EmptyDomain
+
+from mntf_common.core.grid import OCCUPIED, GridMap
+from mntf_planner.core.clearance import ClearanceMap, path_is_safe
+
+
+def room(w: int = 80, h: int = 60) -> GridMap:
+    data = np.zeros((h, w), np.int8)
+    data[0, :] = data[-1, :] = data[:, 0] = data[:, -1] = OCCUPIED
+    return GridMap(data, 0.05, 0.0, 0.0)
+
+
+def test_metric_is_symmetric_zero_on_diagonal_and_triangular() -> None:
+    m = TimeField(ModelConfig(), seed=1)
+    q = torch.rand(64, 3, 2) - 0.5
+    a, b, c = q[:, 0], q[:, 1], q[:, 2]
+    with torch.no_grad():
+        assert torch.allclose(m(a, a), torch.zeros(64), atol=1e-6)
+        assert torch.allclose(m(a, b), m(b, a), atol=1e-6)
+        # Smooth max overestimates by at most ln(k)/tau per group, so allow that slack.
+        slack = m.cfg.time_scale * m.cfg.latent_groups * math.log(m.cfg.group_size) / m.cfg.temperature
+        assert bool(torch.all(m(a, c) <= m(a, b) + m(b, c) + slack))
+
+
+def test_seeded_model_is_reproducible() -> None:
+    q = torch.rand(8, 2) - 0.5
+    a, b = TimeField(ModelConfig(), seed=3), TimeField(ModelConfig(), seed=3)
+    with torch.no_grad():
+        assert torch.equal(a(q, q.flip(0)), b(q, q.flip(0)))
+
+
+def test_ground_truth_speed_and_normals() -> None:
+    g = room()
+    mask = g.data == 0
+    dom = build_domain(g, mask, SpeedConfig(robot_radius=0.3, d_min=0.05, d_max=0.6))
+    s, n = dom.ground_truth(np.array([[2.0, 1.5], [2.0, 0.45]]))
+    assert s[0] == pytest.approx(1.0)  # 1.5 m from the walls: full speed
+    # nearest wall cell centre at y = 0.025: clearance = 0.425 - half a cell - radius = 0.1 m
+    assert s[1] == pytest.approx(0.1 / 0.6, abs=0.005)
+    assert n[1] == pytest.approx([0.0, -1.0], abs=0.07)  # points to the wall below (its nearest cell centre)
+    assert abs(dom.normalise(np.array([[2.0, 1.5]]))).max() <= 0.5
+    with pytest.raises(EmptyDomain):
+        build_domain(g, np.zeros_like(mask), SpeedConfig())
+
+
+def test_sampling_mix() -> None:
+    g = room()
+    dom = build_domain(g, g.data == 0, SpeedConfig())
+    pb = sample_pairs(dom, SamplingConfig(pool_pairs=2000), np.random.default_rng(0))
+    assert pb.qs.shape == (2000, 2) and np.all(np.abs(pb.qs) <= 0.5)
+    assert np.mean(pb.ss < 1.0) > 0.3  # many starts near the walls
+
+
+def test_training_reduces_loss_and_rollouts_reach_the_goal(tmp_path: Path) -> None:
+    g = room(120, 80)  # 6 x 4 m
+    data = g.data.copy()
+    data[25:55, 58:62] = OCCUPIED  # an interior wall; 1.2 m gaps above and below it
+    g = g.with_data(data)
+    cfg = FieldConfig(sampling=SamplingConfig(pool_pairs=8000), seed=0)
+    dom = build_domain(g, g.data == 0, cfg.speed)
+    state = new_state(cfg)
+    train(state, dom, cfg, iterations=600)
+    assert state.iterations == 600
+    assert np.mean(state.history[-50:]) < np.mean(state.history[:50])
+    # Across the wall, both ways, and along it.
+    starts = np.array([[1.5, 2.0], [4.5, 2.0], [1.5, 3.4]])
+    goals = np.array([[4.5, 2.0], [1.5, 2.0], [1.5, 0.6]])
+    ro = rollout(state.model, dom, starts, goals, cfg.rollout)
+    cm = ClearanceMap(g, cfg.speed.robot_radius)
+    for i in range(3):
+        assert ro.met[i], f"query {i}: halves did not meet"
+        assert path_is_safe(cm, ro.paths[i]), f"query {i} collides"  # around the wall, not through it
+        assert np.allclose(ro.paths[i][0], starts[i], atol=1e-5)
+    t = predict_time(state.model, dom, starts[:1], goals[:1])
+    assert t[0] > 3.0  # the straight distance is 3 m; around the wall is longer and slower
+    # Checkpoints: atomic round trip, and a clear refusal for another model config.
+    path = save_checkpoint(tmp_path / "net.pt", state.model, cfg, {"subnetwork": 1})
+    model, cfg2, extra = load_checkpoint(path, expected=cfg)
+    assert cfg2 == cfg and extra == {"subnetwork": 1}
+    with torch.no_grad():
+        q = torch.zeros(1, 2)
+        assert torch.allclose(model(q, q + 0.1), state.model(q, q + 0.1))
+    with pytest.raises(CheckpointError, match="expected"):
+        load_checkpoint(path, expected=replace(cfg, model=ModelConfig(width=32)))
+    (tmp_path / "bad.pt").write_bytes(b"junk")
+    with pytest.raises(CheckpointError, match="unreadable"):
+        load_checkpoint(tmp_path / "bad.pt")
+    assert not list(tmp_path.glob("*.tmp"))
