@@ -5,7 +5,7 @@ from setuptools import find_packages, setup
 PACKAGE = "mntf_fields"
 # Console scripts go to lib/mntf_fields (where ros2 run and launch_ros look); the small wrappers in
 # bin/ put the same executables on PATH after sourcing the workspace.
-EXECUTABLES = []
+EXECUTABLES = ["trainer"]
 
 setup(
     name=PACKAGE,
@@ -24,6 +24,8 @@ setup(
     description="Per-room neural time fields (TDM) and the subnetwork trainer.",
     license="Apache-2.0",
     entry_points={
-        "console_scripts": [],
+        "console_scripts": [
+            "trainer = mntf_fields.nodes.trainer_node:main",
+        ],
     },
 )

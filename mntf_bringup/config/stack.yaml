@@ -24,6 +24,11 @@ nodes:
     namespace: mntf
     remaps: {map: /map}
     params: {use_sim_time: "{use_sim_time}"}
+  trainer:
+    package: mntf_fields
+    namespace: mntf
+    remaps: {map: /map}
+    params: {use_sim_time: "{use_sim_time}", model_dir: "{out}"}
   planner:
     package: mntf_planner
     namespace: mntf

@@ -27,19 +27,43 @@ def test_segment_writes_a_label_png_like_the_ground_truth(tmp_path: Path) -> Non
 
 def test_bad_world_is_one_clear_line(tmp_path: Path) -> None:
     (tmp_path / "w.yaml").write_text("image: nope.png\nresolution: -1\norigin: [0, 0, 0]\n")
-    r = subprocess.run(["mntf", "segment", str(tmp_path / "w.yaml"), "--out", str(tmp_path / "x.png")],
-                       capture_output=True, text=True, timeout=60)
+    r = subprocess.run(
+        ["mntf", "segment", str(tmp_path / "w.yaml"), "--out", str(tmp_path / "x.png")],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert r.returncode == 2
     assert "resolution must be a positive" in r.stderr and "Traceback" not in r.stderr
 
 
 def test_world_generate_and_fields_bench(tmp_path: Path) -> None:
     world = tmp_path / "tiny.yaml"
-    r = subprocess.run(["mntf", "world", "generate", "--rooms", "3", "--seed", "2", "--out", str(world)],
-                       capture_output=True, text=True, timeout=60)
+    r = subprocess.run(
+        ["mntf", "world", "generate", "--rooms", "3", "--seed", "2", "--out", str(world)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert r.returncode == 0, r.stderr
-    r = subprocess.run(["mntf", "fields-bench", str(world), "--out", str(tmp_path / "fb"), "--pairs", "20",
-                        "--time-budget", "4", "--max-subnetworks", "1"], capture_output=True, text=True, timeout=300)
+    r = subprocess.run(
+        [
+            "mntf",
+            "fields-bench",
+            str(world),
+            "--out",
+            str(tmp_path / "fb"),
+            "--pairs",
+            "20",
+            "--time-budget",
+            "4",
+            "--max-subnetworks",
+            "1",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert r.returncode == 0, r.stdout + r.stderr
     doc = json.loads((tmp_path / "fb" / "results.json").read_text())
     s = doc["summary"]

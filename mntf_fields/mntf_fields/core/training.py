@@ -87,6 +87,8 @@ class TrainState:
     rollbacks: int = 0
     history: list[float] = field(default_factory=list)
     validation: float = math.nan  # [1] share of validation rollouts that met without collision
+    best_validation: float = -1.0
+    best_weights: dict[str, torch.Tensor] | None = None
 
 
 def new_state(cfg: FieldConfig) -> TrainState:
@@ -98,6 +100,13 @@ def new_state(cfg: FieldConfig) -> TrainState:
 
 def _to_torch(batch: PairBatch, idx: np.ndarray, device: torch.device) -> dict[str, torch.Tensor]:
     return {k: torch.from_numpy(getattr(batch, k)[idx]).to(device) for k in ("qs", "qg", "ss", "sg", "ns", "ng")}
+
+
+def restore_best(state: TrainState) -> None:
+    """Keep the weights that scored best on the validation rollouts (if better than the last)."""
+    if state.best_weights is not None and state.best_validation > state.validation:
+        state.model.load_state_dict(state.best_weights)
+        state.validation = state.best_validation
 
 
 def validation_score(model: TimeField, dom: Domain, cfg: FieldConfig, pairs: tuple[np.ndarray, np.ndarray]) -> float:
@@ -117,6 +126,7 @@ def train(
     iterations: int | None = None,
     time_budget: float | None = None,
     pairs: PairBatch | None = None,
+    final_validation: bool = True,
 ) -> TrainState:
     """Train ``state`` in place for at most ``iterations`` steps / ``time_budget`` seconds."""
     tc = cfg.train
@@ -131,15 +141,15 @@ def train(
     # Rollout success does not fall monotonically with the loss (saddles appear and vanish as
     # the field trains), so the weights kept are the best on held-out rollouts.
     val_pairs = None
-    best_val, best_weights = -1.0, None
     if tc.validate_pairs > 0 and len(dom.valid) > 1:
         vrng = np.random.default_rng(cfg.seed + 7)
         ij = vrng.integers(len(dom.valid), size=(tc.validate_pairs, 2))
         val_pairs = (dom.valid[ij[:, 0]], dom.valid[ij[:, 1]])
     ema = math.nan
     t0 = time.perf_counter()
+    val_cost = 0.0  # [s] of one validation: kept inside the budget
     for _ in range(n_iter):
-        if time.perf_counter() - t0 > budget:
+        if time.perf_counter() - t0 > budget - (val_cost if final_validation else 0.0):
             break
         idx = rng.integers(len(pool.qs), size=tc.batch_pairs)
         loss, _ = loss_terms(state.model, _to_torch(pool, idx, device), cfg.loss)
@@ -160,19 +170,19 @@ def train(
         ema = value if not math.isfinite(ema) else 0.9 * ema + 0.1 * value
         state.history.append(value)
         if val_pairs is not None and state.iterations % tc.validate_every == 0:
+            tv = time.perf_counter()
             score = validation_score(state.model, dom, cfg, val_pairs)
-            if score >= best_val:
-                best_val, best_weights = score, copy.deepcopy(state.model.state_dict())
+            val_cost = time.perf_counter() - tv
+            state.validation = score
+            if score >= state.best_validation:
+                state.best_validation, state.best_weights = score, copy.deepcopy(state.model.state_dict())
         if state.iterations % tc.snapshot_every == 0:
             if ema <= tc.rollback_factor * best or not math.isfinite(best):
                 snapshot = (copy.deepcopy(state.model.state_dict()), copy.deepcopy(state.optimiser.state_dict()))
             best = min(best, ema)
-    if val_pairs is not None:
-        final = validation_score(state.model, dom, cfg, val_pairs)
-        if best_weights is not None and best_val > final:
-            state.model.load_state_dict(best_weights)
-            final = best_val
-        state.validation = final
+    if val_pairs is not None and final_validation:
+        state.validation = validation_score(state.model, dom, cfg, val_pairs)
+        restore_best(state)
     state.train_time += time.perf_counter() - t0
     state.loss = ema
     return state

@@ -139,7 +139,7 @@ def generate_building(opts: BuildingOptions) -> Building:
         r_top1 = r_top0 + w.top_depth
         corr_id = next_id
         next_id += 1
-        corr_end = cx0 + wing_len - wt
+        corr_end = cx0 + wing_len - 2 * wt  # keeps the outer wall at the far end
         occ[r_corr0:r_corr1, cx0 - wt : corr_end] = False
         labels[r_corr0:r_corr1, cx0:corr_end] = corr_id
         # Corridor joins the spine through an opening as wide as a doorway (a doorway in labels).

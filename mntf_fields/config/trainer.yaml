@@ -1,0 +1,14 @@
+trainer:
+  ros__parameters:
+    robot_radius: 0.30      # [m]
+    iterations: 1500
+    time_budget: 20.0       # [s] per network after its last change
+    slice_seconds: 1.0      # [s]
+    batch_pairs: 256
+    width: 64
+    fourier_features: 64
+    device: cpu
+    model_dir: ""
+    nominal_speed: 1.0      # [m/s]
+    seed: 0
+    map_frame: map

@@ -1,0 +1,164 @@
+"""Online training of one network per subnetwork (paper Sec. IV.C), without ROS.
+
+The trainer holds, per subnetwork, its domain (the union of its rooms' cells on the current
+map), a :class:`~mntf_fields.core.training.TrainState`, and whether its rooms are confirmed.
+``update`` hands it a new map / rooms; a subnetwork whose domain changed (a room grew, or a
+confirmed room's cells changed on the map) is marked for training and continues from its
+current weights. ``step`` trains the neediest subnetwork for one slice; a network is finished
+when all its rooms are confirmed and it has trained ``iterations`` steps (or ``time_budget``
+seconds) since its domain last changed.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+import numpy.typing as npt
+
+from mntf_common.core.grid import GridMap
+from mntf_fields.core.config import FieldConfig
+from mntf_fields.core.domain import Domain, build_domain
+from mntf_fields.core.rollout import predict_time, rollout
+from mntf_fields.core.training import TrainState, new_state, restore_best, train
+from mntf_fields.errors import EmptyDomain
+
+WAITING, TRAINING, TRAINED, FAILED = 0, 1, 2, 3  # mirrors SubnetworkStatus.STATE_*
+
+
+@dataclass
+class Subnet:
+    id: int
+    rooms: tuple[int, ...]
+    confirmed: bool
+    domain: Domain | None = None
+    state: TrainState | None = None
+    signature: str = ""
+    since_change: int = 0  # iterations since the domain last changed
+    time_since_change: float = 0.0  # [s]
+    status: int = WAITING
+    message: str = ""
+    entries: npt.NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 2)))
+
+
+@dataclass(frozen=True)
+class EdgeQuery:
+    a: int  # node ids
+    b: int
+    room: int
+    subnet: int
+    pa: tuple[float, float]  # [m]
+    pb: tuple[float, float]
+
+
+@dataclass(frozen=True)
+class EdgeEstimate:
+    a: int
+    b: int
+    room: int
+    subnet: int
+    travel_time: float  # [s] at nominal speed
+    length: float  # [m] rolled-out path length (straight line when the halves did not meet)
+
+
+class SubnetTrainer:
+    def __init__(self, cfg: FieldConfig, slice_seconds: float = 1.0) -> None:
+        self.cfg = cfg
+        self.slice_seconds = slice_seconds
+        self.nets: dict[int, Subnet] = {}
+
+    def update(
+        self,
+        grid: GridMap,
+        labels: npt.NDArray[np.int32],
+        rooms: dict[int, tuple[int, bool]],  # room id -> (subnetwork id, confirmed)
+        entries: dict[int, list[tuple[float, float]]],  # subnetwork id -> entry points [m]
+    ) -> None:
+        members: dict[int, list[int]] = {}
+        for rid, (nid, _) in rooms.items():
+            if nid >= 0:
+                members.setdefault(nid, []).append(rid)
+        for nid in list(self.nets):
+            if nid not in members:
+                del self.nets[nid]  # its rooms merged away while unconfirmed
+        for nid, rids in members.items():
+            mask = np.isin(labels, rids)
+            confirmed = all(rooms[r][1] for r in rids)
+            # The domain changes when its cells or the map inside it change.
+            r, c = np.nonzero(mask)
+            sub = grid.data[r.min() : r.max() + 1, c.min() : c.max() + 1] if len(r) else grid.data[:0, :0]
+            sig = hashlib.sha1(
+                np.packbits(mask).tobytes() + sub.tobytes() + repr((grid.origin_x, grid.origin_y)).encode()
+            ).hexdigest()
+            net = self.nets.get(nid)
+            if net is None:
+                net = Subnet(nid, tuple(sorted(rids)), confirmed)
+                self.nets[nid] = net
+            net.rooms, net.confirmed = tuple(sorted(rids)), confirmed
+            net.entries = np.array(entries.get(nid, []), dtype=np.float64).reshape(-1, 2)
+            if sig != net.signature:
+                net.signature = sig
+                try:
+                    net.domain = build_domain(grid, mask, self.cfg.speed, net.entries)
+                except EmptyDomain as exc:
+                    net.domain, net.status, net.message = None, FAILED, str(exc)
+                    continue
+                net.since_change, net.time_since_change = 0, 0.0
+                net.status = TRAINING if net.state is not None else WAITING
+                net.message = ""
+
+    def finished(self, net: Subnet) -> bool:
+        t = self.cfg.train
+        return net.confirmed and (net.since_change >= t.iterations or net.time_since_change >= t.time_budget)
+
+    def pending(self) -> list[Subnet]:
+        return [n for n in self.nets.values() if n.domain is not None and not self.finished(n)]
+
+    def step(self) -> Subnet | None:
+        """Train the neediest subnetwork for one slice; None when nothing needs training."""
+        todo = self.pending()
+        if not todo:
+            return None
+        # Least-trained first, so every network gets usable early: the explorer plans on them.
+        net = min(todo, key=lambda n: n.since_change)
+        assert net.domain is not None
+        if net.state is None:
+            net.state = new_state(replace(self.cfg, seed=self.cfg.seed + net.id))
+        left = self.cfg.train.iterations - net.since_change
+        before = net.state.iterations
+        t0 = time.perf_counter()
+        train(
+            net.state,
+            net.domain,
+            self.cfg,
+            iterations=max(left, 1),
+            time_budget=self.slice_seconds,
+            final_validation=False,
+        )
+        net.time_since_change += time.perf_counter() - t0
+        net.since_change += net.state.iterations - before
+        net.status = TRAINED if self.finished(net) else TRAINING
+        if net.status == TRAINED:
+            restore_best(net.state)
+        return net
+
+    def edge_estimates(self, queries: list[EdgeQuery], nominal_speed: float) -> list[EdgeEstimate]:
+        out = []
+        by_net: dict[int, list[EdgeQuery]] = {}
+        for q in queries:
+            by_net.setdefault(q.subnet, []).append(q)
+        for nid, qs in by_net.items():
+            net = self.nets.get(nid)
+            if net is None or net.state is None or net.domain is None:
+                continue
+            a = np.array([q.pa for q in qs])
+            b = np.array([q.pb for q in qs])
+            t = predict_time(net.state.model, net.domain, a, b)
+            ro = rollout(net.state.model, net.domain, a, b, self.cfg.rollout)
+            for i, q in enumerate(qs):
+                p = ro.paths[i]
+                length = float(np.hypot(*np.diff(p, axis=0).T).sum()) if ro.met[i] else float(np.hypot(*(a[i] - b[i])))
+                out.append(EdgeEstimate(q.a, q.b, q.room, nid, float(t[i]) / nominal_speed, length))
+        return out

@@ -1,0 +1,242 @@
+"""trainer: one neural time field per subnetwork, trained online from the map and the rooms.
+
+Wiring only (mntf_fields.core.trainer): ``map``, ``rooms``, ``room_labels`` and ``nav_graph``
+feed :class:`SubnetTrainer`; a worker thread trains one slice at a time (networks holding
+unconfirmed rooms keep training as the map grows; a network is finished once all its rooms are
+confirmed and its budget is spent; a confirmed room whose cells change is trained again).
+Publishes ``subnetwork_status`` after every slice, ``edge_weights`` (predicted travel times
+between entry points, which become the graph's weights), and writes each finished network's
+checkpoint to ``model_dir`` (temp file + rename). Only talks DDS, so it can run on another
+machine with a GPU (``device: cuda``).
+"""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass
+from pathlib import Path
+
+import rclpy
+from nav_msgs.msg import OccupancyGrid
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+
+from mntf_common.conversions import grid_from_msg
+from mntf_common.errors import GridError
+from mntf_common.params import declare_config, param
+from mntf_common.qos import LATCHED, RELIABLE
+from mntf_fields.core.checkpoint import save_checkpoint
+from mntf_fields.core.config import FieldConfig, ModelConfig, SpeedConfig, TrainConfig
+from mntf_fields.core.trainer import EdgeQuery, SubnetTrainer
+from mntf_msgs.msg import (
+    EdgeWeights,
+    GraphEdge,
+    NavGraph,
+    RoomArray,
+    RoomLabels,
+    SubnetworkStatus,
+    SubnetworkStatusArray,
+)
+
+
+@dataclass(frozen=True)
+class TrainerConfig:
+    robot_radius: float = param(0.30, "Robot disc radius: C-space erosion [m]", lo=0.0, hi=3.0)
+    iterations: int = param(1500, "Training steps per network after its last change", lo=1, hi=10_000_000)
+    time_budget: float = param(20.0, "Training seconds per network after its last change [s]", lo=0.1, hi=100_000.0)
+    slice_seconds: float = param(1.0, "Training time given to one network at a time [s]", lo=0.05, hi=600.0)
+    batch_pairs: int = param(256, "Pairs per optimiser step", lo=16, hi=65536)
+    width: int = param(64, "Hidden width of the encoder", lo=8, hi=4096)
+    fourier_features: int = param(64, "Random Fourier frequencies", lo=4, hi=4096)
+    device: str = param("cpu", "Torch device: cpu or cuda (used only when present)")
+    model_dir: str = param("", "Directory for checkpoints (empty: none are written)")
+    nominal_speed: float = param(1.0, "Converts predicted times to seconds [m/s]", lo=0.01, hi=10.0)
+    seed: int = param(0, "Seed of every network (plus its id)", lo=0, hi=2**31 - 1)
+    map_frame: str = param("map", "Frame of the outputs")
+
+
+NODE_CONFIG = TrainerConfig
+
+
+class TrainerNode(Node):
+    def __init__(self) -> None:
+        super().__init__("trainer")
+        self.config = c = declare_config(self, TrainerConfig)
+        self.field_config = FieldConfig(
+            model=ModelConfig(width=c.width, fourier_features=c.fourier_features),
+            speed=SpeedConfig(robot_radius=c.robot_radius),
+            train=TrainConfig(
+                iterations=c.iterations, time_budget=c.time_budget, batch_pairs=c.batch_pairs, device=c.device
+            ),
+            seed=c.seed,
+        )
+        self.core = SubnetTrainer(self.field_config, c.slice_seconds)
+        self._lock = threading.Lock()
+        self._map: OccupancyGrid | None = None
+        self._rooms: RoomArray | None = None
+        self._labels: RoomLabels | None = None
+        self._graph: NavGraph | None = None
+        self._fresh = threading.Event()
+        self._stop = threading.Event()
+        self._status_pub = self.create_publisher(SubnetworkStatusArray, "subnetwork_status", RELIABLE)
+        self._weights_pub = self.create_publisher(EdgeWeights, "edge_weights", RELIABLE)
+        self.create_subscription(OccupancyGrid, "map", lambda m: self._take("_map", m), LATCHED)
+        self.create_subscription(RoomArray, "rooms", lambda m: self._take("_rooms", m), LATCHED)
+        self.create_subscription(RoomLabels, "room_labels", lambda m: self._take("_labels", m), LATCHED)
+        self.create_subscription(NavGraph, "nav_graph", lambda m: self._take("_graph", m), LATCHED)
+        self._checkpoints: dict[int, str] = {}
+        self._worker = threading.Thread(target=self._run, name="trainer", daemon=True)
+        self._worker.start()
+        self.get_logger().info(
+            f"trainer ready on {self.field_config.train.device}; checkpoints in {c.model_dir or '(none)'}"
+        )
+
+    def _take(self, attr: str, msg: object) -> None:
+        with self._lock:
+            setattr(self, attr, msg)
+        self._fresh.set()
+
+    def _sync(self) -> None:
+        """Hand the latest consistent inputs (same stamp for rooms and labels) to the core."""
+        from mntf_mapping.conversions import labels_from_msg
+
+        with self._lock:
+            m, rooms, labels, graph = self._map, self._rooms, self._labels, self._graph
+        if m is None or rooms is None or labels is None:
+            return
+        if (rooms.header.stamp.sec, rooms.header.stamp.nanosec) != (
+            labels.header.stamp.sec,
+            labels.header.stamp.nanosec,
+        ):
+            return
+        try:
+            grid = grid_from_msg(m)
+        except GridError as exc:
+            self.get_logger().warn(f"map skipped: {exc}", throttle_duration_sec=5.0)
+            return
+        lab = labels_from_msg(labels)
+        if lab.shape != grid.data.shape:
+            return  # the labels belong to another map than the latest: wait for the next pair
+        room_info = {r.id: (r.subnetwork_id, r.confirmed) for r in rooms.rooms}
+        entries: dict[int, list[tuple[float, float]]] = {}
+        if graph is not None:
+            for node in graph.nodes:
+                for rid in node.room_ids:
+                    nid = room_info.get(rid, (-1, False))[0]
+                    if nid >= 0:
+                        entries.setdefault(nid, []).append((node.position.x, node.position.y))
+        self.core.update(grid, lab, room_info, entries)
+
+    def _run(self) -> None:
+        while not self._stop.is_set() and rclpy.ok(context=self.context):
+            if self._fresh.is_set():
+                self._fresh.clear()
+                try:
+                    self._sync()
+                except Exception as exc:  # noqa: BLE001 - a bad input must not stop training
+                    self.get_logger().error(f"inputs skipped: {type(exc).__name__}: {exc}", throttle_duration_sec=5.0)
+            try:
+                net = self.core.step()
+            except Exception as exc:  # noqa: BLE001
+                self.get_logger().error(
+                    f"training slice failed: {type(exc).__name__}: {exc}", throttle_duration_sec=5.0
+                )
+                net = None
+            if net is None:
+                self._fresh.wait(0.2)
+                continue
+            if net.status == 2:  # finished: checkpoint and predicted weights
+                self._checkpoint(net)
+            self._publish_weights(net.id)
+            self._publish_status()
+
+    def _checkpoint(self, net) -> None:  # type: ignore[no-untyped-def]
+        if not self.config.model_dir or net.state is None or net.domain is None:
+            return
+        path = Path(self.config.model_dir) / f"subnetwork_{net.id:03d}.pt"
+        extra = {
+            "subnetwork": net.id,
+            "rooms": list(net.rooms),
+            "centre": list(net.domain.centre),
+            "extent": net.domain.extent,
+            "iterations": net.state.iterations,
+        }
+        self._checkpoints[net.id] = str(save_checkpoint(path, net.state.model, self.field_config, extra))
+
+    def _publish_weights(self, nid: int) -> None:
+        with self._lock:
+            graph, rooms = self._graph, self._rooms
+        if graph is None or rooms is None:
+            return
+        net_rooms = {r.id for r in rooms.rooms if r.subnetwork_id == nid}
+        pos = {n.id: (n.position.x, n.position.y) for n in graph.nodes}
+        queries = [
+            EdgeQuery(e.from_id, e.to_id, e.room_id, nid, pos[e.from_id], pos[e.to_id])
+            for e in graph.edges
+            if e.room_id in net_rooms and e.from_id in pos and e.to_id in pos
+        ]
+        if not queries:
+            return
+        msg = EdgeWeights()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.frame_id = self.config.map_frame
+        for est in self.core.edge_estimates(queries, self.config.nominal_speed):
+            msg.edges.append(
+                GraphEdge(
+                    from_id=est.a,
+                    to_id=est.b,
+                    room_id=est.room,
+                    subnetwork_id=est.subnet,
+                    travel_time=est.travel_time,
+                    length=est.length,
+                    cost_source=GraphEdge.COST_PREDICTED,
+                )
+            )
+        self._weights_pub.publish(msg)
+
+    def _publish_status(self) -> None:
+        msg = SubnetworkStatusArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.frame_id = self.config.map_frame
+        for net in sorted(self.core.nets.values(), key=lambda n: n.id):
+            s = SubnetworkStatus()
+            s.id = net.id
+            if net.domain is not None:
+                cx, cy = net.domain.centre
+                h = net.domain.extent / 2
+                s.bbox_min.x, s.bbox_min.y, s.bbox_max.x, s.bbox_max.y = cx - h, cy - h, cx + h, cy + h
+            s.room_ids = list(net.rooms)
+            if net.state is not None:
+                s.iterations = net.state.iterations
+                s.loss = float(net.state.loss)
+                s.train_time = float(net.state.train_time)
+            s.state = net.status
+            s.checkpoint = self._checkpoints.get(net.id, "")
+            s.message = net.message or f"device {self.field_config.train.device}"
+            msg.subnetworks.append(s)
+        self._status_pub.publish(msg)
+
+    def destroy_node(self) -> None:
+        self._stop.set()
+        self._fresh.set()
+        self._worker.join(timeout=5.0)
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> None:
+    # SIGINT raises KeyboardInterrupt here instead of shutting the context down under the
+    # executor (which rclpy reports as an RCLError during a clean stop).
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    node = TrainerNode()
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()
