@@ -24,6 +24,7 @@ from scipy import ndimage
 
 from mntf_common.core.world import load_world
 from mntf_explorer.core.follower import FollowerOptions, PathFollower
+from mntf_mapping.core.evaluate import score_map
 from mntf_mapping.core.occupancy import Extrinsics, OccupancyMapper, OccupancyOptions, Pose2D
 from mntf_planner.core.planner import Planner, PlannerOptions
 from mntf_planner.errors import PlanningError
@@ -32,20 +33,6 @@ from mntf_sim.core.lidar import LidarOptions, Scene, sweep
 from mntf_sim.core.simulation import SimOptions, Simulation
 
 DEFAULT = ["ipa_Freiburg52_scan", "ipa_lab_c_scan", "ipa_office_d", "kth_50052751"]
-
-
-def compare(mapped, world) -> tuple[float, int, int]:  # type: ignore[no-untyped-def]
-    r0 = int(round((mapped.origin_y - world.origin_y) / world.resolution))
-    c0 = int(round((mapped.origin_x - world.origin_x) / world.resolution))
-    rr, cc = np.nonzero(mapped.data >= 0)
-    wr, wc = rr + r0, cc + c0
-    inside = (wr >= 0) & (wr < world.rows) & (wc >= 0) & (wc < world.cols)
-    truth = np.full(len(rr), 100, np.int16)
-    truth[inside] = world.data[wr[inside], wc[inside]]
-    mine = mapped.data[rr, cc]
-    ok = ((mine == 0) & (truth == 0)) | ((mine == 100) & (truth != 0))
-    broken = int(((mine == 0) & (truth >= 50)).sum())
-    return float(ok.mean()), len(rr), broken
 
 
 def run(world_path: str, goals: int, seed: int) -> dict[str, object]:
@@ -104,7 +91,8 @@ def run(world_path: str, goals: int, seed: int) -> dict[str, object]:
                 xyz = np.column_stack([pts["x"], pts["y"], pts["z"]]).astype(np.float32)
                 b = sim.body.state
                 mapper.integrate(xyz, lidar.columns, Pose2D(b.x, b.y, b.yaw), ext)
-    score, observed, broken = compare(mapper.grid(), w.grid)
+    sc = score_map(mapper.grid(), w.grid)
+    score, observed, broken = sc.agreement, sc.observed, sc.broken_walls
     t = np.array(times)
     return {
         "world": w.name,

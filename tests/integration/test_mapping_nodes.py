@@ -17,17 +17,10 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def agreement(mapped, world) -> tuple[float, int]:  # type: ignore[no-untyped-def]
-    """Share of observed map cells whose free/occupied call matches the world (unknown = wall)."""
-    r0 = int(round((mapped.origin_y - world.origin_y) / world.resolution))
-    c0 = int(round((mapped.origin_x - world.origin_x) / world.resolution))
-    rr, cc = np.nonzero(mapped.data >= 0)
-    wr, wc = rr + r0, cc + c0
-    inside = (wr >= 0) & (wr < world.rows) & (wc >= 0) & (wc < world.cols)
-    truth = np.full(len(rr), 100, np.int16)
-    truth[inside] = world.data[wr[inside], wc[inside]]
-    mine = mapped.data[rr, cc]
-    ok = ((mine == 0) & (truth == 0)) | ((mine == 100) & (truth != 0))
-    return float(ok.mean()), len(rr)
+    from mntf_mapping.core.evaluate import score_map
+
+    sc = score_map(mapped, world)
+    return sc.agreement, sc.observed
 
 
 class Collector:

@@ -94,3 +94,15 @@ def test_pose_interpolation() -> None:
     assert interpolate_pose(samples, -1.0) is None
     assert interpolate_pose(samples, 5.0, max_gap=2.0) is None
     assert interpolate_pose([(0.0, Pose2D(0, 0, 0)), (3.0, Pose2D(1, 1, 0))], 1.5, max_gap=0.5) is None
+
+
+def test_score_map_against_itself_and_a_broken_wall() -> None:
+    from mntf_mapping.core.evaluate import score_map
+
+    w = load_world(shared_world("ipa_Freiburg52_scan")).grid
+    s = score_map(w, w)
+    assert s.agreement == 1.0 and s.broken_walls == 0
+    data = w.data.copy()
+    data[data == 100] = 0  # every wall mapped as free
+    s = score_map(w.with_data(data), w)
+    assert s.broken_walls == int((w.data == 100).sum()) and s.agreement < 1.0
