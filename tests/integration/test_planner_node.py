@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import os
+import time
 from pathlib import Path
 
 import numpy as np
@@ -44,7 +45,11 @@ def test_map_and_plans_over_dds(launch_stack, ros_node) -> None:  # type: ignore
     launch = launch_stack(("known_map",), world=str(world))
     # Every node process runs confined to loopback in this run's domain.
     for proc in launch.supervisor._procs.values():
-        environ = Path(f"/proc/{proc.popen.pid}/environ").read_bytes().split(b"\0")
+        environ: list[bytes] = [b""]
+        end = time.monotonic() + 10
+        while environ == [b""] and time.monotonic() < end:  # empty until the child has exec'd
+            environ = Path(f"/proc/{proc.popen.pid}/environ").read_bytes().split(b"\0")
+            time.sleep(0.05)
         assert b"ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST" in environ
         assert f"ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']}".encode() in environ
 
@@ -65,10 +70,13 @@ def test_map_and_plans_over_dds(launch_stack, ros_node) -> None:  # type: ignore
 
     # Wait until the planner has the latched map (it may join after the client does).
     first = tuple(float(v) for v in truth.cell_to_world(*cells[0]))
-    for _ in range(100):
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
         r = request(first, first)
         if r.error_code != PlanPath.Response.INVALID_PLANNER:
             break
+        time.sleep(0.2)
+    assert r.error_code != PlanPath.Response.INVALID_PLANNER, "the planner never received the map"
     valid = 0
     good_pair = None
     for _ in range(8):

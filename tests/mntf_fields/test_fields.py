@@ -76,7 +76,7 @@ def test_training_reduces_loss_and_rollouts_reach_the_goal(tmp_path: Path) -> No
     cfg = FieldConfig(sampling=SamplingConfig(pool_pairs=8000), seed=0)
     dom = build_domain(g, g.data == 0, cfg.speed)
     state = new_state(cfg)
-    train(state, dom, cfg, iterations=600)
+    train(state, dom, cfg, iterations=600, time_budget=600.0)  # a step count, whatever the load
     assert state.iterations == 600
     assert np.mean(state.history[-50:]) < np.mean(state.history[:50])
     # Across the wall, both ways, and along it.
