@@ -38,21 +38,21 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.set_defaults(func=run)
 
 
-def evaluate(grid, mask, cfg, time_budget, pairs, seed, entries):  # type: ignore[no-untyped-def]
+def evaluate(grid, mask, cfg, time_budget, pairs, seed, entries, cm, transform):  # type: ignore[no-untyped-def]
+    """Train one subnetwork and score it; ``cm`` and ``transform`` are per map, shared by all."""
     import skfmm
     from mntf_fields.core.domain import build_domain
     from mntf_fields.core.rollout import rollout
     from mntf_fields.core.training import new_state, train
 
-    from mntf_planner.core.clearance import ClearanceMap, path_is_safe, polyline_length
+    from mntf_planner.core.clearance import path_is_safe, polyline_length
     from mntf_planner.core.fmm import geodesic_field
 
-    dom = build_domain(grid, mask, cfg.speed, entries)
+    dom = build_domain(grid, mask, cfg.speed, entries, transform=transform)
     state = new_state(cfg)
     t0 = time.perf_counter()
     train(state, dom, cfg, time_budget=time_budget)
     train_s = time.perf_counter() - t0
-    cm = ClearanceMap(grid, cfg.speed.robot_radius)
     cells = np.argwhere(cm.safe & mask)
     rng = np.random.default_rng(seed)
     idx = rng.integers(len(cells), size=(pairs, 2))
@@ -138,6 +138,13 @@ def run(args: argparse.Namespace) -> int:
             "+normal": replace(base, loss=LossConfig(causality=0.0)),
             "full": base,
         }
+    from mntf_fields.core.domain import obstacle_transform
+
+    from mntf_planner.core.clearance import ClearanceMap
+
+    # Per map, not per subnetwork: one EDT for the domains, one clearance map for scoring.
+    transform = obstacle_transform(grid)
+    cm = ClearanceMap(grid, args.robot_radius)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     results: dict[str, list[dict]] = {k: [] for k in variants}
@@ -146,7 +153,7 @@ def run(args: argparse.Namespace) -> int:
         entries = np.array([[d.x, d.y] for d in rg.doors if set(d.rooms) & set(nets[nid])]).reshape(-1, 2)
         for name, cfg in variants.items():
             try:
-                r = evaluate(grid, mask, cfg, args.time_budget, args.pairs, args.seed + nid, entries)
+                r = evaluate(grid, mask, cfg, args.time_budget, args.pairs, args.seed + nid, entries, cm, transform)
             except Exception as exc:  # noqa: BLE001 - report the subnetwork, keep benchmarking
                 r = {"error": f"{type(exc).__name__}: {exc}"}
             r.update(subnetwork=nid, rooms=nets[nid])

@@ -72,16 +72,38 @@ class Domain:
         return s, n
 
 
+@dataclass(frozen=True, eq=False)
+class ObstacleTransform:
+    """Exact EDT of a whole map's obstacles (occupied or unknown) with nearest-obstacle indices.
+
+    One per map: every subnetwork's domain on that map reads it, so it is computed once.
+    """
+
+    edt: npt.NDArray[np.float64]  # [cells]
+    nearest_r: npt.NDArray[np.int64]
+    nearest_c: npt.NDArray[np.int64]
+
+
+def obstacle_transform(grid: GridMap) -> ObstacleTransform:
+    obstacle = (grid.data >= 50) | (grid.data < 0)
+    edt, (ir, ic) = ndimage.distance_transform_edt(~obstacle, return_indices=True)
+    return ObstacleTransform(np.asarray(edt, dtype=np.float64), ir.astype(np.int64), ic.astype(np.int64))
+
+
 def build_domain(
     grid: GridMap,
     mask: npt.NDArray[np.bool_],
     speed: SpeedConfig,
     entries: npt.NDArray[np.float64] | None = None,
     margin: float = 0.2,
+    transform: ObstacleTransform | None = None,
 ) -> Domain:
-    """The domain of the cells ``mask`` (a room or the union of a subnetwork's rooms)."""
-    obstacle = (grid.data >= 50) | (grid.data < 0)
-    edt, (ir, ic) = ndimage.distance_transform_edt(~obstacle, return_indices=True)
+    """The domain of the cells ``mask`` (a room or the union of a subnetwork's rooms).
+
+    ``transform`` is the map's :func:`obstacle_transform`, computed here when not given.
+    """
+    t = transform if transform is not None else obstacle_transform(grid)
+    edt, ir, ic = t.edt, t.nearest_r, t.nearest_c
     clearance = edt * grid.resolution - 0.5 * grid.resolution - speed.robot_radius
     cfree = mask & (clearance >= 0.0) & (grid.data == 0)
     if not cfree.any():
@@ -98,8 +120,8 @@ def build_domain(
         grid=grid,
         mask=mask,
         valid=np.column_stack([vx, vy]),
-        nearest_r=ir.astype(np.int64),
-        nearest_c=ic.astype(np.int64),
+        nearest_r=ir,
+        nearest_c=ic,
         centre=(float((x0 + x1) / 2), float((y0 + y1) / 2)),
         extent=extent,
         entries=np.zeros((0, 2)) if entries is None else np.asarray(entries, dtype=np.float64).reshape(-1, 2),

@@ -20,7 +20,7 @@ import numpy.typing as npt
 
 from mntf_common.core.grid import GridMap
 from mntf_fields.core.config import FieldConfig
-from mntf_fields.core.domain import Domain, build_domain
+from mntf_fields.core.domain import Domain, ObstacleTransform, build_domain, obstacle_transform
 from mntf_fields.core.rollout import predict_time, rollout
 from mntf_fields.core.training import TrainState, new_state, restore_best, train
 from mntf_fields.errors import EmptyDomain
@@ -83,6 +83,7 @@ class SubnetTrainer:
         for nid in list(self.nets):
             if nid not in members:
                 del self.nets[nid]  # its rooms merged away while unconfirmed
+        transform: ObstacleTransform | None = None  # computed once, only if some domain changed
         for nid, rids in members.items():
             mask = np.isin(labels, rids)
             confirmed = all(rooms[r][1] for r in rids)
@@ -101,7 +102,9 @@ class SubnetTrainer:
             if sig != net.signature:
                 net.signature = sig
                 try:
-                    net.domain = build_domain(grid, mask, self.cfg.speed, net.entries)
+                    if transform is None:
+                        transform = obstacle_transform(grid)
+                    net.domain = build_domain(grid, mask, self.cfg.speed, net.entries, transform=transform)
                 except EmptyDomain as exc:
                     net.domain, net.status, net.message = None, FAILED, str(exc)
                     continue

@@ -27,4 +27,6 @@ def score_map(mapped: GridMap, world: GridMap) -> MapScore:
     truth[inside] = world.data[wr[inside], wc[inside]]
     mine = mapped.data[rr, cc]
     ok = ((mine == 0) & (truth == 0)) | ((mine == 100) & (truth != 0))
-    return MapScore(float(ok.mean()) if len(ok) else float("nan"), int(len(rr)), int(((mine == 0) & (truth >= 50)).sum()))
+    return MapScore(
+        float(ok.mean()) if len(ok) else float("nan"), int(len(rr)), int(((mine == 0) & (truth >= 50)).sum())
+    )
