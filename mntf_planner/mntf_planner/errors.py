@@ -60,3 +60,19 @@ class NoRouteInGraph(PlanningError):
 
 class EmptyGraph(PlanningError):
     code = PlanErrorCode.EMPTY_GRAPH
+
+
+class BundleError(MntfError):
+    """A map bundle cannot be written or read; subclasses say why (LoadMap error codes)."""
+
+
+class BundleNotFound(BundleError):
+    pass
+
+
+class InvalidBundle(BundleError):
+    pass
+
+
+class IncompatibleModel(BundleError):
+    pass

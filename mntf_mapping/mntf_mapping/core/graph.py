@@ -1,8 +1,9 @@
 """Entry points, the navigation graph and subnetwork assignment (paper Sec. IV.A.2).
 
 Entry points: wherever two rooms touch (4-neighbour cells with different room labels), each
-connected stretch of contact is a doorway; its entry point is the contact cell nearest the
-stretch's centre, shared by both rooms (the shared node is the paper's zero-cost identity
+connected stretch of contact is a doorway; its entry point is the contact cell farthest from
+any obstacle (the middle of a door opening, where the robot fits best; ties go to the cell
+nearest the stretch's centre), shared by both rooms (the shared node is the paper's zero-cost identity
 between the two rooms' entry points). Entry ids are stable: a doorway between the same rooms
 within ``match_distance`` of a previous one keeps its id.
 
@@ -138,8 +139,7 @@ class DoorRegistry:
                 width = float(math.hypot(*span) * res) if min(span) > 2 else float(max(span) * res)
                 if width < self.opts.min_door_width:
                     continue
-                centre = pts.mean(axis=0)
-                best = pts[int(np.argmin(((pts - centre) ** 2).sum(axis=1)))]
+                best = _widest_cell(grid.data, pts)
                 x, y = (float(v) for v in grid.cell_to_world(best[0], best[1]))
                 did = self._match(pair, x, y, used)
                 used.add(did)
@@ -158,6 +158,19 @@ class DoorRegistry:
             return best
         self._next += 1
         return self._next - 1
+
+
+def _widest_cell(data: npt.NDArray[np.int8], pts: npt.NDArray[np.int64], pad: int = 24) -> npt.NDArray[np.int64]:
+    """The contact cell with the largest clearance (EDT on a crop around the contact)."""
+    r0, c0 = np.maximum(pts.min(axis=0) - pad, 0)
+    r1, c1 = np.minimum(pts.max(axis=0) + pad + 1, data.shape)
+    free = (data[r0:r1, c0:c1] >= 0) & (data[r0:r1, c0:c1] < 50)
+    edt = ndimage.distance_transform_edt(free)
+    clear = edt[pts[:, 0] - r0, pts[:, 1] - c0]
+    centre = pts.mean(axis=0)
+    # Half a cell of clearance is noise on a staircase edge: prefer central cells among the widest.
+    score = np.floor(clear * 2.0) - 1e-3 * np.sqrt(((pts - centre) ** 2).sum(axis=1))
+    return np.asarray(pts[int(np.argmax(score))])
 
 
 def room_edges(seg: Segmentation, doors: list[Door], opts: GraphOptions) -> list[Edge]:

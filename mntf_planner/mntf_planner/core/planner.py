@@ -1,11 +1,12 @@
 """The planning front end shared by the service node, the CLI and the benchmark.
 
 ``Planner`` validates a request (finite coordinates, inside the map, not unknown, not within
-the robot radius of an obstacle) and plans it. With no trained neural fields loaded it plans
-on the grid with FMM (``fmm.plan_fmm``), which is also the fallback the hierarchical mNTFields
-planner uses for a segment that fails the check (paper Sec. IV.D; issue "planner"). A map
+the robot radius of an obstacle) and plans it: hierarchically with the mNTFields roadmap
+(:mod:`mntf_planner.core.hierarchical`, paper Sec. IV.D) once one is set, else on the whole
+grid with FMM (``fmm.plan_fmm``). The whole-grid FMM is also the last resort when the graph
+route fails its check (reported as planner "fmm", every segment fallen back). A map or roadmap
 update replaces the immutable planning state in one reference assignment, so a request in
-flight always sees one consistent map.
+flight always sees one consistent map and model set.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ from __future__ import annotations
 import math
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import numpy.typing as npt
@@ -21,12 +22,22 @@ import numpy.typing as npt
 from mntf_common.core.grid import GridMap
 from mntf_planner.core.clearance import ClearanceMap, path_is_safe, polyline_length
 from mntf_planner.core.fmm import plan_fmm
+from mntf_planner.core.hierarchical import (
+    Roadmap,
+    RoadmapOptions,
+    RoomLayout,
+    SubnetField,
+    build_roadmap,
+    plan_hierarchical,
+)
 from mntf_planner.errors import (
+    EmptyGraph,
     GoalOccupied,
     GoalOutsideMap,
     GoalUnknown,
     InvalidRequest,
     NoMap,
+    NoRouteInGraph,
     NoValidPath,
     PlanTimeout,
     StartOccupied,
@@ -41,6 +52,9 @@ class PlannerOptions:
     nominal_speed: float = 1.0  # [m/s] converts path length to predicted travel time
     timeout: float = 5.0  # [s] per request
     smooth: bool = True  # shortcut grid paths where clearance allows
+    roadmap: RoadmapOptions = field(default_factory=RoadmapOptions)
+    grid_fallback: bool = True  # plan on the whole grid when the graph route fails
+    require_graph: bool = False  # refuse (EMPTY_GRAPH) instead of planning on the grid without rooms
 
 
 @dataclass(frozen=True, eq=False)
@@ -59,6 +73,7 @@ class PlanOutcome:
 class _State:
     grid: GridMap
     cmaps: dict[float, ClearanceMap] = field(default_factory=dict)
+    roadmap: Roadmap | None = None
 
 
 def _check_endpoint(cmap: ClearanceMap, xy: tuple[float, float], is_start: bool) -> None:
@@ -109,8 +124,23 @@ class Planner:
         s = self._state
         return None if s is None else s.grid
 
+    @property
+    def roadmap(self) -> Roadmap | None:
+        s = self._state
+        return None if s is None else s.roadmap
+
     def set_map(self, grid: GridMap) -> None:
+        """A new map without rooms: grid planning until a roadmap is set for it."""
         self._state = _State(grid)
+
+    def set_roadmap(self, grid: GridMap, layout: RoomLayout, fields: list[SubnetField]) -> Roadmap:
+        """Build the roadmap for ``grid`` (slow: rolls out entry-to-entry segments), then swap
+        the map and the roadmap in together."""
+        key = round(self._options.robot_radius, 4)
+        cmap = ClearanceMap(grid, self._options.robot_radius)
+        rm = build_roadmap(grid, cmap, layout, fields, self._options.roadmap)
+        self._state = _State(grid, {key: cmap}, rm)
+        return rm
 
     def clearance(self, robot_radius: float | None = None) -> ClearanceMap:
         state = self._state
@@ -143,17 +173,52 @@ class Planner:
         _check_endpoint(cmap, start, True)
         _check_endpoint(cmap, goal, False)
         limit = timeout or self._options.timeout
-        gp = plan_fmm(cmap, start, goal, smooth=self._options.smooth)
+        state = self._state
+        assert state is not None
+        rm = state.roadmap
+        if rm is None and self._options.require_graph:
+            raise EmptyGraph("the navigation graph has no rooms yet (no roadmap loaded)")
+        outcome: PlanOutcome | None = None
+        graph_error: NoRouteInGraph | NoValidPath | None = None
+        if rm is not None and rm.grid is cmap.grid:
+            if not rm.layout.room_subnet:
+                raise EmptyGraph("the navigation graph has no rooms")
+            try:
+                hp = plan_hierarchical(rm, cmap, start, goal)
+            except (NoRouteInGraph, NoValidPath) as exc:
+                graph_error = exc
+            else:
+                if path_is_safe(cmap, hp.points):
+                    outcome = PlanOutcome(
+                        points=hp.points,
+                        length=polyline_length(hp.points),
+                        travel_time=0.0,
+                        planner=hp.planner,
+                        segment_count=len(hp.segments),
+                        fallback_segments=hp.fallback_segments,
+                        room_sequence=hp.room_sequence,
+                    )
+                else:
+                    graph_error = NoValidPath("the concatenated route failed the clearance check")
+        if outcome is None:
+            if graph_error is not None and not self._options.grid_fallback:
+                raise graph_error
+            try:
+                gp = plan_fmm(cmap, start, goal, smooth=self._options.smooth)
+            except NoValidPath:
+                if graph_error is not None:
+                    raise graph_error from None
+                raise
+            outcome = PlanOutcome(
+                points=gp.points,
+                length=gp.length,
+                travel_time=0.0,
+                planner="fmm",
+                fallback_segments=(0,) if rm is not None else (),
+            )
         elapsed = time.perf_counter() - t0
         if elapsed > limit:
             raise PlanTimeout(f"planning took {elapsed:.2f} s, over the {limit:.2f} s limit")
-        if not path_is_safe(cmap, gp.points):
+        if not path_is_safe(cmap, outcome.points):
             raise NoValidPath("the path failed the clearance check")
-        length = polyline_length(gp.points)
-        return PlanOutcome(
-            points=gp.points,
-            length=length,
-            travel_time=length / self._options.nominal_speed,
-            planner="fmm",
-            planning_time=elapsed,
-        )
+        return replace(outcome, travel_time=outcome.length / self._options.nominal_speed, planning_time=elapsed)

@@ -1,0 +1,153 @@
+"""Map bundles: everything the planner needs to serve plans at once, in one directory.
+
+Layout (format 1)::
+
+    BUNDLE/
+      manifest.json          format, versions, world, robot radius, counts, field config
+      map.yaml, map.png      the occupancy map (map_server trinary format)
+      rooms.png              16-bit room labels, same size as the map (0 = no room)
+      graph.json             entry points, edges with weights, room -> subnetwork
+      subnetworks/subnetwork_NNN.pt   one checkpoint per trained subnetwork (weights + config)
+
+A bundle is written into a hidden sibling directory and renamed into place (an existing bundle
+is moved aside first and removed after), so that a crash never leaves a half-written bundle
+under the requested name.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import os
+import shutil
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from mntf_common.core.grid import GridMap
+from mntf_common.core.world import load_labels, load_world, save_labels, save_world
+from mntf_common.errors import WorldError
+from mntf_planner.core.hierarchical import DoorNode, RoomLayout
+from mntf_planner.errors import BundleError, BundleNotFound, InvalidBundle
+
+FORMAT = 1
+MANIFEST = "manifest.json"
+
+
+@dataclass(frozen=True, eq=False)
+class BundleContent:
+    grid: GridMap
+    labels: npt.NDArray[np.int32]  # (rows, cols) room ids on the map's cells
+    doors: tuple[DoorNode, ...]
+    room_subnet: dict[int, int]  # room -> subnetwork (-1: none)
+    edges: tuple[dict[str, Any], ...]  # {a, b, room, length [m], travel_time [s], predicted}
+    checkpoints: dict[int, Path]  # subnetwork id -> checkpoint file
+    info: dict[str, Any]  # free-form manifest entries (world name, robot radius, config, ...)
+
+    @property
+    def layout(self) -> RoomLayout:
+        return RoomLayout(self.labels, self.doors, dict(self.room_subnet))
+
+
+def _versions() -> dict[str, str]:
+    from importlib import metadata
+
+    out = {}
+    for pkg in ("torch", "numpy", "scikit-fmm"):
+        try:
+            out[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            out[pkg] = "?"
+    return out
+
+
+def save_bundle(path: str | os.PathLike[str], content: BundleContent) -> Path:
+    """Write ``content`` to the directory ``path`` atomically; returns its absolute path."""
+    dest = Path(path).expanduser().resolve()
+    if dest.exists() and not dest.is_dir():
+        raise BundleError(f"{dest} exists and is not a directory")
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{dest.name}.", suffix=".writing", dir=dest.parent))
+    try:
+        save_world(content.grid, tmp / "map.yaml")
+        save_labels(content.labels, tmp / "rooms.png")
+        graph = {
+            "doors": [{"id": d.id, "x": d.x, "y": d.y, "rooms": list(d.rooms)} for d in content.doors],
+            "edges": [dict(e) for e in content.edges],
+            "room_subnet": {str(k): int(v) for k, v in sorted(content.room_subnet.items())},
+        }
+        (tmp / "graph.json").write_text(json.dumps(graph, indent=1))
+        (tmp / "subnetworks").mkdir()
+        nets = []
+        for nid, src in sorted(content.checkpoints.items()):
+            name = f"subnetwork_{nid:03d}.pt"
+            shutil.copyfile(src, tmp / "subnetworks" / name)
+            rooms = sorted(r for r, n in content.room_subnet.items() if n == nid)
+            nets.append({"id": nid, "rooms": rooms, "checkpoint": f"subnetworks/{name}"})
+        manifest = {
+            "format": FORMAT,
+            "created": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+            "versions": _versions(),
+            "rooms": int(len({int(v) for v in np.unique(content.labels)} - {0})),
+            "doors": len(content.doors),
+            "subnetworks": nets,
+            **content.info,
+        }
+        with open(tmp / MANIFEST, "w", encoding="utf-8") as f:
+            json.dump(manifest, f, indent=1)
+            f.flush()
+            os.fsync(f.fileno())
+        os.chmod(tmp, 0o755)
+        old = None
+        if dest.exists():
+            old = dest.with_name(f".{dest.name}.{os.getpid()}.old")
+            os.replace(dest, old)
+        os.replace(tmp, dest)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return dest
+
+
+def load_bundle(path: str | os.PathLike[str]) -> BundleContent:
+    """Read a bundle; raises BundleNotFound / InvalidBundle naming the file and the problem."""
+    root = Path(path).expanduser()
+    if not root.is_dir():
+        raise BundleNotFound(f"no bundle directory at {root}")
+    try:
+        manifest = json.loads((root / MANIFEST).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InvalidBundle(f"{root}: {MANIFEST} is missing (not a bundle, or an unfinished one)") from None
+    except (OSError, json.JSONDecodeError) as exc:
+        raise InvalidBundle(f"{root / MANIFEST}: unreadable ({exc})") from None
+    if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
+        got = manifest.get("format") if isinstance(manifest, dict) else None
+        raise InvalidBundle(f"{root}: bundle format {got!r}, this planner reads format {FORMAT}")
+    try:
+        grid = load_world(root / "map.yaml").grid
+        labels = load_labels(root / "rooms.png", grid.data.shape)
+        graph = json.loads((root / "graph.json").read_text(encoding="utf-8"))
+        doors = tuple(
+            DoorNode(int(d["id"]), float(d["x"]), float(d["y"]), tuple(int(r) for r in d["rooms"]))
+            for d in graph["doors"]
+        )
+        room_subnet = {int(k): int(v) for k, v in graph["room_subnet"].items()}
+        edges = tuple(graph.get("edges", []))
+        checkpoints = {}
+        for net in manifest.get("subnetworks", []):
+            ck = root / net["checkpoint"]
+            if not ck.is_file():
+                raise InvalidBundle(f"{root}: checkpoint {net['checkpoint']} of subnetwork {net['id']} is missing")
+            checkpoints[int(net["id"])] = ck
+    except WorldError as exc:
+        raise InvalidBundle(f"{root}: {exc}") from None
+    except (OSError, KeyError, TypeError, ValueError, json.JSONDecodeError) as exc:
+        raise InvalidBundle(f"{root}: malformed bundle ({type(exc).__name__}: {exc})") from None
+    info = {k: v for k, v in manifest.items() if k not in ("format", "subnetworks")}
+    return BundleContent(grid, labels, doors, room_subnet, edges, checkpoints, info)

@@ -1,0 +1,455 @@
+"""Hierarchical mNTFields planning: a graph search over doorways, neural rollouts in rooms.
+
+Paper Sec. IV.D. A query (start, goal) is answered in five steps:
+
+1. find the rooms of start and goal (room labels; a point on no label takes the nearest
+   labelled cell within ``snap_distance``);
+2. connect the start to every entry point of its room, and every entry point of the goal's
+   room to the goal, with travel times predicted by that room's network (one batched call);
+3. shortest route over the navigation graph: entry-to-entry costs are precomputed all-pairs
+   (Dijkstra, scipy), so a query only adds its two connections, ``min_ij cs_i + D_ij + cg_j``;
+4. the path: the first and last segments are rolled out along the arrival-time gradients of
+   their networks, batched together (:class:`~mntf_fields.core.cache.FieldBank`); segments
+   between two entry points of one room do not depend on the query and were rolled out, checked
+   and smoothed once when the roadmap was built;
+5. every segment is checked against the occupancy map with the robot radius; a segment that
+   fails is re-planned by FMM restricted to its room (``fallback``), and the index is reported.
+
+A room whose subnetwork has no trained network yet is crossed on the grid (FMM in the room).
+The roadmap is immutable once built; the planner swaps a new one in with one assignment.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+import numpy.typing as npt
+from mntf_fields.core.cache import FieldBank, FieldCache
+from mntf_fields.core.config import RolloutConfig
+from scipy import ndimage
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from mntf_common.core.grid import GridMap
+from mntf_planner.core.clearance import ClearanceMap, path_is_safe, polyline_length
+from mntf_planner.core.fmm import plan_fmm, shortcut
+from mntf_planner.errors import NoRouteInGraph, NoValidPath
+
+_SQUARE = np.ones((3, 3), dtype=bool)
+
+
+@dataclass(frozen=True)
+class DoorNode:
+    id: int
+    x: float  # [m] frame map
+    y: float  # [m]
+    rooms: tuple[int, ...]
+
+
+@dataclass(frozen=True, eq=False)
+class RoomLayout:
+    """The high level as the planner needs it (from RoomLabels + NavGraph + RoomArray, or a bundle)."""
+
+    labels: npt.NDArray[np.int32]  # (rows, cols) room id per cell of the planning grid, 0 = none
+    doors: tuple[DoorNode, ...]
+    room_subnet: dict[int, int]  # room id -> subnetwork id (-1: unassigned)
+
+
+@dataclass(frozen=True, eq=False)
+class SubnetField:
+    id: int
+    rooms: tuple[int, ...]
+    cache: FieldCache
+
+
+@dataclass(frozen=True)
+class RoadmapOptions:
+    rollout_step: float = 0.10  # [m] rollout step for planning queries
+    meet_distance: float = 0.15  # [m] the two halves meet within this
+    max_steps: int = 400  # [1] per half
+    snap_distance: float = 1.0  # [m] a point on no room label takes the nearest room within this
+    room_margin: int = 3  # [cells] FMM fallback domain: the room dilated by this (doorways lie on the edge)
+    smooth: bool = True  # shortcut segments where clearance allows
+    max_route_tries: int = 8  # [1] (exit, entry) pairs tried, cheapest first
+    door_snap: float = 0.5  # [m] an entry point where the robot does not fit moves to the nearest safe cell within this
+
+    def rollout_config(self) -> RolloutConfig:
+        return RolloutConfig(step=self.rollout_step, max_steps=self.max_steps, meet_distance=self.meet_distance)
+
+
+@dataclass(frozen=True, eq=False)
+class Segment:
+    points: npt.NDArray[np.float64]  # [m] (N, 2)
+    room: int
+    neural: bool  # False: planned on the grid (no network, or the rollout failed the check)
+    fallback: bool  # a neural rollout failed the check and FMM replaced it
+
+
+@dataclass(frozen=True, eq=False)
+class HierarchicalPlan:
+    points: npt.NDArray[np.float64]
+    segments: tuple[Segment, ...]
+    room_sequence: tuple[int, ...]
+    cost: float  # [m at unit speed] graph cost of the route
+
+    @property
+    def fallback_segments(self) -> tuple[int, ...]:
+        return tuple(i for i, s in enumerate(self.segments) if s.fallback)
+
+    @property
+    def planner(self) -> str:
+        neural = any(s.neural for s in self.segments)
+        grid = any(not s.neural for s in self.segments)
+        return "mntf+fmm" if neural and grid else ("mntf" if neural else "fmm")
+
+
+@dataclass(frozen=True, eq=False)
+class Roadmap:
+    grid: GridMap
+    cmap: ClearanceMap  # at the default robot radius: precomputed segments were checked with it
+    layout: RoomLayout
+    options: RoadmapOptions
+    bank: FieldBank | None
+    bank_index: dict[int, int]  # subnetwork id -> index in the bank
+    room_doors: dict[int, tuple[int, ...]]  # room -> indices into layout.doors
+    door_index: dict[int, int]  # door id -> index
+    dist: npt.NDArray[np.float64]  # (D, D) all-pairs entry-to-entry cost
+    pred: npt.NDArray[np.int32]  # (D, D) Dijkstra predecessors
+    edge: dict[tuple[int, int], Segment] = field(default_factory=dict)  # (i, j) door indices, i < j
+    snap_r: npt.NDArray[np.int64] | None = None  # nearest labelled cell, per cell
+    snap_c: npt.NDArray[np.int64] | None = None
+    snap_d: npt.NDArray[np.float64] | None = None  # [cells] distance to it
+
+    @property
+    def subnetworks(self) -> int:
+        return len(self.bank_index)
+
+    def room_at(self, x: float, y: float) -> int:
+        r, c = (int(v) for v in self.grid.world_to_cell(x, y))
+        rid = int(self.layout.labels[r, c])
+        if rid or self.snap_d is None or self.snap_r is None or self.snap_c is None:
+            return rid
+        if self.snap_d[r, c] * self.grid.resolution > self.options.snap_distance:
+            return 0
+        return int(self.layout.labels[self.snap_r[r, c], self.snap_c[r, c]])
+
+    def net_of(self, room: int) -> int:
+        """Index in the bank of the room's trained network, or -1."""
+        return self.bank_index.get(self.layout.room_subnet.get(room, -1), -1)
+
+    def room_domain(self, room: int) -> npt.NDArray[np.bool_]:
+        """FMM fallback domain: the room dilated by ``room_margin`` cells plus a disc around each
+        of its entry points (which lie on the room's edge, or off it after snapping)."""
+        m = self.layout.labels == room
+        m = np.asarray(ndimage.binary_dilation(m, _SQUARE, iterations=self.options.room_margin), dtype=bool)
+        g = self.grid
+        rad = int(math.ceil(self.options.door_snap / g.resolution)) + self.options.room_margin
+        for i in self.room_doors.get(room, ()):
+            d = self.layout.doors[i]
+            r, c = (int(v) for v in g.world_to_cell(d.x, d.y))
+            r0, r1 = max(r - rad, 0), min(r + rad + 1, g.rows)
+            c0, c1 = max(c - rad, 0), min(c + rad + 1, g.cols)
+            yy, xx = np.ogrid[r0:r1, c0:c1]
+            m[r0:r1, c0:c1] |= (yy - r) ** 2 + (xx - c) ** 2 <= rad * rad
+        return m
+
+
+def build_roadmap(
+    grid: GridMap,
+    cmap: ClearanceMap,
+    layout: RoomLayout,
+    fields: list[SubnetField],
+    options: RoadmapOptions,
+) -> Roadmap:
+    """Precompute entry-to-entry segments in every room and the all-pairs route costs."""
+    if layout.labels.shape != grid.data.shape:
+        raise ValueError(f"room labels {layout.labels.shape} do not match the map {grid.data.shape}")
+    layout = _snap_doors(grid, cmap, layout, options.door_snap)
+    bank = FieldBank([f.cache for f in fields]) if fields else None
+    bank_index = {f.id: i for i, f in enumerate(fields)}
+    door_index = {d.id: i for i, d in enumerate(layout.doors)}
+    room_doors: dict[int, list[int]] = {}
+    for i, d in enumerate(layout.doors):
+        for r in d.rooms:
+            room_doors.setdefault(r, []).append(i)
+    empty = layout.labels == 0
+    if empty.any() and not empty.all():
+        snap_d, (snap_r, snap_c) = ndimage.distance_transform_edt(empty, return_indices=True)
+    else:
+        snap_d, snap_r, snap_c = None, None, None
+    rm = Roadmap(
+        grid=grid,
+        cmap=cmap,
+        layout=layout,
+        options=options,
+        bank=bank,
+        bank_index=bank_index,
+        room_doors={k: tuple(v) for k, v in room_doors.items()},
+        door_index=door_index,
+        dist=np.zeros((0, 0)),
+        pred=np.zeros((0, 0), dtype=np.int32),
+        snap_r=snap_r,
+        snap_c=snap_c,
+        snap_d=snap_d,
+    )
+    # Entry-to-entry segments: all neural pairs in one batch, then checks and fallbacks.
+    pairs: list[tuple[int, int, int]] = []  # (room, i, j)
+    for room, idx in sorted(rm.room_doors.items()):
+        for ia in range(len(idx)):
+            for ib in range(ia + 1, len(idx)):
+                pairs.append((room, idx[ia], idx[ib]))
+    xy = np.array([[d.x, d.y] for d in layout.doors], dtype=np.float64).reshape(-1, 2)
+    neural = [(k, p) for k, p in enumerate(pairs) if rm.net_of(p[0]) >= 0]
+    rolled: dict[int, tuple[npt.NDArray[np.float64], float, bool]] = {}
+    if neural and bank is not None:
+        nets = np.array([rm.net_of(p[0]) for _, p in neural], dtype=np.int64)
+        ro = bank.rollout(xy[[p[1] for _, p in neural]], xy[[p[2] for _, p in neural]], nets, options.rollout_config())
+        for n, (k, _) in enumerate(neural):
+            rolled[k] = (ro.paths[n], float(ro.times[n]), bool(ro.met[n]))
+    n_doors = len(layout.doors)
+    best: dict[tuple[int, int], tuple[float, Segment]] = {}
+    for k, (room, i, j) in enumerate(pairs):
+        seg, cost = _segment(rm, cmap, room, xy[i], xy[j], rolled.get(k))
+        if seg is None:
+            continue
+        key = (i, j)
+        if key not in best or cost < best[key][0]:
+            best[key] = (cost, seg)
+    rows = [k[0] for k in best] + [k[1] for k in best]
+    cols = [k[1] for k in best] + [k[0] for k in best]
+    vals = [max(v[0], 1e-6) for v in best.values()] * 2
+    graph = csr_matrix((vals, (rows, cols)), shape=(n_doors, n_doors))
+    if n_doors:
+        dist, pred = dijkstra(graph, directed=False, return_predecessors=True)
+    else:
+        dist, pred = np.zeros((0, 0)), np.zeros((0, 0), dtype=np.int32)
+    return replace(
+        rm, dist=np.asarray(dist), pred=np.asarray(pred, dtype=np.int32), edge={k: v[1] for k, v in best.items()}
+    )
+
+
+def _snap_doors(grid: GridMap, cmap: ClearanceMap, layout: RoomLayout, limit: float) -> RoomLayout:
+    """Entry points the robot cannot stand on (a contact's centre near a door frame) move to
+    the nearest cell where it fits, if one lies within ``limit``."""
+    bad = []
+    for i, d in enumerate(layout.doors):
+        r, c = (int(v) for v in grid.world_to_cell(d.x, d.y))
+        if grid.in_bounds(r, c) and not cmap.safe[r, c]:
+            bad.append((i, r, c))
+    if not bad or not cmap.safe.any():
+        return layout
+    dist, (ir, ic) = ndimage.distance_transform_edt(~cmap.safe, return_indices=True)
+    doors = list(layout.doors)
+    for i, r, c in bad:
+        if dist[r, c] * grid.resolution <= limit:
+            x, y = grid.cell_to_world(ir[r, c], ic[r, c])
+            doors[i] = replace(doors[i], x=float(x), y=float(y))
+    return replace(layout, doors=tuple(doors))
+
+
+def _segment(
+    rm: Roadmap,
+    cmap: ClearanceMap,
+    room: int,
+    a: npt.NDArray[np.float64],
+    b: npt.NDArray[np.float64],
+    rolled: tuple[npt.NDArray[np.float64], float, bool] | None,
+) -> tuple[Segment | None, float]:
+    """A checked segment a -> b inside ``room`` and its cost [m at unit speed]."""
+    if rolled is not None:
+        path, t, met = rolled
+        if met:
+            pts = path.copy()
+            pts[0], pts[-1] = a, b
+            if rm.options.smooth:
+                pts = shortcut(cmap, pts)
+            if path_is_safe(cmap, pts):
+                return Segment(pts, room, neural=True, fallback=False), max(t, polyline_length(pts))
+    pts_g = _grid_segment(rm, cmap, room, a, b)
+    if pts_g is None:
+        return None, math.inf
+    return Segment(pts_g, room, neural=False, fallback=rolled is not None), polyline_length(pts_g)
+
+
+def _grid_segment(
+    rm: Roadmap, cmap: ClearanceMap, room: int, a: npt.NDArray[np.float64], b: npt.NDArray[np.float64]
+) -> npt.NDArray[np.float64] | None:
+    try:
+        return plan_fmm(
+            cmap, (float(a[0]), float(a[1])), (float(b[0]), float(b[1])), rm.room_domain(room), rm.options.smooth
+        ).points
+    except NoValidPath:
+        return None
+
+
+def plan_hierarchical(
+    rm: Roadmap, cmap: ClearanceMap, start: tuple[float, float], goal: tuple[float, float]
+) -> HierarchicalPlan:
+    """Plan start -> goal [m] (endpoints already validated). ``cmap`` may have another radius
+    than the roadmap's; precomputed segments are then checked again with it."""
+    rs, rg = rm.room_at(*start), rm.room_at(*goal)
+    if not rs or not rg:
+        which = "start" if not rs else "goal"
+        raise NoRouteInGraph(f"the {which} lies in no room of the navigation graph")
+    s = np.array(start, dtype=np.float64)
+    g = np.array(goal, dtype=np.float64)
+    if rs == rg:
+        seg = _query_segments(rm, cmap, [(rs, s, g)])[0]
+        if seg is not None:
+            return HierarchicalPlan(seg.points, (seg,), (rs,), polyline_length(seg.points))
+        # The room alone does not connect them (e.g. a narrow passage): try the graph route.
+    ds = rm.room_doors.get(rs, ())
+    dg = rm.room_doors.get(rg, ())
+    if not ds or not dg:
+        raise NoRouteInGraph(f"room {rs if not ds else rg} has no entry point in the navigation graph")
+    xy = np.array([[rm.layout.doors[i].x, rm.layout.doors[i].y] for i in (*ds, *dg)]).reshape(-1, 2)
+    cs = _connection_costs(rm, cmap, rs, s, xy[: len(ds)])
+    cg = _connection_costs(rm, cmap, rg, g, xy[len(ds) :])
+    total = cs[:, None] + rm.dist[np.ix_(ds, dg)] + cg[None, :]
+    if not np.isfinite(total).any():
+        raise NoRouteInGraph(f"rooms {rs} and {rg} are not connected in the navigation graph")
+    # Cheapest (exit, entry) pair first; a pair whose first or last segment has no safe path
+    # inside its room (the room is split for this robot, say) gives way to the next one.
+    firsts: dict[int, Segment | None] = {}
+    lasts: dict[int, Segment | None] = {}
+    order = np.argsort(total, axis=None)
+    for flat in order[: rm.options.max_route_tries]:
+        cost = float(total.flat[flat])
+        if not math.isfinite(cost):
+            break
+        i, j = ds[int(flat) // len(dg)], dg[int(flat) % len(dg)]
+        if firsts.get(i, True) is None or lasts.get(j, True) is None:
+            continue
+        want = []
+        if i not in firsts:
+            want.append((rs, s, _door_xy(rm, i)))
+        if j not in lasts:
+            want.append((rg, _door_xy(rm, j), g))
+        if want:
+            got = _query_segments(rm, cmap, want)
+            k = 0
+            if i not in firsts:
+                firsts[i] = got[k]
+                k += 1
+            if j not in lasts:
+                lasts[j] = got[k]
+        first, last = firsts[i], lasts[j]
+        if first is None or last is None:
+            continue
+        middle = _middle(rm, cmap, i, j)
+        if middle is None:
+            continue
+        segments = (first, *middle, last)
+        points = np.vstack([segments[0].points] + [sg.points[1:] for sg in segments[1:]])
+        rooms = [rs] + [sg.room for sg in middle] + [rg]
+        seq = tuple(r for k, r in enumerate(rooms) if k == 0 or r != rooms[k - 1])
+        return HierarchicalPlan(points, segments, seq, cost)
+    raise NoValidPath(f"no safe path from room {rs} to room {rg} through their entry points")
+
+
+def _door_xy(rm: Roadmap, i: int) -> npt.NDArray[np.float64]:
+    d = rm.layout.doors[i]
+    return np.array([d.x, d.y], dtype=np.float64)
+
+
+def _middle(rm: Roadmap, cmap: ClearanceMap, i: int, j: int) -> list[Segment] | None:
+    """The precomputed entry-to-entry segments of the route i -> j, checked on ``cmap``."""
+    chain = [j]
+    while chain[-1] != i:
+        p = int(rm.pred[i, chain[-1]])
+        if p < 0:
+            return None
+        chain.append(p)
+    chain.reverse()
+    out: list[Segment] = []
+    for u, v in zip(chain[:-1], chain[1:], strict=True):
+        seg = rm.edge[(min(u, v), max(u, v))]
+        pts = seg.points if u < v else seg.points[::-1]
+        if not path_is_safe(cmap, pts):
+            # Another robot radius than the roadmap's, or the map changed under the segment.
+            regrid = _grid_segment(rm, cmap, seg.room, _door_xy(rm, u), _door_xy(rm, v))
+            if regrid is None:
+                return None
+            out.append(Segment(regrid, seg.room, neural=False, fallback=seg.neural))
+        else:
+            out.append(Segment(pts, seg.room, seg.neural, seg.fallback))
+    return out
+
+
+def _connection_costs(
+    rm: Roadmap, cmap: ClearanceMap, room: int, p: npt.NDArray[np.float64], doors: npt.NDArray[np.float64]
+) -> npt.NDArray[np.float64]:
+    """[m at unit speed] from ``p`` to each entry point of its room: the network's prediction,
+    or the straight-line distance where the room has no network yet."""
+    k = rm.net_of(room)
+    if k < 0 or rm.bank is None:
+        return np.asarray(np.hypot(*(doors - p).T), dtype=np.float64).reshape(-1)
+    nets = np.full(len(doors), k, dtype=np.int64)
+    return rm.bank.predict_time(np.repeat(p[None], len(doors), axis=0), doors, nets)
+
+
+def _query_segments(
+    rm: Roadmap, cmap: ClearanceMap, wanted: list[tuple[int, npt.NDArray[np.float64], npt.NDArray[np.float64]]]
+) -> list[Segment | None]:
+    """Roll out the query's own segments together; check each; FMM in the room where one fails."""
+    out: list[Segment | None] = [None] * len(wanted)
+    neural = [k for k, (room, _, _) in enumerate(wanted) if rm.net_of(room) >= 0]
+    if neural and rm.bank is not None:
+        nets = np.array([rm.net_of(wanted[k][0]) for k in neural], dtype=np.int64)
+        a = np.array([wanted[k][1] for k in neural])
+        b = np.array([wanted[k][2] for k in neural])
+        ro = rm.bank.rollout(a, b, nets, rm.options.rollout_config())
+        for n, k in enumerate(neural):
+            if not ro.met[n]:
+                continue
+            pts = ro.paths[n].copy()
+            pts[0], pts[-1] = a[n], b[n]
+            if rm.options.smooth:
+                pts = shortcut(cmap, pts)
+            if path_is_safe(cmap, pts):
+                out[k] = Segment(pts, wanted[k][0], neural=True, fallback=False)
+    for k, (room, a_k, b_k) in enumerate(wanted):
+        if out[k] is None:
+            pts_g = _grid_segment(rm, cmap, room, a_k, b_k)
+            if pts_g is not None:
+                out[k] = Segment(pts_g, room, neural=False, fallback=k in neural)
+    return out
+
+
+def align_labels(
+    labels: npt.NDArray[np.int32], origin: tuple[float, float], resolution: float, grid: GridMap
+) -> npt.NDArray[np.int32]:
+    """Room labels of another grid geometry (a map that has grown since) on ``grid``'s cells.
+
+    Both grids must share the resolution; the labels are shifted by the whole-cell offset of
+    the origins and cropped or padded with 0.
+    """
+    if abs(resolution - grid.resolution) > 1e-6 * grid.resolution:
+        raise ValueError(f"room labels at {resolution} m/cell cannot be aligned to a {grid.resolution} m/cell map")
+    dr = int(round((origin[1] - grid.origin_y) / grid.resolution))
+    dc = int(round((origin[0] - grid.origin_x) / grid.resolution))
+    out = np.zeros(grid.data.shape, dtype=np.int32)
+    h, w = labels.shape
+    r0, c0 = max(dr, 0), max(dc, 0)
+    r1, c1 = min(dr + h, grid.rows), min(dc + w, grid.cols)
+    if r1 > r0 and c1 > c0:
+        out[r0:r1, c0:c1] = labels[r0 - dr : r1 - dr, c0 - dc : c1 - dc]
+    return out
+
+
+def rooms_bbox(
+    grid: GridMap, labels: npt.NDArray[np.int32], rooms: tuple[int, ...]
+) -> tuple[float, float, float, float]:
+    """[m] (xmin, ymin, xmax, ymax) of the cells of ``rooms``, plus one cell."""
+    r, c = np.nonzero(np.isin(labels, rooms))
+    if not len(r):
+        raise ValueError(f"rooms {rooms} have no cell on the map")
+    res = grid.resolution
+    return (
+        grid.origin_x + (c.min() - 1) * res,
+        grid.origin_y + (r.min() - 1) * res,
+        grid.origin_x + (c.max() + 2) * res,
+        grid.origin_y + (r.max() + 2) * res,
+    )
