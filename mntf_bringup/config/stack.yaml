@@ -33,7 +33,7 @@ nodes:
     package: mntf_planner
     namespace: mntf
     remaps: {map: /map}
-    params: {use_sim_time: "{use_sim_time}"}
+    params: {use_sim_time: "{use_sim_time}", bundle: "{bundle}"}
 presets:
   # Build the map and the rooms from a robot (or the simulator, or a bag).
   mapping: [occupancy_mapper, room_segmenter]

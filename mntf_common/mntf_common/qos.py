@@ -26,3 +26,12 @@ RELIABLE = QoSProfile(
 )
 # Sensor streams (LiDAR, odometry): best effort, as drivers publish them.
 SENSOR = qos_profile_sensor_data
+
+# Services: rclpy's default keeps only 10 requests (or responses) queued, so a burst of
+# concurrent clients beyond that loses requests. Keep a deep queue.
+SERVICE = QoSProfile(
+    depth=256,
+    history=HistoryPolicy.KEEP_LAST,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)

@@ -6,3 +6,10 @@ planner:
     smooth: true
     frame_id: map
     worker_threads: 4
+    bundle: ""              # map bundle directory; empty: follow the live map, rooms and trainer
+    mode: mntf              # mntf | fmm
+    require_graph: false
+    cache_resolution: 0.10  # [m]
+    rollout_step: 0.10      # [m]
+    rebuild_period: 2.0     # [s]
+    device: cpu

@@ -2,9 +2,15 @@
 
 from __future__ import annotations
 
+import array
+
+import numpy as np
 from geometry_msgs.msg import PoseStamped
 
 from mntf_common.conversions import pose_xy
+from mntf_common.core.grid import GridMap
+from mntf_msgs.msg import NavGraph, RoomArray, RoomLabels
+from mntf_planner.core.hierarchical import DoorNode, RoomLayout, align_labels
 from mntf_planner.errors import WrongFrame
 
 
@@ -19,3 +25,23 @@ def request_xy(pose: PoseStamped, frame_id: str, which: str) -> tuple[float, flo
             f"{which} is in frame '{pose.header.frame_id}', the planner plans in '{frame_id}' and has no transform"
         )
     return pose_xy(pose.pose)
+
+
+def layout_from_msgs(labels: RoomLabels, rooms: RoomArray, graph: NavGraph, grid: GridMap) -> RoomLayout:
+    """The segmenter's output (labels, rooms, graph) on the cells of ``grid``.
+
+    Raises ValueError when the labels are malformed or of another resolution.
+    """
+    h, w = int(labels.info.height), int(labels.info.width)
+    raw = labels.data
+    flat = np.frombuffer(raw, dtype=np.uint16) if isinstance(raw, array.array) else np.asarray(raw, dtype=np.uint16)
+    if flat.size != h * w:
+        raise ValueError(f"room labels carry {flat.size} cells, the header says {w} x {h}")
+    lab = flat.reshape(h, w).astype(np.int32)
+    origin = (float(labels.info.origin.position.x), float(labels.info.origin.position.y))
+    aligned = align_labels(lab, origin, float(labels.info.resolution), grid)
+    doors = tuple(
+        DoorNode(int(n.id), float(n.position.x), float(n.position.y), tuple(int(r) for r in n.room_ids))
+        for n in graph.nodes
+    )
+    return RoomLayout(aligned, doors, {int(r.id): int(r.subnetwork_id) for r in rooms.rooms})

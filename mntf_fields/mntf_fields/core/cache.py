@@ -18,6 +18,7 @@ of a forward and backward pass through the network. The rollout rule is the same
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -130,7 +131,15 @@ class FieldBank:
         goals: npt.NDArray[np.float64],
         net: npt.NDArray[np.int64],
         cfg: RolloutConfig,
+        visible: Callable[[npt.NDArray[np.float64], npt.NDArray[np.float64]], npt.NDArray[np.bool_]] | None = None,
+        visible_every: int = 4,
     ) -> Rollout:
+        """Bidirectional rollouts; query ``i`` in network ``net[i]``.
+
+        ``visible(a, b)`` [m], when given, says per pair whether the straight segment between
+        the two fronts is free: the halves then meet at once (checked before the first step and
+        every ``visible_every`` steps), which ends most queries in open rooms early.
+        """
         starts = np.asarray(starts, dtype=np.float64).reshape(-1, 2)
         goals = np.asarray(goals, dtype=np.float64).reshape(-1, 2)
         net = np.asarray(net, dtype=np.int64)
@@ -144,7 +153,12 @@ class FieldBank:
         met = np.sqrt(((qs - qg) ** 2).sum(axis=1)) <= meet_all
         active = ~met
         idx = np.flatnonzero(active)
-        for _ in range(cfg.max_steps):
+        ext, ctr = self.extent[net][:, None], self.centre[net]
+        for it in range(cfg.max_steps):
+            if visible is not None and len(idx) and it % max(visible_every, 1) == 0:
+                see = visible(qs[idx] * ext[idx] + ctr[idx], qg[idx] * ext[idx] + ctr[idx])
+                met[idx[see]] = True
+                idx = idx[~see]
             if not len(idx):
                 break
             xs, xg, nn, h = qs[idx], qg[idx], net[idx], h_all[idx]

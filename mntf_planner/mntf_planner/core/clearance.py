@@ -97,3 +97,20 @@ def path_is_safe(cmap: ClearanceMap, points: npt.NDArray[np.float64]) -> bool:
     if len(pts) == 0 or not np.all(np.isfinite(pts)):
         return False
     return first_unsafe_index(cmap, pts) < 0
+
+
+def segments_safe(cmap: ClearanceMap, a: npt.NDArray[np.float64], b: npt.NDArray[np.float64]) -> npt.NDArray[np.bool_]:
+    """Per pair, whether the straight segment a_i -> b_i passes the checker (vectorised)."""
+    a = np.asarray(a, dtype=float).reshape(-1, 2)
+    b = np.asarray(b, dtype=float).reshape(-1, 2)
+    if not len(a):
+        return np.zeros(0, dtype=bool)
+    seg = b - a
+    counts = np.maximum(np.ceil(np.hypot(seg[:, 0], seg[:, 1]) / (0.25 * cmap.grid.resolution)), 1).astype(np.int64)
+    counts += 1  # both ends
+    idx = np.repeat(np.arange(len(a)), counts)
+    offs = np.arange(int(counts.sum())) - np.repeat(np.cumsum(counts) - counts, counts)
+    t = offs / np.repeat(counts - 1, counts)
+    ok = cmap.points_safe(a[idx] + seg[idx] * t[:, None])
+    bad = np.bincount(idx[~ok], minlength=len(a))
+    return np.asarray((bad == 0) & np.isfinite(a).all(axis=1) & np.isfinite(b).all(axis=1))

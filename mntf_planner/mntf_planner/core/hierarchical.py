@@ -9,7 +9,8 @@ Paper Sec. IV.D. A query (start, goal) is answered in five steps:
 3. shortest route over the navigation graph: entry-to-entry costs are precomputed all-pairs
    (Dijkstra, scipy), so a query only adds its two connections, ``min_ij cs_i + D_ij + cg_j``;
 4. the path: the first and last segments are rolled out along the arrival-time gradients of
-   their networks, batched together (:class:`~mntf_fields.core.cache.FieldBank`); segments
+   their networks, batched together (:class:`~mntf_fields.core.cache.FieldBank`), the two
+   halves of a rollout joining as soon as a straight free segment connects them; segments
    between two entry points of one room do not depend on the query and were rolled out, checked
    and smoothed once when the roadmap was built;
 5. every segment is checked against the occupancy map with the robot radius; a segment that
@@ -33,7 +34,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from mntf_common.core.grid import GridMap
-from mntf_planner.core.clearance import ClearanceMap, path_is_safe, polyline_length
+from mntf_planner.core.clearance import ClearanceMap, path_is_safe, polyline_length, segments_safe
 from mntf_planner.core.fmm import plan_fmm, shortcut
 from mntf_planner.errors import NoRouteInGraph, NoValidPath
 
@@ -73,6 +74,8 @@ class RoadmapOptions:
     room_margin: int = 3  # [cells] FMM fallback domain: the room dilated by this (doorways lie on the edge)
     smooth: bool = True  # shortcut segments where clearance allows
     max_route_tries: int = 8  # [1] (exit, entry) pairs tried, cheapest first
+    visibility_meet: bool = True  # the halves meet as soon as they see each other (a free straight segment)
+    visibility_every: int = 4  # [1] rollout steps between visibility checks
     door_snap: float = 0.5  # [m] an entry point where the robot does not fit moves to the nearest safe cell within this
 
     def rollout_config(self) -> RolloutConfig:
@@ -85,6 +88,7 @@ class Segment:
     room: int
     neural: bool  # False: planned on the grid (no network, or the rollout failed the check)
     fallback: bool  # a neural rollout failed the check and FMM replaced it
+    cost: float = 0.0  # [m at unit speed] predicted time (neural) or length (grid), for edges
 
 
 @dataclass(frozen=True, eq=False)
@@ -205,7 +209,15 @@ def build_roadmap(
     rolled: dict[int, tuple[npt.NDArray[np.float64], float, bool]] = {}
     if neural and bank is not None:
         nets = np.array([rm.net_of(p[0]) for _, p in neural], dtype=np.int64)
-        ro = bank.rollout(xy[[p[1] for _, p in neural]], xy[[p[2] for _, p in neural]], nets, options.rollout_config())
+        see = (lambda p, q: segments_safe(cmap, p, q)) if options.visibility_meet else None
+        ro = bank.rollout(
+            xy[[p[1] for _, p in neural]],
+            xy[[p[2] for _, p in neural]],
+            nets,
+            options.rollout_config(),
+            see,
+            options.visibility_every,
+        )
         for n, (k, _) in enumerate(neural):
             rolled[k] = (ro.paths[n], float(ro.times[n]), bool(ro.met[n]))
     n_doors = len(layout.doors)
@@ -266,11 +278,13 @@ def _segment(
             if rm.options.smooth:
                 pts = shortcut(cmap, pts)
             if path_is_safe(cmap, pts):
-                return Segment(pts, room, neural=True, fallback=False), max(t, polyline_length(pts))
+                cost = max(t, polyline_length(pts))
+                return Segment(pts, room, neural=True, fallback=False, cost=cost), cost
     pts_g = _grid_segment(rm, cmap, room, a, b)
     if pts_g is None:
         return None, math.inf
-    return Segment(pts_g, room, neural=False, fallback=rolled is not None), polyline_length(pts_g)
+    cost = polyline_length(pts_g)
+    return Segment(pts_g, room, neural=False, fallback=rolled is not None, cost=cost), cost
 
 
 def _grid_segment(
@@ -400,7 +414,8 @@ def _query_segments(
         nets = np.array([rm.net_of(wanted[k][0]) for k in neural], dtype=np.int64)
         a = np.array([wanted[k][1] for k in neural])
         b = np.array([wanted[k][2] for k in neural])
-        ro = rm.bank.rollout(a, b, nets, rm.options.rollout_config())
+        see = (lambda p, q: segments_safe(cmap, p, q)) if rm.options.visibility_meet else None
+        ro = rm.bank.rollout(a, b, nets, rm.options.rollout_config(), see, rm.options.visibility_every)
         for n, k in enumerate(neural):
             if not ro.met[n]:
                 continue
@@ -453,3 +468,21 @@ def rooms_bbox(
         grid.origin_x + (c.max() + 2) * res,
         grid.origin_y + (r.max() + 2) * res,
     )
+
+
+def roadmap_edges(rm: Roadmap, nominal_speed: float) -> list[dict[str, float | int | bool]]:
+    """The roadmap's entry-to-entry edges as plain records (door ids, room, length [m],
+    travel time [s] at ``nominal_speed``, whether a network predicted it)."""
+    out: list[dict[str, float | int | bool]] = []
+    for (i, j), seg in sorted(rm.edge.items()):
+        out.append(
+            {
+                "a": rm.layout.doors[i].id,
+                "b": rm.layout.doors[j].id,
+                "room": seg.room,
+                "length": round(polyline_length(seg.points), 4),
+                "travel_time": round(seg.cost / nominal_speed, 4),
+                "predicted": seg.neural,
+            }
+        )
+    return out

@@ -53,3 +53,22 @@ def load_field(
     with torch.inference_mode(False):
         cache = build_cache(model, centre, extent, rooms_bbox(grid, labels, present), resolution)
     return SubnetField(nid, present, cache)
+
+
+def load_fields(
+    checkpoints: dict[int, Path],
+    grid: GridMap,
+    labels: npt.NDArray[np.int32],
+    resolution: float,
+    device: str = "cpu",
+) -> list[SubnetField]:
+    """Every checkpoint of a bundle as a cache; all must share one model configuration."""
+    fields: list[SubnetField] = []
+    model: ModelConfig | None = None
+    for nid, ck in sorted(checkpoints.items()):
+        f = load_field(ck, grid, labels, resolution, model, device)
+        if f.id != nid:
+            raise IncompatibleModel(f"{ck}: holds subnetwork {f.id}, the manifest says {nid}")
+        model = f.cache.model
+        fields.append(f)
+    return fields

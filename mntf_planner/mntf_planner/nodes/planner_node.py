@@ -1,18 +1,31 @@
 """planner: serves mntf_msgs/srv/PlanPath and nav_msgs/srv/GetPlan (paper Sec. IV.D).
 
-Wiring only: parameters -> PlannerOptions, ``map`` -> Planner.set_map, service requests ->
-Planner.plan, PlanningError -> error code + error_msg. Callbacks are reentrant on a
-multi-threaded executor so that many clients are served at once; the core's state is swapped
-atomically on map updates.
+Wiring only. Two sources of rooms and networks:
+
+- a map bundle (parameter ``bundle`` at start, or the ``load_map`` service): the bundle's map,
+  rooms, graph and checkpoints; live ``map`` messages are then ignored;
+- live (no bundle): ``map``, ``room_labels``, ``rooms``, ``nav_graph`` from the segmenter and
+  ``subnetwork_status`` from the trainer (checkpoints of trained subnetworks). A background
+  thread rebuilds the roadmap at most every ``rebuild_period`` seconds when an input changed.
+
+Either way the core's state is swapped in one assignment; requests in flight keep the state
+they started with. Callbacks are reentrant on a multi-threaded executor, so many clients are
+served at once. ``save_map`` writes the current state as a bundle.
 """
 
 from __future__ import annotations
 
+import os
+import threading
+import time
 from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 import rclpy
-from nav_msgs.msg import OccupancyGrid, Path
+from nav_msgs.msg import OccupancyGrid
+from nav_msgs.msg import Path as PathMsg
 from nav_msgs.srv import GetPlan
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
@@ -22,12 +35,18 @@ from rclpy.signals import SignalHandlerOptions
 from mntf_common.conversions import grid_from_msg, path_to_msg
 from mntf_common.errors import GridError
 from mntf_common.params import declare_config, param
-from mntf_common.qos import LATCHED, RELIABLE
-from mntf_msgs.srv import PlanPath
-from mntf_planner.conversions import request_xy
+from mntf_common.qos import LATCHED, RELIABLE, SERVICE
+from mntf_msgs.msg import NavGraph, RoomArray, RoomLabels, SubnetworkStatusArray
+from mntf_msgs.srv import LoadMap, PlanPath, SaveMap
+from mntf_planner.conversions import layout_from_msgs, request_xy
+from mntf_planner.core.bundle import BundleContent, load_bundle, save_bundle
 from mntf_planner.core.codes import PlanErrorCode
+from mntf_planner.core.hierarchical import RoadmapOptions, SubnetField, roadmap_edges
+from mntf_planner.core.models import load_field, load_fields
 from mntf_planner.core.planner import Planner, PlannerOptions, PlanOutcome
-from mntf_planner.errors import PlanningError
+from mntf_planner.errors import BundleError, BundleNotFound, IncompatibleModel, PlanningError
+
+_TRAINED = 2  # SubnetworkStatus.STATE_TRAINED
 
 
 @dataclass(frozen=True)
@@ -35,9 +54,16 @@ class PlannerNodeConfig:
     robot_radius: float = param(0.30, "Robot disc radius used to validate paths [m]", lo=0.0, hi=3.0)
     nominal_speed: float = param(1.0, "Speed converting path length to travel time [m/s]", lo=0.01, hi=10.0)
     timeout: float = param(5.0, "Default per-request planning time limit [s]", lo=0.01, hi=600.0)
-    smooth: bool = param(True, "Shortcut grid paths where the clearance check allows")
+    smooth: bool = param(True, "Shortcut paths where the clearance check allows")
     frame_id: str = param("map", "Frame the planner plans in; requests in other frames are refused")
     worker_threads: int = param(4, "Threads serving requests concurrently", lo=1, hi=64)
+    bundle: str = param("", "Map bundle directory loaded at start (empty: follow the live map, rooms and trainer)")
+    mode: str = param("mntf", "mntf: hierarchical neural planning where networks exist; fmm: whole-grid FMM only")
+    require_graph: bool = param(False, "Answer EMPTY_GRAPH while no rooms are known instead of planning on the grid")
+    cache_resolution: float = param(0.10, "Spacing of each network's encoder grid cache [m]", lo=0.02, hi=1.0)
+    rollout_step: float = param(0.10, "Gradient rollout step of planning queries [m]", lo=0.01, hi=0.5)
+    rebuild_period: float = param(2.0, "Least time between roadmap rebuilds from live inputs [s]", lo=0.1, hi=600.0)
+    device: str = param("cpu", "Torch device used to evaluate networks into caches (cpu or cuda)")
 
 
 NODE_CONFIG = PlannerNodeConfig
@@ -48,16 +74,82 @@ class PlannerNode(Node):
         super().__init__("planner")
         self.config = declare_config(self, PlannerNodeConfig)
         c = self.config
-        self._planner = Planner(PlannerOptions(c.robot_radius, c.nominal_speed, c.timeout, c.smooth))
+        if c.mode not in ("mntf", "fmm"):
+            self.get_logger().error(f"mode '{c.mode}' is not one of mntf, fmm: using mntf")
+        self._planner = Planner(
+            PlannerOptions(
+                c.robot_radius,
+                c.nominal_speed,
+                c.timeout,
+                c.smooth,
+                roadmap=RoadmapOptions(
+                    rollout_step=c.rollout_step, meet_distance=1.5 * c.rollout_step, smooth=c.smooth
+                ),
+                require_graph=c.require_graph,
+            )
+        )
+        self._lock = threading.Lock()
+        self._inputs: dict[str, Any] = {}
+        self._fresh = threading.Event()
+        self._stop = threading.Event()
+        self._bundle_mode = False
+        self._checkpoints: dict[int, Path] = {}  # of the roadmap being served
+        self._field_cache: dict[tuple[str, int, tuple[int, ...]], SubnetField] = {}
         self._map_group = MutuallyExclusiveCallbackGroup()
         self._service_group = ReentrantCallbackGroup()
-        self.create_subscription(OccupancyGrid, "map", self._on_map, LATCHED, callback_group=self._map_group)
-        self._path_pub = self.create_publisher(Path, "plan", RELIABLE)
-        self.create_service(PlanPath, "plan_path", self._on_plan_path, callback_group=self._service_group)
-        self.create_service(GetPlan, "get_plan", self._on_get_plan, callback_group=self._service_group)
-        self.get_logger().info(f"planner ready (robot radius {c.robot_radius:.2f} m), waiting for a map")
+        for topic, mtype in (
+            ("map", OccupancyGrid),
+            ("room_labels", RoomLabels),
+            ("rooms", RoomArray),
+            ("nav_graph", NavGraph),
+        ):
+            self.create_subscription(
+                mtype, topic, lambda m, k=topic: self._take(k, m), LATCHED, callback_group=self._map_group
+            )
+        self.create_subscription(
+            SubnetworkStatusArray,
+            "subnetwork_status",
+            lambda m: self._take("subnetwork_status", m),
+            RELIABLE,
+            callback_group=self._map_group,
+        )
+        self._path_pub = self.create_publisher(PathMsg, "plan", RELIABLE)
+        self.create_service(
+            PlanPath, "plan_path", self._on_plan_path, qos_profile=SERVICE, callback_group=self._service_group
+        )
+        self.create_service(
+            GetPlan, "get_plan", self._on_get_plan, qos_profile=SERVICE, callback_group=self._service_group
+        )
+        self.create_service(
+            SaveMap, "save_map", self._on_save_map, qos_profile=SERVICE, callback_group=self._service_group
+        )
+        self.create_service(
+            LoadMap, "load_map", self._on_load_map, qos_profile=SERVICE, callback_group=self._service_group
+        )
+        if c.bundle:
+            try:
+                rooms, nets = self._load_bundle(c.bundle)
+                self.get_logger().info(f"bundle {c.bundle}: {rooms} rooms, {nets} subnetworks, serving plans")
+            except BundleError as exc:
+                self.get_logger().error(f"bundle not loaded: {exc}; following the live map instead")
+        self._worker = threading.Thread(target=self._run, name="roadmap", daemon=True)
+        self._worker.start()
+        self.get_logger().info(
+            f"planner ready (robot radius {c.robot_radius:.2f} m, mode {c.mode})"
+            + ("" if self._bundle_mode else ", waiting for a map")
+        )
 
-    def _on_map(self, msg: OccupancyGrid) -> None:
+    # -- inputs ------------------------------------------------------------------------------
+    def _take(self, key: str, msg: object) -> None:
+        if self._bundle_mode:
+            return
+        with self._lock:
+            self._inputs[key] = msg
+        if key == "map" and self._planner.roadmap is None:
+            self._set_plain_map(msg)  # type: ignore[arg-type]
+        self._fresh.set()
+
+    def _set_plain_map(self, msg: OccupancyGrid) -> None:
         try:
             grid = grid_from_msg(msg)
         except GridError as exc:
@@ -68,6 +160,75 @@ class PlannerNode(Node):
         if first:
             self.get_logger().info(f"map received: {grid.cols} x {grid.rows} cells at {grid.resolution} m")
 
+    def _run(self) -> None:
+        last = 0.0
+        while not self._stop.is_set():
+            if not self._fresh.wait(0.5):
+                continue
+            wait = self.config.rebuild_period - (time.monotonic() - last)
+            if wait > 0 and self._stop.wait(wait):
+                return
+            self._fresh.clear()
+            if self._bundle_mode or self.config.mode == "fmm":
+                continue
+            last = time.monotonic()
+            try:
+                self._rebuild_live()
+            except Exception as exc:  # noqa: BLE001 - a bad input must not stop the planner
+                self.get_logger().error(f"roadmap not rebuilt: {type(exc).__name__}: {exc}", throttle_duration_sec=5.0)
+
+    def _rebuild_live(self) -> None:
+        with self._lock:
+            inp = dict(self._inputs)
+        m, labels, rooms, graph = (inp.get(k) for k in ("map", "room_labels", "rooms", "nav_graph"))
+        if m is None or labels is None or rooms is None or graph is None:
+            return
+        grid = grid_from_msg(m)
+        layout = layout_from_msgs(labels, rooms, graph, grid)
+        status = inp.get("subnetwork_status")
+        fields: list[SubnetField] = []
+        checkpoints: dict[int, Path] = {}
+        for s in status.subnetworks if status is not None else []:
+            if s.state != _TRAINED or not s.checkpoint:
+                continue
+            try:
+                f = self._field(Path(s.checkpoint), grid, layout.labels)
+            except (IncompatibleModel, OSError, ValueError) as exc:
+                self.get_logger().warn(f"subnetwork {s.id} not used: {exc}", throttle_duration_sec=10.0)
+                continue
+            fields.append(f)
+            checkpoints[f.id] = Path(s.checkpoint)
+        if self._bundle_mode:
+            return  # a bundle was loaded meanwhile: it wins
+        rm = self._planner.set_roadmap(grid, layout, fields)
+        self._checkpoints = checkpoints
+        self.get_logger().info(
+            f"roadmap: {len(set(layout.room_subnet))} rooms, {len(layout.doors)} entry points, "
+            f"{rm.subnetworks} trained subnetworks",
+            throttle_duration_sec=30.0,
+        )
+
+    def _field(self, path: Path, grid, labels) -> SubnetField:  # type: ignore[no-untyped-def]
+        st = path.stat()
+        rooms = tuple(sorted(int(r) for r in np.unique(labels) if r))
+        key = (str(path), st.st_mtime_ns, rooms)
+        hit = self._field_cache.get(key)
+        if hit is None:
+            hit = load_field(path, grid, labels, self.config.cache_resolution, device=self.config.device)
+            if len(self._field_cache) > 256:
+                self._field_cache.clear()
+            self._field_cache[key] = hit
+        return hit
+
+    def _load_bundle(self, path: str) -> tuple[int, int]:
+        b = load_bundle(path)
+        fields = load_fields(b.checkpoints, b.grid, b.labels, self.config.cache_resolution, self.config.device)
+        self._bundle_mode = True
+        self._planner.set_roadmap(b.grid, b.layout, fields)
+        self._checkpoints = dict(b.checkpoints)
+        return len(set(b.room_subnet)), len(fields)
+
+    # -- services ----------------------------------------------------------------------------
     def _plan(self, start_msg, goal_msg, radius: float, timeout: float) -> PlanOutcome:  # type: ignore[no-untyped-def]
         start = request_xy(start_msg, self.config.frame_id, "start")
         goal = request_xy(goal_msg, self.config.frame_id, "goal")
@@ -75,13 +236,13 @@ class PlannerNode(Node):
 
     def _on_plan_path(self, request: PlanPath.Request, response: PlanPath.Response) -> PlanPath.Response:
         stamp = self.get_clock().now().to_msg()
+        response.path.header.frame_id = self.config.frame_id
+        response.path.header.stamp = stamp
         try:
             out = self._plan(request.start, request.goal, request.robot_radius, request.timeout)
         except PlanningError as exc:
             response.error_code = int(exc.code)
             response.error_msg = str(exc)
-            response.path.header.frame_id = self.config.frame_id
-            response.path.header.stamp = stamp
             self.get_logger().warn(f"plan refused ({exc.code.name}): {exc}", throttle_duration_sec=1.0)
             return response
         except Exception as exc:  # noqa: BLE001 - a service must answer, never crash the node
@@ -116,6 +277,65 @@ class PlannerNode(Node):
             return response
         response.plan = path_to_msg(np.asarray(out.points), stamp, self.config.frame_id)
         return response
+
+    def _on_load_map(self, request: LoadMap.Request, response: LoadMap.Response) -> LoadMap.Response:
+        path = request.bundle_path.strip()
+        if not path:
+            response.error_code, response.error_msg = LoadMap.Response.NOT_FOUND, "empty bundle_path"
+            return response
+        try:
+            rooms, nets = self._load_bundle(path)
+        except BundleNotFound as exc:
+            response.error_code, response.error_msg = LoadMap.Response.NOT_FOUND, str(exc)
+        except IncompatibleModel as exc:
+            response.error_code, response.error_msg = LoadMap.Response.INCOMPATIBLE_MODEL, str(exc)
+        except BundleError as exc:
+            response.error_code, response.error_msg = LoadMap.Response.INVALID_BUNDLE, str(exc)
+        except Exception as exc:  # noqa: BLE001
+            response.error_code = LoadMap.Response.INVALID_BUNDLE
+            response.error_msg = f"internal error: {type(exc).__name__}: {exc}"
+        else:
+            response.success, response.room_count, response.subnetwork_count = True, rooms, nets
+            self.get_logger().info(f"bundle {path} loaded: {rooms} rooms, {nets} subnetworks")
+            return response
+        self.get_logger().error(f"load_map refused: {response.error_msg}")
+        return response
+
+    def _on_save_map(self, request: SaveMap.Request, response: SaveMap.Response) -> SaveMap.Response:
+        path = request.bundle_path.strip()
+        if not path:
+            response.error_code, response.error_msg = SaveMap.Response.INVALID_REQUEST, "empty bundle_path"
+            return response
+        rm = self._planner.roadmap
+        checkpoints = dict(self._checkpoints)
+        if rm is None:
+            response.error_code = SaveMap.Response.NOTHING_TO_SAVE
+            response.error_msg = "no map with rooms to save yet"
+            return response
+        content = BundleContent(
+            grid=rm.grid,
+            labels=rm.layout.labels,
+            doors=rm.layout.doors,
+            room_subnet=rm.layout.room_subnet,
+            edges=tuple(roadmap_edges(rm, self.config.nominal_speed)),
+            checkpoints={k: v for k, v in checkpoints.items() if k in rm.bank_index},
+            info={"robot_radius": self.config.robot_radius, "source": "planner save_map", "host": os.uname().nodename},
+        )
+        try:
+            out = save_bundle(path, content)
+        except (BundleError, OSError) as exc:
+            response.error_code, response.error_msg = SaveMap.Response.IO_ERROR, str(exc)
+            self.get_logger().error(f"save_map failed: {exc}")
+            return response
+        response.success, response.bundle_path = True, str(out)
+        self.get_logger().info(f"bundle saved to {out}")
+        return response
+
+    def destroy_node(self) -> None:
+        self._stop.set()
+        self._fresh.set()
+        self._worker.join(timeout=5.0)
+        super().destroy_node()
 
 
 def main(args: list[str] | None = None) -> None:

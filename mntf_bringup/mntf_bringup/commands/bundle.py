@@ -1,0 +1,202 @@
+"""``mntf bundle``: build a map bundle offline from a known map_server world.
+
+Segments the world into rooms (the room_segmenter's code and parameters), trains one network
+per subnetwork (the trainer's code and config; ``--jobs`` in parallel, one torch thread
+each), precomputes the entry-to-entry segments and their predicted travel times, and writes
+the bundle (temporary directory, then renamed). The planner serves it with
+``mntf launch planner --bundle BUNDLE``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import multiprocessing as mp
+import os
+import tempfile
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser(
+        "bundle",
+        help="build a map bundle (rooms + trained networks) from a known world",
+        description=__doc__,
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    p.add_argument("world", help="map_server world YAML")
+    p.add_argument("--out", required=True, help="bundle directory to write (replaced if it exists)")
+    p.add_argument("--time-budget", type=float, default=20.0, help="[s] training time per subnetwork")
+    p.add_argument("--iterations", type=int, default=3000, help="training steps per subnetwork at most")
+    p.add_argument("--robot-radius", type=float, default=0.30, help="[m]")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1), help="subnetworks trained in parallel")
+    p.add_argument("--device", default="cpu", help="cpu or cuda")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+@dataclass(frozen=True)
+class BundleReport:
+    path: Path
+    rooms: int
+    subnetworks: int
+    failed: dict[int, str]
+    train_s: dict[int, float]
+    wall_s: float
+
+
+def _train_one(job: dict[str, Any]) -> dict[str, Any]:
+    """Worker: train one subnetwork and write its checkpoint (runs in a child process)."""
+    import torch
+    from mntf_fields.core.checkpoint import save_checkpoint
+    from mntf_fields.core.config import FieldConfig
+    from mntf_fields.core.domain import build_domain
+    from mntf_fields.core.training import new_state, train
+
+    from mntf_common.core.grid import GridMap
+
+    cfg = FieldConfig.from_dict(job["config"])
+    torch.set_num_threads(cfg.train.threads)
+    grid = GridMap(job["data"], job["resolution"], job["origin"][0], job["origin"][1])
+    mask = np.isin(job["labels"], job["rooms"])
+    dom = build_domain(grid, mask, cfg.speed, job["entries"])
+    state = new_state(replace(cfg, seed=cfg.seed + job["id"]))
+    t0 = time.perf_counter()
+    train(state, dom, cfg)
+    train_s = time.perf_counter() - t0
+    extra = {
+        "subnetwork": job["id"],
+        "rooms": list(job["rooms"]),
+        "centre": list(dom.centre),
+        "extent": dom.extent,
+        "iterations": state.iterations,
+        "train_s": train_s,
+    }
+    save_checkpoint(job["path"], state.model, cfg, extra)
+    return {"id": job["id"], "train_s": train_s, "iterations": state.iterations, "loss": float(state.loss)}
+
+
+def build_bundle(
+    world_yaml: str | os.PathLike[str],
+    out: str | os.PathLike[str],
+    time_budget: float = 20.0,
+    iterations: int = 3000,
+    robot_radius: float = 0.30,
+    seed: int = 0,
+    jobs: int = 1,
+    device: str = "cpu",
+    progress: bool = True,
+) -> BundleReport:
+    from mntf_fields.core.config import FieldConfig, SpeedConfig, TrainConfig
+    from tqdm import tqdm
+
+    from mntf_common.core.world import load_world
+    from mntf_mapping.core.graph import GraphOptions
+    from mntf_mapping.core.pipeline import RoomGraphBuilder
+    from mntf_mapping.core.rooms import SegmentationOptions
+    from mntf_planner.core.bundle import BundleContent, save_bundle
+    from mntf_planner.core.clearance import ClearanceMap
+    from mntf_planner.core.hierarchical import DoorNode, RoadmapOptions, RoomLayout, build_roadmap, roadmap_edges
+    from mntf_planner.core.models import load_field
+
+    t_start = time.perf_counter()
+    world = load_world(world_yaml)
+    grid = world.grid
+    rg = RoomGraphBuilder(SegmentationOptions(), GraphOptions()).update(grid)
+    labels = rg.segmentation.labels.astype(np.int32)
+    nets: dict[int, list[int]] = {}
+    for rid, nid in rg.subnetworks.items():
+        nets.setdefault(nid, []).append(rid)
+    cfg = FieldConfig(
+        speed=SpeedConfig(robot_radius=robot_radius),
+        train=TrainConfig(time_budget=time_budget, iterations=iterations, device=device),
+        seed=seed,
+    )
+    layout = RoomLayout(labels, tuple(DoorNode(d.id, d.x, d.y, d.rooms) for d in rg.doors), dict(rg.subnetworks))
+    failed: dict[int, str] = {}
+    train_s: dict[int, float] = {}
+    with tempfile.TemporaryDirectory(prefix="mntf_bundle_") as tmp:
+        job_list = []
+        for nid, rooms in sorted(nets.items()):
+            entries = np.array([[d.x, d.y] for d in rg.doors if set(d.rooms) & set(rooms)]).reshape(-1, 2)
+            job_list.append(
+                {
+                    "id": nid,
+                    "rooms": sorted(rooms),
+                    "entries": entries,
+                    "labels": labels,
+                    "data": grid.data,
+                    "resolution": grid.resolution,
+                    "origin": (grid.origin_x, grid.origin_y),
+                    "config": cfg.to_dict(),
+                    "path": str(Path(tmp) / f"subnetwork_{nid:03d}.pt"),
+                }
+            )
+        bar = tqdm(total=len(job_list), desc=f"{world.name}: training", unit="net", disable=not progress)
+        with ProcessPoolExecutor(max_workers=max(1, jobs), mp_context=mp.get_context("spawn")) as pool:
+            futures = {pool.submit(_train_one, j): j["id"] for j in job_list}
+            for fut in as_completed(futures):
+                nid = futures[fut]
+                try:
+                    r = fut.result()
+                    train_s[nid] = r["train_s"]
+                except Exception as exc:  # noqa: BLE001 - one unusable room must not sink the bundle
+                    failed[nid] = f"{type(exc).__name__}: {exc}"
+                bar.update(1)
+                bar.set_postfix(failed=len(failed))
+        bar.close()
+        fields = []
+        checkpoints = {}
+        for j in job_list:
+            if j["id"] in failed:
+                continue
+            fields.append(load_field(j["path"], grid, labels, 0.10))
+            checkpoints[j["id"]] = Path(j["path"])
+        cmap = ClearanceMap(grid, robot_radius)
+        rm = build_roadmap(grid, cmap, layout, fields, RoadmapOptions())
+        content = BundleContent(
+            grid=grid,
+            labels=labels,
+            doors=rm.layout.doors,
+            room_subnet=dict(rg.subnetworks),
+            edges=tuple(roadmap_edges(rm, 1.0)),
+            checkpoints=checkpoints,
+            info={
+                "world": world.name,
+                "source": f"mntf bundle {world.yaml_path}",
+                "robot_radius": robot_radius,
+                "field_config": cfg.to_dict(),
+                "train_s": {str(k): round(v, 2) for k, v in sorted(train_s.items())},
+                "failed": {str(k): v for k, v in failed.items()},
+            },
+        )
+        path = save_bundle(out, content)
+    return BundleReport(path, len(rg.segmentation.rooms), len(fields), failed, train_s, time.perf_counter() - t_start)
+
+
+def run(args: argparse.Namespace) -> int:
+    rep = build_bundle(
+        args.world,
+        args.out,
+        time_budget=args.time_budget,
+        iterations=args.iterations,
+        robot_radius=args.robot_radius,
+        seed=args.seed,
+        jobs=args.jobs,
+        device=args.device,
+        progress=not args.quiet,
+    )
+    med = float(np.median(list(rep.train_s.values()))) if rep.train_s else 0.0
+    print(
+        f"bundle {rep.path}: {rep.rooms} rooms, {rep.subnetworks} subnetworks trained "
+        f"({med:.1f} s median), {len(rep.failed)} failed, {rep.wall_s:.0f} s in all"
+    )
+    for nid, why in sorted(rep.failed.items()):
+        print(f"  subnetwork {nid} failed: {why}")
+    return 0
