@@ -5,7 +5,7 @@ from setuptools import find_packages, setup
 PACKAGE = "mntf_explorer"
 # Console scripts go to lib/mntf_explorer (where ros2 run and launch_ros look); the small wrappers in
 # bin/ put the same executables on PATH after sourcing the workspace.
-EXECUTABLES = []
+EXECUTABLES = ["explorer"]
 
 setup(
     name=PACKAGE,
@@ -24,6 +24,8 @@ setup(
     description="Frontier exploration and path following.",
     license="Apache-2.0",
     entry_points={
-        "console_scripts": [],
+        "console_scripts": [
+            "explorer = mntf_explorer.nodes.explorer_node:main",
+        ],
     },
 )

@@ -34,8 +34,15 @@ nodes:
     namespace: mntf
     remaps: {map: /map}
     params: {use_sim_time: "{use_sim_time}", bundle: "{bundle}"}
+  explorer:
+    package: mntf_explorer
+    namespace: mntf
+    remaps: {map: /map, odom: /odom, cmd_vel: /cmd_vel}
+    params: {use_sim_time: "{use_sim_time}"}
 presets:
   # Build the map and the rooms from a robot (or the simulator, or a bag).
   mapping: [occupancy_mapper, room_segmenter]
   # A known floor plan served by the planner (no exploration).
   known_map: [map_publisher, planner]
+  # The whole online loop of the paper in a simulated building: explore, map, learn, plan.
+  explore: [simulator, recorder, occupancy_mapper, room_segmenter, trainer, planner, explorer]

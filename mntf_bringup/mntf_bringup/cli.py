@@ -11,10 +11,10 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from mntf_bringup.commands import bags, bench, bundle, demo, fields_bench, launch, segment, world
+from mntf_bringup.commands import bags, bench, bundle, demo, explore, fields_bench, launch, segment, world
 from mntf_common.errors import MntfError
 
-COMMANDS = (launch, bags, segment, fields_bench, bundle, bench, world, demo)
+COMMANDS = (launch, bags, segment, fields_bench, bundle, bench, explore, world, demo)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -5,6 +5,7 @@ room_segmenter:
     min_seed_area: 0.3         # [m^2]
     min_room_area: 1.0         # [m^2]
     min_component_area: 8.0    # [m^2]
+    max_open_gap: 0.5          # [m] sensor holes on a room's boundary
     estimate: grid
     nominal_speed: 1.0         # [m/s]
     min_overlap: 0.5

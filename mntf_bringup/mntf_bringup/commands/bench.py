@@ -236,9 +236,8 @@ def run(args: argparse.Namespace) -> int:
 
 def _run_mntf(args, world, grid, cmap, pairs):  # type: ignore[no-untyped-def]
     from mntf_bringup.commands.bundle import build_bundle
-    from mntf_planner.core.bundle import load_bundle
-    from mntf_planner.core.models import load_fields
-    from mntf_planner.core.planner import Planner, PlannerOptions
+    from mntf_planner.core.models import planner_from_bundle
+    from mntf_planner.core.planner import PlannerOptions
     from mntf_planner.errors import PlanningError
 
     bundle = Path(args.bundle) if args.bundle else Path(args.out) / "bundle"
@@ -253,14 +252,12 @@ def _run_mntf(args, world, grid, cmap, pairs):  # type: ignore[no-untyped-def]
             jobs=args.jobs,
         )
         build_s = rep.wall_s
-    b = load_bundle(bundle)
-    if b.labels.shape != grid.data.shape:
-        raise SystemExit(f"bundle {bundle} is for a {b.labels.shape} map, the world is {grid.data.shape}")
     t0 = time.perf_counter()
-    fields = load_fields(b.checkpoints, grid, b.labels, 0.10)
-    planner = Planner(PlannerOptions(robot_radius=args.robot_radius))
-    rm = planner.set_roadmap(grid, b.layout, fields)
+    planner, b = planner_from_bundle(bundle, PlannerOptions(robot_radius=args.robot_radius), grid)
+    rm = planner.roadmap
+    assert rm is not None
     load_s = time.perf_counter() - t0
+    cache_mb = sum(c.nbytes for c in rm.bank.caches) / 1e6 if rm.bank is not None else 0.0
     rows, pl = [], []
     segs = fb = whole = 0
     for a, g in pairs:
@@ -286,7 +283,7 @@ def _run_mntf(args, world, grid, cmap, pairs):  # type: ignore[no-untyped-def]
         "fallback_segments": fb,
         "fallback_rate": fb / segs if segs else None,
         "whole_map_fmm_fallbacks": whole,
-        "cache_mb": sum(f.cache.nbytes for f in fields) / 1e6,
+        "cache_mb": cache_mb,
     }
     return rows, pl, info
 

@@ -68,6 +68,7 @@ class FieldBank:
         if any(c.model != m for c in caches):
             raise ValueError("all caches of a bank must share one model configuration")
         self.model = m
+        self.caches = tuple(caches)
         self.latent = m.latent_groups * m.group_size
         self.table = np.vstack([c.table for c in caches])
         self.base = np.cumsum([0] + [c.rows * c.cols for c in caches[:-1]]).astype(np.int64)

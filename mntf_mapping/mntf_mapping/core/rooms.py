@@ -7,8 +7,8 @@
 2. Rooms are grown back over ``F`` by a geodesic wavefront from the seeds (``_flood``), so no
    room reaches through a wall. Free regions no seed reaches become rooms of their own if at
    least ``min_room_area``; smaller ones stay unlabelled (unreachable specks).
-3. A room is *confirmed* when none of its boundary cells (8-neighbours outside the room) is
-   unknown. Confirmed rooms are frozen: later segmentations keep their id and their cells
+3. A room is *confirmed* when no stretch of its cells next to unknown space is longer than
+   ``max_open_gap`` (a sensor hole behind furniture is not an opening; 0 demands none at all). Confirmed rooms are frozen: later segmentations keep their id and their cells
    exactly and only segment the free space outside them. Unconfirmed rooms take the id of the
    previous room they overlap most, so ids stay stable while the map grows.
 
@@ -37,6 +37,9 @@ class SegmentationOptions:
     min_room_area: float = 1.0  # [m^2] seedless free regions at least this large become rooms
     min_component_area: float = 8.0  # [m^2] enclosed free pockets smaller than this (hollow walls) get no room
     free_threshold: int = 0  # [occupancy] cells at or below this (and >= 0) are free
+    max_open_gap: float = (
+        0.5  # [m] stretches of room boundary on unknown space up to this long are sensor holes, not openings
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -246,7 +249,7 @@ class RoomSegmenter:
             self._next_id = max(self._next_id, rid + 1)
             taken.add(rid)
             out[sl][m] = rid
-            confirmed = not bool(near_unknown[sl][m].any())
+            confirmed = _closed(near_unknown[sl] & m, o.max_open_gap / res)
             rr, cc = np.nonzero(m)
             cells = np.column_stack([rr + sl[0].start + off[0], cc + sl[1].start + off[1]]).astype(np.int64)
             rooms[rid] = Room(rid, cells, confirmed)
@@ -254,6 +257,21 @@ class RoomSegmenter:
                 self._frozen[rid] = rooms[rid]
         self._previous = rooms
         return Segmentation(grid=grid, labels=out, rooms=rooms, offset=off)
+
+
+def _closed(open_cells: npt.NDArray[np.bool_], max_gap_cells: float) -> bool:
+    """No stretch of room cells next to unknown space is longer than ``max_gap_cells``
+    (bounding-box diagonal of each 8-connected stretch): small holes a sparse scan leaves
+    behind furniture or in wall corners do not keep a room open; an opening does."""
+    if not open_cells.any():
+        return True
+    if max_gap_cells <= 0:
+        return False
+    lab, n = ndimage.label(open_cells, structure=_EIGHT)
+    for sl in ndimage.find_objects(lab):
+        if sl is not None and np.hypot(sl[0].stop - sl[0].start, sl[1].stop - sl[1].start) > max_gap_cells:
+            return False
+    return True
 
 
 def segment_once(grid: GridMap, opts: SegmentationOptions | None = None) -> Segmentation:

@@ -39,6 +39,12 @@ class RoomSegmenterConfig:
     min_component_area: float = param(
         8.0, "Enclosed free pockets smaller than this get no room [m^2]", lo=0.0, hi=1000.0
     )
+    max_open_gap: float = param(
+        0.5,
+        "Room boundary stretches on unknown space up to this long are sensor holes, not openings [m]",
+        lo=0.0,
+        hi=10.0,
+    )
     estimate: str = param("grid", "Edge estimate before training: grid (FMM in the room) or euclidean")
     nominal_speed: float = param(1.0, "Converts distances to travel times [m/s]", lo=0.01, hi=10.0)
     min_overlap: float = param(0.5, "Share of a room's box inside a subnetwork's box to join it [1]", lo=0.0, hi=1.0)
@@ -61,6 +67,7 @@ class RoomSegmenterNode(Node):
                 min_seed_area=c.min_seed_area,
                 min_room_area=c.min_room_area,
                 min_component_area=c.min_component_area,
+                max_open_gap=c.max_open_gap,
             ),
             GraphOptions(
                 estimate=c.estimate, nominal_speed=c.nominal_speed, min_overlap=c.min_overlap, max_size=c.max_size

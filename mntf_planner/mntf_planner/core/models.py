@@ -20,8 +20,10 @@ from mntf_fields.core.config import ModelConfig
 from mntf_fields.errors import CheckpointError
 
 from mntf_common.core.grid import GridMap
+from mntf_planner.core.bundle import BundleContent, load_bundle
 from mntf_planner.core.hierarchical import SubnetField, rooms_bbox
-from mntf_planner.errors import IncompatibleModel
+from mntf_planner.core.planner import Planner, PlannerOptions
+from mntf_planner.errors import IncompatibleModel, InvalidBundle
 
 
 def load_field(
@@ -72,3 +74,22 @@ def load_fields(
         model = f.cache.model
         fields.append(f)
     return fields
+
+
+def planner_from_bundle(
+    path: str | os.PathLike[str],
+    options: PlannerOptions,
+    grid: GridMap | None = None,
+    resolution: float = 0.10,
+    device: str = "cpu",
+) -> tuple[Planner, BundleContent]:
+    """A Planner serving a bundle; ``grid`` replaces the bundle's map (the same world, read
+    from its own file) when given and of the same size."""
+    b = load_bundle(path)
+    g = b.grid if grid is None else grid
+    if g.data.shape != b.labels.shape:
+        raise InvalidBundle(f"{path}: the bundle's rooms cover {b.labels.shape} cells, the map has {g.data.shape}")
+    fields = load_fields(b.checkpoints, g, b.labels, resolution, device)
+    planner = Planner(options)
+    planner.set_roadmap(g, b.layout, fields)
+    return planner, b

@@ -106,9 +106,16 @@ class Body:
         nyaw = math.atan2(math.sin(s.yaw + wz * dt), math.cos(s.yaw + wz * dt))
         moved = math.hypot(nx - s.x, ny - s.y)
         if moved > 0 and not self.fits(nx, ny):
+            # The translation is refused and the body stops; a disc turning on the spot never
+            # touches anything, so the rotation of this step still happens (the B1 can turn
+            # in place against a wall), which lets a controller steer away.
             self.collisions += 1
-            s.vx = s.vy = s.wz = 0.0
-            self._cmd = (0.0, 0.0, 0.0)
+            s.vx = s.vy = 0.0
+            s.yaw, s.wz = nyaw, wz
+            self._cmd = (0.0, 0.0, self._cmd[2])
+            od = self.odom
+            od.yaw = math.atan2(math.sin(od.yaw + wz * dt), math.cos(od.yaw + wz * dt))
+            od.vx, od.vy, od.wz = 0.0, 0.0, wz
             return False
         s.x, s.y, s.yaw, s.vx, s.vy, s.wz = nx, ny, nyaw, vx, vy, wz
         self.distance += moved

@@ -1,0 +1,434 @@
+"""``mntf explore``: the paper's online loop (Table I) in a simulated building, end to end.
+
+Starts the simulator in WORLD, the occupancy mapper, room segmenter, trainer, planner,
+explorer and a bag recorder as separate node processes (node logs in OUT/logs), follows the
+exploration on one status line until the explorer finishes, lets the trainer finish the
+confirmed rooms, saves the map bundle through the planner's ``save_map`` service, stops the
+stack, and evaluates:
+
+- coverage of the reachable free area (ground-truth free cells connected to the start,
+  compared cell by cell with the final map; the simulator's odometry frame is the world's),
+- collisions the simulator reported, distance travelled, mapping time (simulated and wall),
+  training time per map frame (FT: the trainer's total training time over the map frames),
+- planning success on ``--pairs`` random free start-goal pairs of the explored map with the
+  saved bundle (as in Table I): any valid answer, and "neural" (no segment fell back to FMM),
+- the non-modular comparison (ANTFields/TDM): one network for the whole explored map, trained
+  on the same map for as long as all modular networks together, rolled out on the same pairs.
+
+Writes OUT/metrics.json, OUT/report.md, OUT/bundle/ and the MCAP bag OUT/bag/.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mntf_bringup.errors import NodeDied
+from mntf_bringup.launcher import Launch, LaunchOptions
+
+RECORDED = (
+    "/odom",
+    "/sim/ground_truth",
+    "/sim/status",
+    "/map",
+    "/cmd_vel",
+    "/tf",
+    "/tf_static",
+    "/clock",
+    "/mntf/rooms",
+    "/mntf/nav_graph",
+    "/mntf/subnetwork_status",
+    "/mntf/exploration_status",
+    "/mntf/plan",
+)
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser(
+        "explore",
+        help="explore a simulated world with the whole stack and evaluate (Table I)",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("world", help="map_server world YAML")
+    add_explore_arguments(p)
+    p.set_defaults(func=run)
+
+
+def add_explore_arguments(p: argparse.ArgumentParser, out_default: str | None = None) -> None:
+    if out_default is None:
+        p.add_argument("--out", required=True, help="output folder")
+    else:
+        p.add_argument("--out", default=out_default, help="output folder")
+    p.add_argument("--pairs", type=int, default=200, help="evaluation start-goal pairs")
+    p.add_argument("--seed", type=int, default=0, help="seed of the evaluation pairs and the training")
+    p.add_argument("--rtf", type=float, default=2.0, help="simulated seconds per wall second (0: as fast as possible)")
+    p.add_argument("--azimuth-step", type=float, default=1.0, help="[deg] LiDAR azimuth step (the sensor: 0.18)")
+    p.add_argument("--time-limit", type=float, default=1800.0, help="[s wall] stop exploring after this long")
+    p.add_argument(
+        "--train-budget", type=float, default=20.0, help="[s] training per subnetwork once its rooms are confirmed"
+    )
+    p.add_argument(
+        "--train-wait", type=float, default=180.0, help="[s wall] wait at most this long for training after exploring"
+    )
+    p.add_argument(
+        "--single-budget", type=float, default=0.0, help="[s] single-network training (0: as long as all modular nets)"
+    )
+    p.add_argument("--max-vx", type=float, default=0.7, help="[m/s] explorer speed limit")
+    p.add_argument("--record-lidar", action="store_true", help="also record /lidar_points in the bag (large)")
+    p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: one picked for this run)")
+    p.add_argument("--quiet", action="store_true", help="no live status line")
+
+
+@dataclass
+class Monitor:
+    """What the command watches over DDS while the stack runs."""
+
+    status: Any = None
+    nets: Any = None
+    sim: Any = None
+    rooms: Any = None
+    last_map: Any = None
+    map_frames: int = 0
+    timeline: list[dict[str, float]] = field(default_factory=list)
+    trajectory: list[tuple[float, float, float]] = field(default_factory=list)
+    net_history: dict[int, float] = field(default_factory=dict)
+
+
+def _start_pose(grid, radius: float) -> tuple[float, float]:  # type: ignore[no-untyped-def]
+    """The most open cell where the robot fits (as the simulator's default)."""
+    from mntf_planner.core.clearance import ClearanceMap
+
+    cm = ClearanceMap(grid, radius)
+    r, c = np.unravel_index(int(np.argmax(np.where(cm.safe, cm.edt, -1.0))), cm.edt.shape)
+    x, y = grid.cell_to_world(r, c)
+    return float(x), float(y)
+
+
+def reachable_free(grid, start: tuple[float, float]) -> np.ndarray:  # type: ignore[no-untyped-def]
+    """Ground-truth free cells 8-connected to the start cell."""
+    from scipy import ndimage
+
+    free = grid.data == 0
+    lab, _ = ndimage.label(free, structure=np.ones((3, 3), bool))
+    r, c = (int(v) for v in grid.world_to_cell(*start))
+    return np.asarray(lab == lab[r, c]) if lab[r, c] else free
+
+
+def coverage(truth, reach: np.ndarray, mapped) -> float:  # type: ignore[no-untyped-def]
+    """Share of the reachable free cells that the final map calls free (world coordinates)."""
+    rr, cc = np.nonzero(reach)
+    x, y = truth.cell_to_world(rr, cc)
+    mr, mc = mapped.world_to_cell(x, y)
+    inside = mapped.in_bounds(mr, mc)
+    ok = np.zeros(len(rr), bool)
+    ok[inside] = mapped.data[mr[inside], mc[inside]] == 0
+    return float(ok.mean()) if len(ok) else 0.0
+
+
+def _line(m: Monitor, t0: float) -> str:
+    s, n = m.status, m.nets
+    cov = f"{100 * s.coverage:5.1f} %" if s is not None and s.coverage >= 0 else "  -  "
+    rooms = f"{s.rooms_confirmed}/{s.rooms_found}" if s is not None else "-"
+    trained = training = 0
+    loss = math.nan
+    if n is not None:
+        trained = sum(1 for x in n.subnetworks if x.state == 2)
+        active = [x for x in n.subnetworks if x.state == 1]
+        training = len(active)
+        if active:
+            loss = float(np.mean([x.loss for x in active]))
+    state = {0: "idle", 1: "exploring", 2: "backtracking", 3: "paused", 4: "finished", 5: "failed"}.get(
+        s.state if s is not None else 0, "?"
+    )
+    sim_t = s.elapsed if s is not None else 0.0
+    dist = s.distance_travelled if s is not None else 0.0
+    col = m.sim.collision_count if m.sim is not None else 0
+    return (
+        f"[{state:<12}] coverage {cov} | rooms confirmed {rooms} | nets trained {trained}, training {training}"
+        f" (loss {loss:.3g}) | {dist:6.1f} m | collisions {col} | sim {sim_t:6.0f} s | wall {time.monotonic() - t0:5.0f} s"
+    )
+
+
+def run_exploration(args: argparse.Namespace, world_yaml: str) -> dict[str, Any]:
+    """Explore, save the bundle, evaluate; returns the metrics (also written to OUT)."""
+    from mntf_common.core.world import load_world
+
+    t_start = time.monotonic()
+    out = Path(args.out).resolve()
+    out.mkdir(parents=True, exist_ok=True)
+    truth = load_world(world_yaml).grid
+    radius = 0.30
+    start = _start_pose(truth, radius)
+    reach = reachable_free(truth, start)
+    reach_area = float(reach.sum()) * truth.resolution**2
+    bag = out / "bag"
+    if bag.exists():
+        import shutil
+
+        shutil.rmtree(bag)
+    topics = list(RECORDED) + (["/lidar_points"] if args.record_lidar else [])
+    overrides = {
+        "simulator": {
+            "use_sim_time": "false",
+            "publish_clock": "true",
+            "real_time_factor": str(args.rtf),
+            "azimuth_step_deg": str(args.azimuth_step),
+            "odom_origin_at_start": "false",
+            "start_x": str(start[0]),
+            "start_y": str(start[1]),
+        },
+        "recorder": {"output": str(bag), "topics": "[" + ",".join(f"'{t}'" for t in topics) + "]"},
+        "trainer": {"time_budget": str(args.train_budget), "seed": str(args.seed)},
+        "explorer": {"reference_free_area": str(reach_area), "max_vx": str(args.max_vx)},
+    }
+    opts = LaunchOptions(
+        nodes=("explore",),
+        world=world_yaml,
+        out=str(out / "models"),
+        use_sim_time=True,
+        overrides=overrides,
+        domain_id=args.domain_id,
+        log_dir=str(out / "logs"),
+        echo=False,
+    )
+    launch = Launch(opts)
+    os.environ.update({k: launch.env[k] for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID")})
+    import rclpy
+    from nav_msgs.msg import OccupancyGrid, Odometry
+
+    from mntf_common.conversions import grid_from_msg
+    from mntf_common.qos import LATCHED, RELIABLE, SERVICE
+    from mntf_msgs.msg import ExplorationStatus, RoomArray, SimStatus, SubnetworkStatusArray
+    from mntf_msgs.srv import SaveMap
+
+    say = (lambda s: None) if args.quiet else (lambda s: print("\r" + s[:200].ljust(200), end="", flush=True))
+    print(
+        f"[mntf explore] {Path(world_yaml).name}: ROS_DOMAIN_ID={launch.domain_id}, node logs in {out / 'logs'}",
+        flush=True,
+    )
+    m = Monitor()
+    finished = False
+    explore_wall = explore_sim = 0.0
+    with launch:
+        rclpy.init()
+        node = rclpy.create_node("mntf_explore")
+        try:
+
+            def on_status(msg: ExplorationStatus) -> None:
+                m.status = msg
+                trained = sum(1 for x in m.nets.subnetworks if x.state == 2) if m.nets is not None else 0
+                m.timeline.append(
+                    {
+                        "sim_s": msg.elapsed,
+                        "wall_s": time.monotonic() - t_start,
+                        "coverage": msg.coverage,
+                        "rooms_found": msg.rooms_found,
+                        "rooms_confirmed": msg.rooms_confirmed,
+                        "nets_trained": trained,
+                        "distance_m": msg.distance_travelled,
+                    }
+                )
+
+            def on_truth(msg: Odometry) -> None:
+                t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+                if not m.trajectory or t - m.trajectory[-1][0] >= 0.5:
+                    m.trajectory.append((t, msg.pose.pose.position.x, msg.pose.pose.position.y))
+
+            def on_map(msg: OccupancyGrid) -> None:
+                m.last_map = msg
+                m.map_frames += 1
+
+            def on_nets(msg: SubnetworkStatusArray) -> None:
+                m.nets = msg
+
+            node.create_subscription(ExplorationStatus, "/mntf/exploration_status", on_status, RELIABLE)
+            node.create_subscription(SubnetworkStatusArray, "/mntf/subnetwork_status", on_nets, RELIABLE)
+            node.create_subscription(SimStatus, "/sim/status", lambda s: setattr(m, "sim", s), RELIABLE)
+            node.create_subscription(RoomArray, "/mntf/rooms", lambda s: setattr(m, "rooms", s), LATCHED)
+            node.create_subscription(OccupancyGrid, "/map", on_map, LATCHED)
+            node.create_subscription(Odometry, "/sim/ground_truth", on_truth, RELIABLE)
+            deadline = t_start + args.time_limit
+            last_say = 0.0
+            while time.monotonic() < deadline:
+                rclpy.spin_once(node, timeout_sec=0.05)
+                launch.supervisor.check()
+                if time.monotonic() - last_say > 0.5:
+                    say(_line(m, t_start))
+                    last_say = time.monotonic()
+                if m.status is not None and m.status.state in (
+                    ExplorationStatus.STATE_FINISHED,
+                    ExplorationStatus.STATE_FAILED,
+                ):
+                    finished = m.status.state == ExplorationStatus.STATE_FINISHED
+                    break
+            explore_wall = time.monotonic() - t_start
+            explore_sim = float(m.status.elapsed) if m.status is not None else 0.0
+            # Let the trainer finish the confirmed rooms' networks.
+            wait_end = time.monotonic() + args.train_wait
+            while time.monotonic() < wait_end:
+                rclpy.spin_once(node, timeout_sec=0.05)
+                launch.supervisor.check()
+                if time.monotonic() - last_say > 0.5:
+                    say(_line(m, t_start))
+                    last_say = time.monotonic()
+                nets = m.nets.subnetworks if m.nets is not None else []
+                if nets and all(x.state in (2, 3) for x in nets):
+                    break
+            # The planner rebuilds its roadmap from the trainer's status within its period.
+            settle = time.monotonic() + 4.0
+            while time.monotonic() < settle:
+                rclpy.spin_once(node, timeout_sec=0.05)
+            saver = node.create_client(SaveMap, "/mntf/save_map", qos_profile=SERVICE)
+            saver.wait_for_service(timeout_sec=20.0)
+            req = SaveMap.Request()
+            req.bundle_path = str(out / "bundle")
+            fut = saver.call_async(req)
+            rclpy.spin_until_future_complete(node, fut, timeout_sec=120.0)
+            saved = fut.result() if fut.done() else None
+            if not args.quiet:
+                print(flush=True)
+            if saved is None or not saved.success:
+                raise RuntimeError(f"save_map failed: {saved.error_msg if saved else 'no answer'}")
+        except NodeDied as exc:
+            print(f"\n[mntf explore] {exc}; see {out / 'logs'}", file=sys.stderr)
+            raise
+        finally:
+            node.destroy_node()
+            rclpy.try_shutdown()
+    mapped = grid_from_msg(m.last_map) if m.last_map is not None else None
+    nets = list(m.nets.subnetworks) if m.nets is not None else []
+    total_train = float(sum(x.train_time for x in nets))
+    metrics: dict[str, Any] = {
+        "world": Path(world_yaml).stem,
+        "finished": finished,
+        "coverage": coverage(truth, reach, mapped) if mapped is not None else 0.0,
+        "reachable_free_area_m2": reach_area,
+        "collisions": int(m.sim.collision_count) if m.sim is not None else -1,
+        "distance_m": float(m.status.distance_travelled) if m.status is not None else 0.0,
+        "mapping_time_s": explore_sim,
+        "mapping_wall_s": explore_wall,
+        "map_frames": m.map_frames,
+        "frame_train_s_mean": total_train / max(m.map_frames, 1),
+        "train_time_total_s": total_train,
+        "rooms_found": len(m.rooms.rooms) if m.rooms is not None else 0,
+        "rooms_confirmed": sum(1 for r in m.rooms.rooms if r.confirmed) if m.rooms is not None else 0,
+        "subnetworks": len(nets),
+        "subnetworks_trained": sum(1 for x in nets if x.state == 2),
+        "rtf": args.rtf,
+        "azimuth_step_deg": args.azimuth_step,
+    }
+    metrics.update(evaluate_bundle(out / "bundle", args, total_train))
+    metrics["wall_s"] = time.monotonic() - t_start
+    (out / "timeline.json").write_text(json.dumps({"timeline": m.timeline, "trajectory": m.trajectory}))
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=1))
+    return metrics
+
+
+def evaluate_bundle(bundle: Path, args: argparse.Namespace, modular_train_s: float) -> dict[str, Any]:
+    """Table I's planning columns on the explored map: the bundle vs one network for all."""
+    import torch
+    from mntf_fields.core.cache import cache_for_domain
+    from mntf_fields.core.config import FieldConfig, RolloutConfig, TrainConfig
+    from mntf_fields.core.domain import build_domain
+    from mntf_fields.core.training import new_state, train
+
+    from mntf_bringup.commands.bench import sample_pairs
+    from mntf_planner.core.clearance import ClearanceMap, path_is_safe, segments_safe
+    from mntf_planner.core.models import planner_from_bundle
+    from mntf_planner.core.planner import PlannerOptions
+    from mntf_planner.errors import PlanningError
+
+    planner, b = planner_from_bundle(bundle, PlannerOptions())
+    grid = b.grid
+    cmap = ClearanceMap(grid, 0.30)
+    pairs = sample_pairs(cmap, args.pairs, args.seed, 1.0)
+    ok = neural = 0
+    times = []
+    for a, g in pairs:
+        t0 = time.perf_counter()
+        try:
+            o = planner.plan(tuple(a), tuple(g))
+        except PlanningError:
+            continue
+        finally:
+            times.append(time.perf_counter() - t0)
+        if path_is_safe(cmap, o.points):
+            ok += 1
+            neural += o.planner == "mntf" and not o.fallback_segments
+    n = len(pairs)
+    # The non-modular comparison: one network over the whole explored map.
+    budget = args.single_budget or min(max(modular_train_s, 20.0), 600.0)
+    torch.set_num_threads(1)
+    cfg = FieldConfig(train=TrainConfig(time_budget=budget, iterations=10**6), seed=args.seed)
+    dom = build_domain(grid, grid.data == 0, cfg.speed)
+    state = new_state(cfg)
+    t0 = time.perf_counter()
+    train(state, dom, cfg)
+    single_train = time.perf_counter() - t0
+    cache = cache_for_domain(state.model, dom, 0.10)
+    rc = RolloutConfig(step=0.10, meet_distance=0.15, max_steps=1500)
+    from mntf_fields.core.cache import FieldBank
+
+    bank = FieldBank([cache])
+    ro = bank.rollout(pairs[:, 0], pairs[:, 1], np.zeros(n, dtype=np.int64), rc, lambda p, q: segments_safe(cmap, p, q))
+    single_ok = 0
+    for i in range(n):
+        if ro.met[i]:
+            p = ro.paths[i].copy()
+            p[0], p[-1] = pairs[i, 0], pairs[i, 1]
+            single_ok += bool(path_is_safe(cmap, p))
+    return {
+        "pairs": n,
+        "success_rate": ok / n if n else 0.0,
+        "neural_success_rate": neural / n if n else 0.0,
+        "plan_time_median_s": float(np.median(times)) if times else None,
+        "single_network": {
+            "success_rate": single_ok / n if n else 0.0,
+            "train_s": single_train,
+            "iterations": state.iterations,
+            "frame_train_s_mean": None,
+            "note": "one network over the whole explored map, trained offline on the final map as long as all "
+            "modular networks together; success = raw rollout met and passed the checker (no fallback)",
+        },
+    }
+
+
+def write_report(out: Path, metrics: dict[str, Any]) -> None:
+    m = metrics
+    s = m["single_network"]
+    lines = [
+        f"# Exploration of {m['world']}",
+        "",
+        f"Finished: {m['finished']}. Coverage of the reachable free area {100 * m['coverage']:.1f} % "
+        f"({m['reachable_free_area_m2']:.0f} m²), {m['collisions']} collisions, {m['distance_m']:.1f} m travelled.",
+        "",
+        "| | modular (mNTFields) | single network |",
+        "| --- | --- | --- |",
+        f"| planning success, any valid answer | {100 * m['success_rate']:.1f} % | - |",
+        f"| planning success, neural only (no fallback) | {100 * m['neural_success_rate']:.1f} % | {100 * s['success_rate']:.1f} % |",
+        f"| training | {m['train_time_total_s']:.0f} s over {m['subnetworks']} nets ({m['subnetworks_trained']} finished) | {s['train_s']:.0f} s, {s['iterations']} steps |",
+        f"| FT (training time per map frame) | {m['frame_train_s_mean']:.2f} s | - |",
+        "",
+        f"Mapping time (MT): {m['mapping_time_s']:.0f} s simulated, {m['mapping_wall_s']:.0f} s wall "
+        f"(simulator at RTF {m['rtf']}, LiDAR azimuth step {m['azimuth_step_deg']}°); rooms found "
+        f"{m['rooms_found']}, confirmed {m['rooms_confirmed']}; {m['pairs']} evaluation pairs.",
+        "",
+    ]
+    (out / "report.md").write_text("\n".join(lines))
+
+
+def run(args: argparse.Namespace) -> int:
+    metrics = run_exploration(args, args.world)
+    write_report(Path(args.out), metrics)
+    print((Path(args.out) / "report.md").read_text())
+    return 0 if metrics["finished"] else 1

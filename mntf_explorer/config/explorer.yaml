@@ -1,0 +1,26 @@
+explorer:
+  ros__parameters:
+    robot_radius: 0.30          # [m]
+    plan_margin: 0.05           # [m]
+    monitor_horizon: 0.4        # [s]
+    stuck_time: 6.0             # [s]
+    frame_id: map
+    dbscan_eps: 0.3             # [m]
+    dbscan_min_samples: 6
+    min_cluster_cells: 8
+    view_search: 1.5            # [m]
+    match_distance: 1.0         # [m]
+    max_path_points: 3000       # step budget: longer plans count as unreachable
+    max_attempts: 3
+    retry_period: 10.0          # [s]
+    candidates: 6
+    lookahead: 0.4              # [m]
+    max_vx: 0.7                 # [m/s]
+    max_wz: 1.2                 # [rad/s]
+    goal_tolerance: 0.3         # [m]
+    turn_in_place: 0.5          # [rad]
+    control_rate: 10.0          # [Hz]
+    decide_period: 0.5          # [s]
+    plan_timeout: 5.0           # [s]
+    reference_free_area: 0.0    # [m^2] 0: unknown
+    autostart: true

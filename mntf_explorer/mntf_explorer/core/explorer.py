@@ -1,0 +1,103 @@
+"""Next-best-view selection with the paper's backtracking rule (Sec. IV.C), without ROS.
+
+Views (one per frontier cluster) are remembered across map updates: a view within
+``match_distance`` of a remembered one is the same view, and keeps the robot position from
+which it was first *observed* (where the robot stood when the frontier appeared).
+
+The next best view is the candidate with the least estimated travel time from the robot (the
+planner's answer; ``ViewMemory`` only ranks and records). A view is *unreachable* when the
+planner refuses it or returns a path of more than ``max_path_points`` poses (the paper's step
+budget: a rollout through a field not yet trained wanders). Then, as the paper prescribes, the
+robot backtracks: it first drives to the position from which the view was observed and tries
+the view again from there; a view that fails ``max_attempts`` times is abandoned.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class ExplorerOptions:
+    match_distance: float = 1.0  # [m] a view this close to a remembered one is the same view
+    max_path_points: int = 3000  # [1] a longer plan counts as unreachable (the step budget)
+    max_attempts: int = 3  # [1] failed tries before a view is abandoned
+    reached_tolerance: float = 0.4  # [m] a backtracking point closer than this is already reached
+    candidates: int = 6  # [1] views (nearest first, straight line) the planner is asked about
+    retry_period: float = 10.0  # [s] a view that failed is not asked about again for this long
+
+
+@dataclass
+class View:
+    id: int
+    xy: tuple[float, float]  # [m] frame map
+    observed_from: tuple[float, float]  # [m] robot position when the view first appeared
+    cells: int = 0
+    attempts: int = 0
+    abandoned: bool = False
+    retry_at: float = 0.0  # [s] (the caller's clock) earliest time to try it again
+
+
+@dataclass(frozen=True)
+class Decision:
+    kind: str  # "backtrack" | "wait" | "abandon"
+    view: View
+    goal: tuple[float, float] | None  # [m] where to drive (None for "abandon")
+
+
+def _dist(a: tuple[float, float], b: tuple[float, float]) -> float:
+    return math.hypot(a[0] - b[0], a[1] - b[1])
+
+
+class ViewMemory:
+    def __init__(self, opts: ExplorerOptions) -> None:
+        self.opts = opts
+        self.views: dict[int, View] = {}
+        self._next = 1
+
+    def update(self, views: list[tuple[tuple[float, float], int]], robot: tuple[float, float]) -> list[View]:
+        """The current views [(xy, cells)], matched to remembered ones; returns the live,
+        not abandoned ones. Views no longer offered are forgotten unless abandoned (an
+        abandoned view stays abandoned if its frontier comes back)."""
+        live: list[View] = []
+        used: set[int] = set()
+        for xy, cells in views:
+            best, best_d = None, self.opts.match_distance
+            for v in self.views.values():
+                d = _dist(v.xy, xy)
+                if v.id not in used and d <= best_d:
+                    best, best_d = v, d
+            if best is None:
+                best = View(self._next, xy, robot, cells)
+                self._next += 1
+                self.views[best.id] = best
+            else:
+                best.xy, best.cells = xy, cells
+            used.add(best.id)
+            if not best.abandoned:
+                live.append(best)
+        self.views = {k: v for k, v in self.views.items() if k in used or v.abandoned}
+        return live
+
+    def candidates(self, live: list[View], robot: tuple[float, float], now: float) -> list[View]:
+        """The views to ask the planner about: the nearest ``candidates`` in straight line,
+        leaving out those waiting after a failure."""
+        ready = [v for v in live if v.retry_at <= now]
+        return sorted(ready, key=lambda v: _dist(v.xy, robot))[: self.opts.candidates]
+
+    def reachable(self, path_points: int) -> bool:
+        return 0 < path_points <= self.opts.max_path_points
+
+    def failed(self, view: View, robot: tuple[float, float], now: float) -> Decision:
+        """The view was unreachable from ``robot``: backtrack to where it was observed (when
+        not there already), else wait ``retry_period`` (the map and the fields change); give
+        it up after ``max_attempts``."""
+        view.attempts += 1
+        view.retry_at = now + self.opts.retry_period
+        if view.attempts >= self.opts.max_attempts:
+            view.abandoned = True
+            return Decision("abandon", view, None)
+        if _dist(robot, view.observed_from) > self.opts.reached_tolerance:
+            return Decision("backtrack", view, view.observed_from)
+        return Decision("wait", view, None)

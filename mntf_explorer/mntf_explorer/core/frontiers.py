@@ -1,0 +1,85 @@
+"""Frontiers, their clustering, and the views they offer (paper Sec. IV.C).
+
+A frontier cell is a free cell with an unknown 4-neighbour. Frontier cells are clustered with
+DBSCAN (scikit-learn; ``eps`` and ``min_samples`` are the explorer's parameters); points DBSCAN
+calls noise are ignored. Each cluster's *view* is the cell nearest the cluster's mean where the
+robot fits and that it can reach on the current map (a frontier hugs walls and unknown space;
+the view must be plannable), searched within ``view_search`` of the mean.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+from scipy import ndimage
+from sklearn.cluster import DBSCAN
+
+from mntf_common.core.grid import GridMap
+from mntf_planner.core.clearance import ClearanceMap
+
+_CROSS = np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]], dtype=bool)
+
+
+@dataclass(frozen=True)
+class FrontierOptions:
+    eps: float = 0.3  # [m] DBSCAN neighbourhood radius
+    min_samples: int = 6  # [1] DBSCAN core-point neighbours (smaller groups are noise)
+    min_cluster_cells: int = 8  # [1] clusters with fewer cells are ignored
+    view_search: float = 1.5  # [m] a view is searched this far from the cluster mean
+
+
+@dataclass(frozen=True)
+class FrontierCluster:
+    centre: tuple[float, float]  # [m] mean of the cluster's cells, frame map
+    view: tuple[float, float] | None  # [m] where the robot would go to look (None: no safe cell near)
+    cells: int
+
+
+def reachable_mask(cmap: ClearanceMap, robot: tuple[float, float]) -> npt.NDArray[np.bool_]:
+    """Safe cells 8-connected to the robot's cell: views are only placed where the robot can
+    drive on the current map (a frontier seen through an unmapped doorway gets its view on
+    this side of it)."""
+    g = cmap.grid
+    r, c = (int(v) for v in g.world_to_cell(*robot))
+    if not (g.in_bounds(r, c) and cmap.safe[r, c]):
+        return np.asarray(cmap.safe, dtype=bool)
+    lab, _ = ndimage.label(cmap.safe, structure=np.ones((3, 3), dtype=bool))
+    return np.asarray(lab == lab[r, c], dtype=bool)
+
+
+def frontier_mask(grid: GridMap) -> npt.NDArray[np.bool_]:
+    free = grid.data == 0
+    unknown = grid.data < 0
+    near_unknown = ndimage.binary_dilation(unknown, _CROSS)
+    return np.asarray(free & near_unknown, dtype=bool)
+
+
+def cluster_frontiers(
+    grid: GridMap, safe: npt.NDArray[np.bool_], opts: FrontierOptions
+) -> tuple[list[FrontierCluster], int]:
+    """Clusters (noise dropped) and the number of frontier cells. ``safe``: cells where the
+    robot fits (a ClearanceMap's mask of the same grid)."""
+    mask = frontier_mask(grid)
+    rc = np.argwhere(mask)
+    if len(rc) == 0:
+        return [], 0
+    xy = np.column_stack(grid.cell_to_world(rc[:, 0], rc[:, 1]))
+    labels = DBSCAN(eps=opts.eps, min_samples=opts.min_samples).fit_predict(xy)
+    safe_rc = np.argwhere(safe)
+    safe_xy = np.column_stack(grid.cell_to_world(safe_rc[:, 0], safe_rc[:, 1])) if len(safe_rc) else np.zeros((0, 2))
+    out = []
+    for k in sorted(set(labels.tolist()) - {-1}):
+        pts = xy[labels == k]
+        if len(pts) < opts.min_cluster_cells:
+            continue
+        centre = pts.mean(axis=0)
+        view = None
+        if len(safe_xy):
+            d = np.hypot(*(safe_xy - centre).T)
+            i = int(np.argmin(d))
+            if d[i] <= opts.view_search:
+                view = (float(safe_xy[i, 0]), float(safe_xy[i, 1]))
+        out.append(FrontierCluster((float(centre[0]), float(centre[1])), view, len(pts)))
+    return out, len(rc)

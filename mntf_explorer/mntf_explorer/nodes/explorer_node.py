@@ -1,0 +1,488 @@
+"""explorer: frontier exploration with backtracking, driving the B1 (paper Sec. IV.C).
+
+Wiring only. ``map`` -> frontier clusters (mntf_explorer.core.frontiers) -> views remembered
+and ranked (core.explorer.ViewMemory) -> the planner's ``plan_path`` service gives each
+candidate's path and travel time -> the least-time view is driven to with the pure-pursuit
+follower (core.follower) on ``cmd_vel``. An unreachable view (refused, or over the step budget)
+sends the robot back to where the view was observed first (backtracking), then it tries again.
+The path is re-planned when the map changes under it; any planning error stops the robot.
+Finishes when no frontier cluster is left; ``exploration_status`` is published throughout.
+Services ``pause`` and ``resume`` (std_srvs/Trigger).
+
+The decisions run in a worker thread (service calls wait there), the follower on a timer.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import Point, PoseStamped, Twist
+from nav_msgs.msg import OccupancyGrid, Odometry
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+from std_srvs.srv import Trigger
+
+from mntf_common.conversions import grid_from_msg, path_from_msg, yaw_from_quaternion
+from mntf_common.errors import GridError
+from mntf_common.params import declare_config, param
+from mntf_common.qos import LATCHED, RELIABLE, SENSOR, SERVICE
+from mntf_explorer.core.explorer import ExplorerOptions, View, ViewMemory
+from mntf_explorer.core.follower import FollowerOptions, PathFollower
+from mntf_explorer.core.frontiers import FrontierOptions, cluster_frontiers, reachable_mask
+from mntf_msgs.msg import ExplorationStatus, RoomArray
+from mntf_msgs.srv import PlanPath
+from mntf_planner.core.clearance import ClearanceMap, path_is_safe
+
+# Planner answers that say nothing about the view: the planner has no map yet, ran out of
+# time, or the robot's own pose is off the map / too close to an obstacle.
+_TRANSIENT = {
+    PlanPath.Response.UNKNOWN,
+    PlanPath.Response.INVALID_PLANNER,
+    PlanPath.Response.TIMEOUT,
+    PlanPath.Response.START_OUTSIDE_MAP,
+    PlanPath.Response.START_OCCUPIED,
+    PlanPath.Response.START_UNKNOWN,
+    PlanPath.Response.EMPTY_GRAPH,
+    PlanPath.Response.GOAL_UNKNOWN,  # the planner's map is older than ours
+}
+
+
+_MARGIN_RETRY = {
+    PlanPath.Response.START_OCCUPIED,
+    PlanPath.Response.GOAL_OCCUPIED,
+    PlanPath.Response.NO_VALID_PATH,
+    PlanPath.Response.NO_ROUTE_IN_GRAPH,
+}
+
+
+@dataclass(frozen=True)
+class ExplorerNodeConfig:
+    robot_radius: float = param(0.30, "Robot disc radius for views and path checks [m]", lo=0.05, hi=3.0)
+    plan_margin: float = param(0.05, "Extra clearance asked of plans, dropped where none is found [m]", lo=0.0, hi=1.0)
+    monitor_horizon: float = param(
+        0.4, "Forward motion is refused if the body would not fit this far ahead [s]", lo=0.0, hi=5.0
+    )
+    stuck_time: float = param(6.0, "Following without 5 cm of progress this long means stuck [s]", lo=0.5, hi=600.0)
+    frame_id: str = param("map", "Frame of the map and of the plans")
+    dbscan_eps: float = param(0.3, "DBSCAN neighbourhood radius of frontier cells [m]", lo=0.01, hi=10.0)
+    dbscan_min_samples: int = param(6, "DBSCAN core-point neighbours [1]", lo=1, hi=1000)
+    min_cluster_cells: int = param(8, "Frontier clusters with fewer cells are ignored [1]", lo=1, hi=100000)
+    view_search: float = param(1.5, "A view is searched this far from the cluster mean [m]", lo=0.1, hi=20.0)
+    match_distance: float = param(1.0, "A view this close to a remembered one is the same [m]", lo=0.05, hi=20.0)
+    max_path_points: int = param(3000, "Plans with more poses count as unreachable (step budget) [1]", lo=2, hi=10**7)
+    max_attempts: int = param(3, "Failed tries before a view is abandoned [1]", lo=1, hi=100)
+    retry_period: float = param(10.0, "A view that failed is not tried again for this long [s]", lo=0.0, hi=3600.0)
+    candidates: int = param(6, "Nearest views the planner is asked about per decision [1]", lo=1, hi=100)
+    lookahead: float = param(0.4, "Pure-pursuit lookahead [m]", lo=0.05, hi=5.0)
+    max_vx: float = param(0.7, "Forward speed limit sent to the robot [m/s]", lo=0.05, hi=3.0)
+    max_wz: float = param(1.2, "Yaw rate limit sent to the robot [rad/s]", lo=0.05, hi=5.0)
+    goal_tolerance: float = param(0.3, "A goal this close is reached [m]", lo=0.02, hi=5.0)
+    turn_in_place: float = param(0.5, "Heading error above which the robot only turns [rad]", lo=0.05, hi=3.2)
+    control_rate: float = param(10.0, "cmd_vel rate [Hz]", lo=1.0, hi=100.0)
+    decide_period: float = param(0.5, "Time between exploration decisions [s]", lo=0.05, hi=60.0)
+    plan_timeout: float = param(5.0, "Wait this long for the planner [s]", lo=0.1, hi=120.0)
+    reference_free_area: float = param(
+        0.0, "Reachable free area for the coverage figure [m^2]; 0: unknown (coverage = -1)", lo=0.0, hi=1e7
+    )
+    autostart: bool = param(True, "Start exploring at once (else wait for resume)")
+
+
+NODE_CONFIG = ExplorerNodeConfig
+
+
+class ExplorerNode(Node):
+    def __init__(self) -> None:
+        super().__init__("explorer")
+        self.config = declare_config(self, ExplorerNodeConfig)
+        c = self.config
+        self._front = FrontierOptions(c.dbscan_eps, c.dbscan_min_samples, c.min_cluster_cells, c.view_search)
+        self._memory = ViewMemory(
+            ExplorerOptions(
+                c.match_distance,
+                c.max_path_points,
+                c.max_attempts,
+                c.goal_tolerance + 0.1,
+                c.candidates,
+                c.retry_period,
+            )
+        )
+        self._follow = FollowerOptions(
+            lookahead=c.lookahead,
+            max_vx=c.max_vx,
+            max_wz=c.max_wz,
+            goal_tolerance=c.goal_tolerance,
+            turn_in_place=c.turn_in_place,
+        )
+        # Short recovery moves: slow, precise, turning on the spot first.
+        self._recover = FollowerOptions(
+            lookahead=0.1, max_vx=0.2, max_wz=c.max_wz, goal_tolerance=0.02, turn_in_place=0.3, slow_radius=0.1
+        )
+        self._lock = threading.Lock()
+        self._grid = None
+        self._cmap: ClearanceMap | None = None
+        self._map_version = 0
+        self._pose: tuple[float, float, float] | None = None
+        self._distance = 0.0
+        self._rooms = (0, 0)
+        self._follower: PathFollower | None = None
+        self._path: np.ndarray | None = None
+        self._target: View | None = None
+        self._backtracking = False
+        self._goal: tuple[float, float] | None = None
+        self._state = ExplorationStatus.STATE_EXPLORING if c.autostart else ExplorationStatus.STATE_PAUSED
+        self._message = ""
+        self._frontier_cells = 0
+        self._centres: list[tuple[float, float]] = []
+        self._explored = 0.0
+        self._t0 = self.get_clock().now()
+        self._moved_at: tuple[float, float, float] | None = None
+        self._stop = threading.Event()
+        group = ReentrantCallbackGroup()
+        self.create_subscription(OccupancyGrid, "map", self._on_map, LATCHED)
+        self.create_subscription(Odometry, "odom", self._on_odom, SENSOR)
+        self.create_subscription(RoomArray, "rooms", self._on_rooms, LATCHED)
+        self._cmd_pub = self.create_publisher(Twist, "cmd_vel", RELIABLE)
+        self._status_pub = self.create_publisher(ExplorationStatus, "exploration_status", RELIABLE)
+        self._plan = self.create_client(PlanPath, "plan_path", qos_profile=SERVICE, callback_group=group)
+        self.create_service(Trigger, "pause", self._on_pause, callback_group=group)
+        self.create_service(Trigger, "resume", self._on_resume, callback_group=group)
+        self.create_timer(1.0 / c.control_rate, self._control)
+        self.create_timer(1.0, self._publish_status)
+        self._worker = threading.Thread(target=self._run, name="explorer", daemon=True)
+        self._worker.start()
+        self.get_logger().info("explorer ready, waiting for map, odom and the plan_path service")
+
+    # -- inputs ------------------------------------------------------------------------------
+    def _on_map(self, msg: OccupancyGrid) -> None:
+        try:
+            grid = grid_from_msg(msg)
+        except GridError as exc:
+            self.get_logger().error(f"map skipped: {exc}", throttle_duration_sec=5.0)
+            return
+        cmap = ClearanceMap(grid, self.config.robot_radius)
+        with self._lock:
+            self._grid, self._cmap = grid, cmap
+            self._map_version += 1
+            self._explored = float((grid.data == 0).sum()) * grid.resolution**2
+
+    def _on_odom(self, msg: Odometry) -> None:
+        p = msg.pose.pose
+        x, y, yaw = p.position.x, p.position.y, yaw_from_quaternion(p.orientation)
+        if not all(math.isfinite(v) for v in (x, y, yaw)):
+            self.get_logger().warn("odometry with non-finite values skipped", throttle_duration_sec=5.0)
+            return
+        with self._lock:
+            if self._pose is not None:
+                step = math.hypot(x - self._pose[0], y - self._pose[1])
+                if step < 1.0:  # a jump is a reset, not travel
+                    self._distance += step
+            self._pose = (x, y, yaw)
+
+    def _on_rooms(self, msg: RoomArray) -> None:
+        self._rooms = (len(msg.rooms), sum(1 for r in msg.rooms if r.confirmed))
+
+    def _on_pause(self, _req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:
+        with self._lock:
+            if self._state in (ExplorationStatus.STATE_FINISHED, ExplorationStatus.STATE_FAILED):
+                resp.success, resp.message = False, "exploration already ended"
+                return resp
+            self._state = ExplorationStatus.STATE_PAUSED
+            self._follower = None
+        self._cmd_pub.publish(Twist())
+        resp.success, resp.message = True, "paused"
+        return resp
+
+    def _on_resume(self, _req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:
+        with self._lock:
+            if self._state != ExplorationStatus.STATE_PAUSED:
+                resp.success, resp.message = False, "not paused"
+                return resp
+            self._state = ExplorationStatus.STATE_EXPLORING
+            self._target, self._backtracking = None, False
+        resp.success, resp.message = True, "resumed"
+        return resp
+
+    # -- control -----------------------------------------------------------------------------
+    def _control(self) -> None:
+        with self._lock:
+            f, pose = self._follower, self._pose
+        if f is None or pose is None:
+            return
+        cmd = f.command(*pose)
+        vx = float(cmd.vx)
+        cmap = self._cmap
+        if vx > 0 and cmap is not None:
+            # Collision monitor (as Nav2's): never drive forward into a cell where the body
+            # would not fit within the next ``monitor_horizon``; turn on the spot instead.
+            d = max(vx * self.config.monitor_horizon, 0.05)
+            ahead = np.array([[pose[0] + d * math.cos(pose[2]), pose[1] + d * math.sin(pose[2])]])
+            here = np.array([[pose[0], pose[1]]])
+            if not cmap.points_safe(ahead)[0] and cmap.clearance_at(ahead)[0] < cmap.clearance_at(here)[0]:
+                vx = 0.0
+        t = Twist()
+        t.linear.x, t.angular.z = vx, float(cmd.wz)
+        self._cmd_pub.publish(t)
+        if cmd.done:
+            with self._lock:
+                if self._follower is f:
+                    self._follower = None
+            self._cmd_pub.publish(Twist())
+
+    def _stop_robot(self, why: str) -> None:
+        with self._lock:
+            self._follower, self._path = None, None
+        self._cmd_pub.publish(Twist())
+        self._message = why
+
+    def _request(self, goal: tuple[float, float]) -> PlanPath.Response | None:
+        with self._lock:
+            pose = self._pose
+        if pose is None:
+            return None
+        # Plans keep ``plan_margin`` more clearance than the body needs, so that tracking
+        # errors of the follower do not touch walls; without it when that finds nothing.
+        resp = None
+        for radius in (self.config.robot_radius + self.config.plan_margin, self.config.robot_radius):
+            resp = self._call(pose[:2], goal, radius)
+            if resp is None or resp.error_code not in _MARGIN_RETRY or self.config.plan_margin <= 0:
+                return resp
+        return resp
+
+    def _call(self, start: tuple[float, float], goal: tuple[float, float], radius: float) -> PlanPath.Response | None:
+        req = PlanPath.Request()
+        req.robot_radius = float(radius)
+        for ps, (x, y) in ((req.start, start), (req.goal, goal)):
+            ps.header.frame_id = self.config.frame_id
+            ps.pose.position.x, ps.pose.position.y = float(x), float(y)
+            ps.pose.orientation.w = 1.0
+        fut = self._plan.call_async(req)
+        end = time.monotonic() + self.config.plan_timeout
+        while not fut.done() and time.monotonic() < end and not self._stop.is_set():
+            time.sleep(0.005)
+        if not fut.done():
+            self._plan.remove_pending_request(fut)
+            return None
+        return fut.result()
+
+    def _drive(self, resp: PlanPath.Response, goal: tuple[float, float]) -> None:
+        pts = path_from_msg(resp.path)
+        with self._lock:
+            self._path, self._goal = pts, goal
+            self._follower = PathFollower(pts, self._follow)
+
+    def _run(self) -> None:
+        while not self._stop.wait(self.config.decide_period):
+            try:
+                self._decide()
+            except Exception as exc:  # noqa: BLE001 - never let a bad input kill exploration
+                self._stop_robot(f"decision failed: {type(exc).__name__}: {exc}")
+                self.get_logger().error(self._message, throttle_duration_sec=5.0)
+
+    def _decide(self) -> None:
+        with self._lock:
+            state, grid, cmap, pose = self._state, self._grid, self._cmap, self._pose
+            following, path, target = self._follower is not None, self._path, self._target
+        if state != ExplorationStatus.STATE_EXPLORING and state != ExplorationStatus.STATE_BACKTRACKING:
+            return
+        if grid is None or cmap is None or pose is None or not self._plan.service_is_ready():
+            return
+        robot = (pose[0], pose[1])
+        if following and path is not None:
+            now = time.monotonic()
+            if self._moved_at is None or math.hypot(robot[0] - self._moved_at[0], robot[1] - self._moved_at[1]) > 0.05:
+                self._moved_at = (robot[0], robot[1], now)
+            elif now - self._moved_at[2] > self.config.stuck_time:
+                # No progress (the body refuses a move, or the follower dithers): drop the
+                # path; the next decision recovers out of the margin and re-plans.
+                self._stop_robot("stuck: no progress, backing out and re-planning")
+                self.get_logger().warn(self._message, throttle_duration_sec=5.0)
+                self._moved_at = None
+                self._target, self._backtracking = None, False
+                # Back out the way it came (the last stretch driven is free), then decide again.
+                yaw = pose[2]
+                back = (robot[0] - 0.3 * math.cos(yaw), robot[1] - 0.3 * math.sin(yaw))
+                if cmap.points_safe(np.array([back]))[0] or not cmap.points_safe(np.array([robot]))[0]:
+                    with self._lock:
+                        self._path, self._goal = np.array([robot, back]), back
+                        self._follower = PathFollower(self._path, self._recover)
+                return
+            # Re-plan when the map changed under the rest of the path.
+            if not path_is_safe(cmap, path[self._progress(path, robot) :]):
+                goal = self._goal
+                resp = self._request(goal) if goal is not None else None
+                if resp is None or resp.error_code != 0:
+                    self._stop_robot(f"re-planning failed: {resp.error_msg if resp else 'planner timeout'}")
+                    self._target = None
+                else:
+                    self._drive(resp, goal)  # type: ignore[arg-type]
+            # A view whose frontier is gone is done early.
+            if target is not None and not self._backtracking:
+                clusters, _ = cluster_frontiers(grid, cmap.safe, self._front)
+                if all(
+                    math.hypot(c.view[0] - target.xy[0], c.view[1] - target.xy[1]) > 1.5 for c in clusters if c.view
+                ):
+                    self._stop_robot("view explored")
+                    self._target = None
+            return
+        if target is not None and self._backtracking:
+            # Reached the point the view was observed from: try the view again.
+            self._backtracking = False
+            self._set_state(ExplorationStatus.STATE_EXPLORING)
+            resp = self._request(target.xy)
+            if resp is not None and resp.error_code == 0 and self._memory.reachable(len(resp.path.poses)):
+                self._drive(resp, target.xy)
+                return
+            if resp is not None and resp.error_code not in _TRANSIENT:
+                self._memory.failed(target, robot, time.monotonic())
+            self._target = None
+            return
+        if not cmap.points_safe(np.array([robot]))[0]:
+            # Inside the safety margin (a corner cut while following): no plan can start here.
+            # Recover like Nav2's back-up behaviour: straight to the nearest cell where the robot fits.
+            escape = self._escape_point(cmap, robot)
+            if escape is not None:
+                with self._lock:
+                    self._path, self._goal = np.array([robot, escape]), escape
+                    self._follower = PathFollower(self._path, self._recover)
+                self._message = f"recovering: moving {math.hypot(escape[0] - robot[0], escape[1] - robot[1]):.2f} m out of the safety margin"
+                return
+        clusters, n_cells = cluster_frontiers(grid, reachable_mask(cmap, robot), self._front)
+        self._frontier_cells = n_cells
+        self._centres = [c.centre for c in clusters]
+        live = self._memory.update([(c.view, c.cells) for c in clusters if c.view is not None], robot)
+        if not live:
+            self._stop_robot("no frontier left" if n_cells == 0 or not clusters else "remaining frontiers unreachable")
+            self._set_state(ExplorationStatus.STATE_FINISHED)
+            self.get_logger().info(f"exploration finished: {self._message}")
+            return
+        best = None
+        failed: list[View] = []
+        now = time.monotonic()
+        for v in self._memory.candidates(live, robot, now):
+            resp = self._request(v.xy)
+            if resp is None or resp.error_code in _TRANSIENT:
+                # The planner is not ready (no map yet, busy), its map is older than ours, or
+                # the robot's own pose is the problem: not the view's fault.
+                why = "planner timeout" if resp is None else resp.error_msg
+                self._message = f"waiting for the planner: {why}"
+                self.get_logger().warn(self._message, throttle_duration_sec=5.0)
+                continue
+            if resp.error_code != 0 or not self._memory.reachable(len(resp.path.poses)):
+                self.get_logger().info(
+                    f"view {v.id} unreachable: {resp.error_msg or f'{len(resp.path.poses)} poses, over the budget'}",
+                    throttle_duration_sec=2.0,
+                )
+                failed.append(v)
+                continue
+            if best is None or resp.travel_time < best[0].travel_time:
+                best = (resp, v)
+        if best is not None:
+            self._target = best[1]
+            self._drive(best[0], best[1].xy)
+            self._message = f"view {best[1].id} at ({best[1].xy[0]:.1f}, {best[1].xy[1]:.1f}) m"
+            return
+        if not failed:
+            return  # nothing ready to try (views waiting, or the planner was not ready)
+        # Every candidate is unreachable from here: backtrack for the nearest one.
+        decision = self._memory.failed(failed[0], robot, now)
+        for v in failed[1:]:
+            self._memory.failed(v, robot, now)
+        if decision.kind == "backtrack" and decision.goal is not None:
+            resp = self._request(decision.goal)
+            if resp is not None and resp.error_code == 0:
+                self._target, self._backtracking = decision.view, True
+                self._set_state(ExplorationStatus.STATE_BACKTRACKING)
+                self._drive(resp, decision.goal)
+                self._message = f"backtracking to where view {decision.view.id} was observed"
+                return
+        self._message = f"view {decision.view.id}: {decision.kind} after {decision.view.attempts} failed tries"
+
+    @staticmethod
+    def _escape_point(cmap: ClearanceMap, robot: tuple[float, float], limit: float = 0.6) -> tuple[float, float] | None:
+        g = cmap.grid
+        r, c = (int(v) for v in g.world_to_cell(*robot))
+        if not g.in_bounds(r, c) or cmap.edt[r, c] < 0.5 * g.resolution:
+            return None  # outside the map or inside an obstacle: nothing safe to do
+        k = int(math.ceil(limit / g.resolution))
+        r0, c0 = max(r - k, 0), max(c - k, 0)
+        # A few centimetres inside the safe region, not on its edge.
+        need = cmap.robot_radius + 0.5 * g.resolution + 0.05
+        win = cmap.edt[r0 : r + k + 1, c0 : c + k + 1] >= need
+        cells = np.argwhere(win)
+        if not len(cells):
+            return None
+        d = np.hypot(cells[:, 0] + r0 - r, cells[:, 1] + c0 - c)
+        i = int(np.argmin(d))
+        x, y = g.cell_to_world(cells[i, 0] + r0, cells[i, 1] + c0)
+        return float(x), float(y)
+
+    @staticmethod
+    def _progress(path: np.ndarray, robot: tuple[float, float]) -> int:
+        return int(np.argmin(np.hypot(path[:, 0] - robot[0], path[:, 1] - robot[1])))
+
+    def _set_state(self, state: int) -> None:
+        with self._lock:
+            if self._state not in (ExplorationStatus.STATE_PAUSED,):
+                self._state = state
+
+    def _publish_status(self) -> None:
+        msg = ExplorationStatus()
+        now = self.get_clock().now()
+        msg.header.stamp = now.to_msg()
+        msg.header.frame_id = self.config.frame_id
+        with self._lock:
+            msg.state = self._state
+            goal, explored, dist = self._goal, self._explored, self._distance
+            following = self._follower is not None
+        msg.frontier_cell_count = int(self._frontier_cells)
+        msg.frontier_centres = [Point(x=float(x), y=float(y)) for x, y in self._centres]
+        msg.has_goal = bool(goal is not None and following)
+        if goal is not None:
+            ps = PoseStamped()
+            ps.header = msg.header
+            ps.pose.position.x, ps.pose.position.y = float(goal[0]), float(goal[1])
+            ps.pose.orientation.w = 1.0
+            msg.current_goal = ps
+        msg.backtracking = bool(self._backtracking)
+        ref = self.config.reference_free_area
+        msg.coverage = float(min(explored / ref, 1.0)) if ref > 0 else -1.0
+        msg.explored_area = float(explored)
+        msg.distance_travelled = float(dist)
+        msg.rooms_found, msg.rooms_confirmed = self._rooms
+        msg.elapsed = float((now - self._t0).nanoseconds * 1e-9)
+        msg.message = self._message
+        self._status_pub.publish(msg)
+
+    def destroy_node(self) -> None:
+        self._stop.set()
+        self._worker.join(timeout=5.0)
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> None:
+    # SIGINT raises KeyboardInterrupt here instead of shutting the context down under the
+    # executor (which rclpy reports as an RCLError during a clean stop).
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    node = ExplorerNode()
+    executor = MultiThreadedExecutor(num_threads=2)
+    executor.add_node(node)
+    try:
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node._cmd_pub.publish(Twist())
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()
