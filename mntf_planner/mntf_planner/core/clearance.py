@@ -29,6 +29,7 @@ class ClearanceMap:
     occupied_threshold: int = 50  # [occupancy value] at or above which a cell is an obstacle
     edt: npt.NDArray[np.float64] = field(init=False)  # [m] centre-to-centre distance to obstacles
     safe: npt.NDArray[np.bool_] = field(init=False)
+    _grad: list[npt.NDArray[np.float64]] = field(init=False, default_factory=list, repr=False)
 
     def __post_init__(self) -> None:
         data = self.grid.data
@@ -114,3 +115,33 @@ def segments_safe(cmap: ClearanceMap, a: npt.NDArray[np.float64], b: npt.NDArray
     ok = cmap.points_safe(a[idx] + seg[idx] * t[:, None])
     bad = np.bincount(idx[~ok], minlength=len(a))
     return np.asarray((bad == 0) & np.isfinite(a).all(axis=1) & np.isfinite(b).all(axis=1))
+
+
+def push_out(
+    cmap: ClearanceMap, points: npt.NDArray[np.float64], margin: float = 0.02, iterations: int = 4
+) -> npt.NDArray[np.float64]:
+    """Nudge the vertices of a polyline that lie within the robot radius of an obstacle away
+    from it, along the gradient of the distance transform, by the clearance they lack plus
+    ``margin`` [m]. The ends stay where they are. A path that grazes a door frame or a wall
+    corner keeps its shape and gains the clearance it lacked; callers check it again."""
+    pts = densify(np.asarray(points, dtype=float).reshape(-1, 2), cmap.grid.resolution)
+    if len(pts) < 3:
+        return pts
+    if not cmap._grad:
+        gy, gx = np.gradient(np.where(np.isfinite(cmap.edt), cmap.edt, 0.0))
+        cmap._grad.extend([gx, gy])
+    gx, gy = cmap._grad
+    need = cmap.robot_radius + 0.5 * cmap.grid.resolution + margin
+    for _ in range(iterations):
+        inner = pts[1:-1]
+        r, c, inside = cmap.cells(inner)
+        lack = np.where(inside, need - cmap.edt[r, c], 0.0)
+        bad = lack > 0
+        if not bad.any():
+            break
+        g = np.column_stack([gx[r, c], gy[r, c]])
+        norm = np.hypot(g[:, 0], g[:, 1])
+        ok = bad & (norm > 1e-9)
+        inner[ok] += g[ok] / norm[ok, None] * lack[ok, None]
+        pts[1:-1] = inner
+    return pts

@@ -13,8 +13,10 @@ Paper Sec. IV.D. A query (start, goal) is answered in five steps:
    halves of a rollout joining as soon as a straight free segment connects them; segments
    between two entry points of one room do not depend on the query and were rolled out, checked
    and smoothed once when the roadmap was built;
-5. every segment is checked against the occupancy map with the robot radius; a segment that
-   fails is re-planned by FMM restricted to its room (``fallback``), and the index is reported.
+5. every segment is checked against the occupancy map with the robot radius; a rollout that
+   grazes an obstacle is first nudged off it along the distance-transform gradient (its shape
+   kept) and checked again; a segment that still fails is re-planned by FMM restricted to its
+   room (``fallback``), and its index is reported.
 
 A room whose subnetwork has no trained network yet is crossed on the grid (FMM in the room).
 The roadmap is immutable once built; the planner swaps a new one in with one assignment.
@@ -34,7 +36,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from mntf_common.core.grid import GridMap
-from mntf_planner.core.clearance import ClearanceMap, path_is_safe, polyline_length, segments_safe
+from mntf_planner.core.clearance import ClearanceMap, path_is_safe, polyline_length, push_out, segments_safe
 from mntf_planner.core.fmm import plan_fmm, shortcut
 from mntf_planner.errors import NoRouteInGraph, NoValidPath
 
@@ -74,6 +76,7 @@ class RoadmapOptions:
     room_margin: int = 3  # [cells] FMM fallback domain: the room dilated by this (doorways lie on the edge)
     smooth: bool = True  # shortcut segments where clearance allows
     max_route_tries: int = 8  # [1] (exit, entry) pairs tried, cheapest first
+    push_out: bool = True  # nudge grazing rollouts off obstacles before falling back
     visibility_meet: bool = True  # the halves meet as soon as they see each other (a free straight segment)
     visibility_every: int = 4  # [1] rollout steps between visibility checks
     door_snap: float = 0.5  # [m] an entry point where the robot does not fit moves to the nearest safe cell within this
@@ -273,11 +276,8 @@ def _segment(
     if rolled is not None:
         path, t, met = rolled
         if met:
-            pts = path.copy()
-            pts[0], pts[-1] = a, b
-            if rm.options.smooth:
-                pts = shortcut(cmap, pts)
-            if path_is_safe(cmap, pts):
+            pts = _finish(rm, cmap, path, a, b)
+            if pts is not None:
                 cost = max(t, polyline_length(pts))
                 return Segment(pts, room, neural=True, fallback=False, cost=cost), cost
     pts_g = _grid_segment(rm, cmap, room, a, b)
@@ -285,6 +285,24 @@ def _segment(
         return None, math.inf
     cost = polyline_length(pts_g)
     return Segment(pts_g, room, neural=False, fallback=rolled is not None, cost=cost), cost
+
+
+def _finish(
+    rm: Roadmap, cmap: ClearanceMap, path: npt.NDArray[np.float64], a: npt.NDArray[np.float64], b: npt.NDArray[np.float64]
+) -> npt.NDArray[np.float64] | None:
+    """A rolled-out path with its exact ends, nudged off obstacles it grazes (``push_out``)
+    and smoothed; None when it still fails the check."""
+    pts = path.copy()
+    pts[0], pts[-1] = a, b
+    if not path_is_safe(cmap, pts):
+        if not rm.options.push_out:
+            return None
+        pts = push_out(cmap, pts)
+        if not path_is_safe(cmap, pts):
+            return None
+    if rm.options.smooth:
+        pts = shortcut(cmap, pts)
+    return pts
 
 
 def _grid_segment(
@@ -419,11 +437,8 @@ def _query_segments(
         for n, k in enumerate(neural):
             if not ro.met[n]:
                 continue
-            pts = ro.paths[n].copy()
-            pts[0], pts[-1] = a[n], b[n]
-            if rm.options.smooth:
-                pts = shortcut(cmap, pts)
-            if path_is_safe(cmap, pts):
+            pts = _finish(rm, cmap, ro.paths[n], a[n], b[n])
+            if pts is not None:
                 out[k] = Segment(pts, wanted[k][0], neural=True, fallback=False)
     for k, (room, a_k, b_k) in enumerate(wanted):
         if out[k] is None:

@@ -1,0 +1,63 @@
+"""Frontier clustering and the backtracking rule (explorer core, no ROS)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mntf_common.core.grid import OCCUPIED, UNKNOWN, GridMap
+from mntf_explorer.core.explorer import ExplorerOptions, ViewMemory
+from mntf_explorer.core.frontiers import FrontierOptions, cluster_frontiers, frontier_mask, reachable_mask
+from mntf_planner.core.clearance import ClearanceMap
+
+
+def _half_known() -> GridMap:
+    """A 6 x 4 m room, its right part unknown; a 1-cell speck of unknown inside the known part."""
+    data = np.zeros((80, 120), np.int8)
+    data[0, :] = data[-1, :] = data[:, 0] = data[:, -1] = OCCUPIED
+    data[1:-1, 70:-1] = UNKNOWN
+    data[40, 20] = UNKNOWN  # isolated: DBSCAN noise, not a frontier worth a view
+    return GridMap(data, 0.05, 0.0, 0.0)
+
+
+def test_frontiers_cluster_and_noise_is_dropped() -> None:
+    grid = _half_known()
+    mask = frontier_mask(grid)
+    assert mask[:, 69].sum() >= 70 and mask[40, 19]
+    cmap = ClearanceMap(grid, 0.3)
+    clusters, n = cluster_frontiers(grid, cmap.safe, FrontierOptions())
+    assert n == int(mask.sum())
+    assert len(clusters) == 1  # the speck's 4 cells are noise
+    c = clusters[0]
+    assert abs(c.centre[0] - 3.475) < 0.05 and abs(c.centre[1] - 2.0) < 0.2
+    assert c.view is not None and cmap.points_safe(np.array([c.view]))[0]
+
+
+def test_views_only_where_the_robot_can_drive() -> None:
+    grid = _half_known()
+    data = grid.data.copy()
+    data[:, 40] = OCCUPIED  # a wall between the robot and the frontier
+    g2 = GridMap(data, grid.resolution, 0.0, 0.0)
+    cmap = ClearanceMap(g2, 0.3)
+    reach = reachable_mask(cmap, (1.0, 1.0))
+    clusters, _ = cluster_frontiers(g2, reach, FrontierOptions())
+    assert all(c.view is None for c in clusters)
+
+
+def test_backtracking_rule() -> None:
+    mem = ViewMemory(ExplorerOptions(max_attempts=3, retry_period=10.0))
+    live = mem.update([((5.0, 5.0), 20)], robot=(1.0, 1.0))
+    (v,) = live
+    assert v.observed_from == (1.0, 1.0)
+    # The same view next update keeps its id and the pose it was observed from.
+    (v2,) = mem.update([((5.3, 5.0), 22)], robot=(3.0, 3.0))
+    assert v2.id == v.id and v2.observed_from == (1.0, 1.0)
+    # Unreachable from elsewhere: go back to where it was observed.
+    d = mem.failed(v2, robot=(3.0, 3.0), now=0.0)
+    assert d.kind == "backtrack" and d.goal == (1.0, 1.0)
+    assert mem.candidates([v2], (3.0, 3.0), now=5.0) == []  # waiting after the failure
+    assert mem.candidates([v2], (3.0, 3.0), now=11.0) == [v2]
+    # Unreachable at the observing pose too: wait, then give it up.
+    assert mem.failed(v2, robot=(1.1, 1.0), now=11.0).kind == "wait"
+    assert mem.failed(v2, robot=(1.1, 1.0), now=22.0).kind == "abandon"
+    assert mem.update([((5.3, 5.0), 22)], robot=(1.0, 1.0)) == []  # stays abandoned
+    assert mem.reachable(10) and not mem.reachable(10**6) and not mem.reachable(0)

@@ -1,0 +1,61 @@
+"""Encoder grid cache: interpolated latents, closed-form metric gradient, batched rollouts."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from mntf_fields.core.cache import FieldBank, build_cache
+from mntf_fields.core.config import ModelConfig, RolloutConfig
+from mntf_fields.core.model import TimeField
+
+
+def _cache(seed: int = 0, res: float = 0.05):  # type: ignore[no-untyped-def]
+    model = TimeField(ModelConfig(), seed=seed)
+    return model, build_cache(model, (2.0, 1.5), 5.0, (0.0, 0.0, 4.0, 3.0), res)
+
+
+def test_cached_time_and_gradient_match_the_network() -> None:
+    model, cache = _cache()
+    rng = np.random.default_rng(0)
+    a = rng.uniform([0.2, 0.2], [3.8, 2.8], (50, 2))
+    b = rng.uniform([0.2, 0.2], [3.8, 2.8], (50, 2))
+    qa = torch.tensor((a - 2.0 * np.array([1, 0.75])) / 5.0, dtype=torch.float32, requires_grad=True)
+    qb = torch.tensor((b - 2.0 * np.array([1, 0.75])) / 5.0, dtype=torch.float32)
+    t = model(qa, qb)
+    (g,) = torch.autograd.grad(t.sum(), [qa])
+    bank = FieldBank([cache])
+    net = np.zeros(50, dtype=np.int64)
+    t_cache = bank.predict_time(a, b, net) / 5.0
+    assert np.allclose(t_cache, t.detach().numpy(), rtol=0.02, atol=2e-3)
+    z, jac = bank._encode(bank.normalise(a, net), net)
+    zb, _ = bank._encode(bank.normalise(b, net), net)
+    _, dz = bank._metric(z, zb)
+    g_cache = np.einsum("nl,nlc->nc", dz, jac)
+    cos = (g_cache * g.numpy()).sum(1) / (np.linalg.norm(g_cache, axis=1) * np.linalg.norm(g.numpy(), axis=1))
+    assert np.median(cos) > 0.99
+
+
+def test_bank_batches_queries_of_different_networks() -> None:
+    _, c0 = _cache(0, 0.1)
+    _, c1 = _cache(1, 0.1)
+    bank = FieldBank([c0, c1])
+    a = np.array([[1.0, 1.0], [1.0, 1.0]])
+    b = np.array([[3.0, 2.0], [3.0, 2.0]])
+    cfg = RolloutConfig(step=0.1, meet_distance=0.15, max_steps=200)
+    both = bank.rollout(a, b, np.array([0, 1]), cfg)
+    alone0 = c0.rollout(a[:1], b[:1], cfg)
+    alone1 = c1.rollout(a[1:], b[1:], cfg)
+    assert np.allclose(both.paths[0], alone0.paths[0]) and np.allclose(both.paths[1], alone1.paths[0])
+    for p, s, g in zip(both.paths, a, b, strict=True):
+        assert np.allclose(p[0], s) and np.allclose(p[-1], g)
+
+
+def test_visibility_meets_at_once_in_the_open() -> None:
+    _, cache = _cache()
+    bank = FieldBank([cache])
+    a, b = np.array([[0.5, 0.5]]), np.array([[3.5, 2.5]])
+    cfg = RolloutConfig(step=0.1, meet_distance=0.15, max_steps=300)
+    seen = bank.rollout(a, b, np.zeros(1, dtype=np.int64), cfg, lambda p, q: np.ones(len(p), bool))
+    assert seen.met[0] and seen.steps[0] == 0 and len(seen.paths[0]) == 2
+    blind = bank.rollout(a, b, np.zeros(1, dtype=np.int64), cfg, lambda p, q: np.zeros(len(p), bool))
+    assert blind.steps[0] > 0

@@ -1,0 +1,188 @@
+"""Hierarchical planning core on a real floor plan: roadmap, queries, fallbacks, bundles, A*."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from conftest import shared_world
+from mntf_fields.core.checkpoint import save_checkpoint
+from mntf_fields.core.config import FieldConfig, TrainConfig
+from mntf_fields.core.domain import build_domain, obstacle_transform
+from mntf_fields.core.training import new_state, train
+
+from mntf_common.core.grid import OCCUPIED, GridMap
+from mntf_common.core.world import load_world
+from mntf_mapping.core.graph import GraphOptions
+from mntf_mapping.core.pipeline import RoomGraphBuilder
+from mntf_mapping.core.rooms import SegmentationOptions
+from mntf_planner.core.astar import plan_astar
+from mntf_planner.core.bundle import BundleContent, load_bundle, save_bundle
+from mntf_planner.core.clearance import ClearanceMap, path_is_safe, segments_safe
+from mntf_planner.core.fmm import plan_fmm
+from mntf_planner.core.hierarchical import DoorNode, RoadmapOptions, RoomLayout, align_labels, plan_hierarchical
+from mntf_planner.core.models import load_fields, planner_from_bundle
+from mntf_planner.core.planner import Planner, PlannerOptions
+from mntf_planner.errors import BundleError, BundleNotFound, InvalidBundle, NoRouteInGraph
+
+
+@pytest.fixture(scope="module")
+def freiburg(tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-untyped-def]
+    """A bundle of ipa_Freiburg52_scan with briefly trained networks (3 s each)."""
+    torch.set_num_threads(1)
+    grid = load_world(shared_world("ipa_Freiburg52_scan")).grid
+    rg = RoomGraphBuilder(SegmentationOptions(), GraphOptions()).update(grid)
+    labels = rg.segmentation.labels.astype(np.int32)
+    cfg = FieldConfig(train=TrainConfig(time_budget=3.0))
+    tr = obstacle_transform(grid)
+    nets: dict[int, list[int]] = {}
+    for r, n in rg.subnetworks.items():
+        nets.setdefault(n, []).append(r)
+    tmp = tmp_path_factory.mktemp("ck")
+    cks = {}
+    for nid, rooms in sorted(nets.items()):
+        dom = build_domain(grid, np.isin(labels, rooms), cfg.speed, transform=tr)
+        st = new_state(replace(cfg, seed=nid))
+        train(st, dom, cfg)
+        extra = {"subnetwork": nid, "rooms": rooms, "centre": list(dom.centre), "extent": dom.extent}
+        cks[nid] = save_checkpoint(tmp / f"subnetwork_{nid:03d}.pt", st.model, cfg, extra)
+    doors = tuple(DoorNode(d.id, d.x, d.y, d.rooms) for d in rg.doors)
+    content = BundleContent(grid, labels, doors, dict(rg.subnetworks), (), cks, {"world": "freiburg"})
+    path = save_bundle(tmp_path_factory.mktemp("b") / "bundle", content)
+    return grid, path
+
+
+def test_random_pairs_plan_valid_neural_paths(freiburg) -> None:  # type: ignore[no-untyped-def]
+    grid, bundle = freiburg
+    planner, b = planner_from_bundle(bundle, PlannerOptions())
+    rm = planner.roadmap
+    assert rm is not None and rm.subnetworks == len(b.checkpoints) and rm.edge
+    cmap = ClearanceMap(grid, 0.30)
+    from mntf_bringup.commands.bench import sample_pairs
+
+    neural = fallback = segments = 0
+    for a, g in sample_pairs(cmap, 40, 1, 1.0):
+        out = planner.plan(tuple(a), tuple(g))
+        assert path_is_safe(cmap, out.points)
+        assert np.allclose(out.points[0], a) and np.allclose(out.points[-1], g)
+        geo = plan_fmm(cmap, tuple(a), tuple(g)).geodesic
+        assert out.length <= 1.6 * geo + 0.5
+        neural += out.planner.startswith("mntf")
+        fallback += len(out.fallback_segments)
+        segments += out.segment_count
+        assert out.room_sequence and out.room_sequence[0] == rm.room_at(*a)
+    assert neural >= 36 and fallback <= 0.3 * segments
+
+
+def test_failed_rollouts_fall_back_and_are_reported(freiburg) -> None:  # type: ignore[no-untyped-def]
+    grid, bundle = freiburg
+    b = load_bundle(bundle)
+    fields = load_fields(b.checkpoints, grid, b.labels, 0.1)
+    # One rollout step and no visibility meet: no neural segment can reach its end.
+    opts = PlannerOptions(roadmap=RoadmapOptions(max_steps=1, visibility_meet=False, meet_distance=0.01))
+    planner = Planner(opts)
+    rm = planner.set_roadmap(grid, b.layout, fields)
+    cmap = ClearanceMap(grid, 0.30)
+    from mntf_bringup.commands.bench import sample_pairs
+
+    for a, g in sample_pairs(cmap, 10, 2, 3.0):
+        hp = plan_hierarchical(rm, cmap, tuple(a), tuple(g))
+        assert path_is_safe(cmap, hp.points)
+        assert all(not s.neural for s in hp.segments)
+        assert hp.fallback_segments == tuple(range(len(hp.segments)))
+        assert hp.planner == "fmm"
+
+
+def test_disconnected_rooms_have_no_route() -> None:
+    data = np.zeros((40, 81), np.int8)
+    data[0, :] = data[-1, :] = data[:, 0] = data[:, -1] = data[:, 40] = OCCUPIED
+    grid = GridMap(data, 0.05, 0.0, 0.0)
+    labels = np.zeros(data.shape, np.int32)
+    labels[1:-1, 1:40] = 1
+    labels[1:-1, 41:-1] = 2
+    planner = Planner(PlannerOptions())
+    planner.set_roadmap(grid, RoomLayout(labels, (), {1: -1, 2: -1}), [])
+    with pytest.raises(NoRouteInGraph):
+        planner.plan((1.0, 1.0), (3.0, 1.0))
+    out = planner.plan((0.5, 1.0), (1.5, 1.0))  # same room: planned on the grid in the room
+    assert out.planner == "fmm" and out.room_sequence == (1,)
+
+
+def test_bundle_round_trip_and_atomic_replace(freiburg, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    grid, bundle = freiburg
+    b = load_bundle(bundle)
+    dest = save_bundle(tmp_path / "copy", b)
+    again = load_bundle(dest)
+    assert np.array_equal(again.labels, b.labels) and np.array_equal(again.grid.data, b.grid.data)
+    assert sorted(again.checkpoints) == sorted(b.checkpoints) and again.doors == b.doors
+    # A failing write leaves the existing bundle untouched and no temporary folder behind.
+    broken = replace(b, checkpoints={1: tmp_path / "missing.pt"})
+    with pytest.raises(OSError):
+        save_bundle(dest, broken)
+    assert load_bundle(dest).checkpoints.keys() == b.checkpoints.keys()
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
+    # Replacing works and leaves nothing aside.
+    save_bundle(dest, b)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["copy"]
+
+
+def test_bad_bundles_are_refused_with_their_error(tmp_path: Path, freiburg) -> None:  # type: ignore[no-untyped-def]
+    with pytest.raises(BundleNotFound):
+        load_bundle(tmp_path / "nothing")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(InvalidBundle, match="manifest"):
+        load_bundle(tmp_path / "empty")
+    _, bundle = freiburg
+    import shutil
+
+    bad = tmp_path / "bad"
+    shutil.copytree(bundle, bad)
+    m = json.loads((bad / "manifest.json").read_text())
+    m["format"] = 99
+    (bad / "manifest.json").write_text(json.dumps(m))
+    with pytest.raises(InvalidBundle, match="format"):
+        load_bundle(bad)
+    shutil.copytree(bundle, tmp_path / "bad2")
+    next((tmp_path / "bad2" / "subnetworks").iterdir()).write_bytes(b"not a checkpoint")
+    b2 = load_bundle(tmp_path / "bad2")
+    with pytest.raises(BundleError):
+        load_fields(b2.checkpoints, b2.grid, b2.labels, 0.1)
+
+
+def test_align_labels_shifts_by_the_origin_offset() -> None:
+    grid = GridMap(np.zeros((10, 10), np.int8), 0.1, -0.5, -0.5)
+    lab = np.arange(1, 26, dtype=np.int32).reshape(5, 5)
+    out = align_labels(lab, (0.0, 0.0), 0.1, grid)  # labels start 5 cells in
+    assert np.array_equal(out[5:, 5:], lab) and not out[:5].any()
+    with pytest.raises(ValueError):
+        align_labels(lab, (0.0, 0.0), 0.05, grid)
+
+
+def test_segments_safe_agrees_with_path_is_safe() -> None:
+    grid = load_world(shared_world("ipa_lab_c_scan")).grid
+    cmap = ClearanceMap(grid, 0.3)
+    rng = np.random.default_rng(0)
+    cells = np.argwhere(cmap.safe)
+    a = np.column_stack(grid.cell_to_world(*cells[rng.integers(len(cells), size=200)].T))
+    b = a + rng.normal(0, 1.0, a.shape)
+    got = segments_safe(cmap, a, b)
+    want = np.array([path_is_safe(cmap, np.array([p, q])) for p, q in zip(a, b, strict=True)])
+    assert np.array_equal(got, want) and got.any() and not got.all()
+
+
+def test_astar_is_a_shortest_8_connected_path() -> None:
+    data = np.zeros((60, 60), np.int8)
+    data[0, :] = data[-1, :] = data[:, 0] = data[:, -1] = OCCUPIED
+    data[10:50, 30] = OCCUPIED
+    grid = GridMap(data, 0.05, 0.0, 0.0)
+    cmap = ClearanceMap(grid, 0.1)
+    path = plan_astar(cmap, (0.5, 1.5), (2.5, 1.5))
+    assert path_is_safe(cmap, path)
+    length = float(np.hypot(*np.diff(path, axis=0).T).sum())
+    geo = plan_fmm(cmap, (0.5, 1.5), (2.5, 1.5), smooth=False).geodesic
+    # 8-connected paths are at most 8 % longer than the Euclidean geodesic.
+    assert geo - 0.05 <= length <= 1.09 * geo
