@@ -2,7 +2,7 @@ explorer:
   ros__parameters:
     robot_radius: 0.30          # [m]
     plan_margin: 0.05           # [m]
-    monitor_horizon: 0.4        # [s]
+    monitor_horizon: 0.8        # [s]
     stuck_time: 6.0             # [s]
     frame_id: map
     dbscan_eps: 0.3             # [m]

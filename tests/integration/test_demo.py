@@ -1,4 +1,6 @@
-"""The main command, with a tiny budget: it runs the stack and writes a sane report."""
+"""The main command on a small generated building with a tiny budget: the whole stack runs,
+explores, serves plans from the bundle and writes a report whose files exist and whose
+metrics are sane."""
 
 from __future__ import annotations
 
@@ -13,19 +15,27 @@ pytestmark = pytest.mark.ros
 
 
 def test_demo_writes_report(tmp_path: Path) -> None:
-    out = tmp_path / "demo"
-    proc = subprocess.run(
-        ["mntf", "demo", "--out", str(out), "--pairs", "4", "--time-budget", "120"],
+    world = tmp_path / "w" / "flat.yaml"
+    subprocess.run(
+        ["mntf", "world", "generate", "--out", str(world), "--rooms", "3", "--seed", "2"],
+        check=True,
         capture_output=True,
-        text=True,
-        timeout=300,
         env=os.environ.copy(),
     )
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    metrics = json.loads((out / "metrics.json").read_text())
-    assert metrics["pairs"] == 4
-    assert metrics["success_rate"] == 1.0
-    assert 0 < metrics["planning_time_median_s"] < 5
-    assert (out / "report.md").read_text().startswith("# mntf demo report")
-    assert (out / "paths.png").stat().st_size > 10_000
-    assert (out / "logs" / "planner.log").exists()
+    out = tmp_path / "demo"
+    cmd = ["mntf", "demo", "--world", str(world), "--out", str(out), "--routes", "3", "--pairs", "20"]
+    cmd += ["--train-budget", "2", "--single-budget", "5", "--time-limit", "300", "--train-wait", "90", "--quiet"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, env=os.environ.copy())
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["finished"] and m["coverage"] >= 0.95 and m["collisions"] == 0
+    assert m["routes_valid"] == len(m["routes"]) == 3
+    assert 0 < m["route_time_median_s"] < 5
+    assert 0.0 <= m["single_network"]["success_rate"] <= 1.0
+    md = (out / "report.md").read_text()
+    assert md.startswith("# mntf demo report") and "![rooms](rooms.png)" in md
+    assert "<table" in (out / "report.html").read_text()
+    for fig in ("rooms.png", "fields.png", "routes.png", "exploration.png"):
+        assert (out / fig).stat().st_size > 10_000, fig
+    assert (out / "bundle" / "manifest.json").exists() and (out / "bag" / "metadata.yaml").exists()
+    assert (out / "logs" / "explorer.log").exists() and (out / "logs" / "planner.log").exists()

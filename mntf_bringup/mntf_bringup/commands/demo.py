@@ -1,9 +1,15 @@
-"""``mntf demo``: the main job on the bundled default world (or any map_server world).
+"""``mntf demo``: the main job in one command, on the bundled default world (or any world).
 
-Grows with the stack. Now: starts the map publisher and the planner as separate node
-processes (logs to OUT/logs), plans a set of random example routes through the plan service,
-checks each returned path with the stack's clearance rule, and writes OUT/report.md,
-OUT/metrics.json and OUT/paths.png.
+1. Explores the world with the whole stack as separate node processes (``mntf explore``'s
+   code: simulator, mapping, rooms, trainer, planner, explorer, recorder), showing one live
+   status line (coverage, rooms confirmed, networks training with their loss, time); node logs
+   go to OUT/logs.
+2. Starts the planner on the saved bundle and plans example routes through its PlanPath
+   service (every path checked with the stack's clearance rule), beside FMM on the same pairs.
+3. Writes OUT/report.md and OUT/report.html with the figures (rooms and graph, travel-time
+   contours, routes, exploration over time), OUT/metrics.json, OUT/bundle and OUT/bag.
+
+``--keep-running`` leaves the planner serving the bundle afterwards (Ctrl-C stops it).
 """
 
 from __future__ import annotations
@@ -15,117 +21,88 @@ import os
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from mntf_bringup import paths
+from mntf_bringup.commands.explore import add_explore_arguments, run_exploration
 from mntf_bringup.errors import NodeDied
 from mntf_bringup.launcher import Launch, LaunchOptions
-from mntf_common.core.world import load_world
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p = sub.add_parser(
         "demo",
-        help="run the stack on the default world and write a report",
+        help="explore, learn and plan on the default world and write a visual report",
         description=__doc__,
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("--world", default="", help="map_server world YAML (default: the bundled world)")
-    p.add_argument("--out", default="mntf_demo", help="output folder for the report, logs and metrics")
-    p.add_argument("--pairs", type=int, default=20, help="example routes to plan")
-    p.add_argument("--seed", type=int, default=0, help="seed of the example routes")
-    p.add_argument("--robot-radius", type=float, default=0.30, help="[m] robot disc radius")
-    p.add_argument("--time-budget", type=float, default=900.0, help="[s] give up after this long")
+    p.add_argument("--routes", type=int, default=6, help="example routes planned through the service")
     p.add_argument("--keep-running", action="store_true", help="keep serving plans after the report (Ctrl-C stops)")
-    p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: one picked for this run)")
-    p.set_defaults(func=run)
+    add_explore_arguments(p, out_default="mntf_demo")
+    p.set_defaults(func=run, pairs=100, train_budget=10.0, time_limit=780.0, train_wait=90.0, single_budget=60.0)
 
 
-def sample_pairs(
-    world_yaml: str, n: int, seed: int, radius: float
-) -> list[tuple[tuple[float, float], tuple[float, float]]]:
-    from mntf_planner.core.clearance import ClearanceMap
+def _routes(args: argparse.Namespace, out: Path, bundle: Path, domain_id: int | None) -> list[dict[str, Any]]:
+    from mntf_bringup.commands.bench import sample_pairs
+    from mntf_planner.core.bundle import load_bundle
+    from mntf_planner.core.clearance import ClearanceMap, path_is_safe
+    from mntf_planner.core.fmm import plan_fmm
 
-    grid = load_world(world_yaml).grid
-    cmap = ClearanceMap(grid, radius)
-    cells = np.argwhere(cmap.safe)
-    rng = np.random.default_rng(seed)
-    pairs = []
-    for _ in range(n):
-        a, b = cells[rng.integers(len(cells), size=2)]
-        xa, ya = grid.cell_to_world(a[0], a[1])
-        xb, yb = grid.cell_to_world(b[0], b[1])
-        pairs.append(((float(xa), float(ya)), (float(xb), float(yb))))
-    return pairs
-
-
-def run(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
-
-    t_start = time.monotonic()
-    world = args.world or str(paths.default_world())
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    b = load_bundle(bundle)
+    cmap = ClearanceMap(b.grid, 0.30)
+    pairs = sample_pairs(cmap, args.routes, args.seed + 1, 3.0)
     opts = LaunchOptions(
-        nodes=("known_map",),
-        world=world,
-        overrides={"planner": {"robot_radius": str(args.robot_radius)}},
-        domain_id=args.domain_id,
-        log_dir=str(out / "logs"),
-        echo=False,
+        nodes=("planner",), bundle=str(bundle), domain_id=domain_id, log_dir=str(out / "logs" / "serve"), echo=False
     )
     launch = Launch(opts)
-    # This process is a ROS client of the stack: same confinement, same domain.
     os.environ.update({k: launch.env[k] for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID")})
     import rclpy
 
     from mntf_bringup.plan_client import PlanClient
     from mntf_common.conversions import path_from_msg
-    from mntf_msgs.srv import PlanPath
-    from mntf_planner.core.clearance import ClearanceMap, path_is_safe
 
-    print(f"[mntf demo] world {world}; ROS_DOMAIN_ID={launch.domain_id}; logs in {out / 'logs'}", flush=True)
-    results = []
+    routes: list[dict[str, Any]] = []
     with launch:
-        rclpy.init()
+        if not rclpy.ok():
+            rclpy.init()
         node = rclpy.create_node("mntf_demo")
         try:
             client = PlanClient(node, "/mntf/plan_path")
-            deadline = t_start + args.time_budget
+            end = time.monotonic() + 120
             while not client.wait(1.0):
                 launch.supervisor.check()
-                if time.monotonic() > deadline:
-                    print("[mntf demo] the planner never came up", file=sys.stderr)
-                    return 1
-            grid = load_world(world).grid
-            cmap = ClearanceMap(grid, args.robot_radius)
-            pairs = sample_pairs(world, args.pairs, args.seed, args.robot_radius)
-            # The planner may still be waiting for the latched map: retry until it has one.
-            while True:
-                r = client.plan(*pairs[0])
-                if r.error_code != PlanPath.Response.INVALID_PLANNER or time.monotonic() > deadline:
-                    break
-                time.sleep(0.2)
-            for start, goal in tqdm(pairs, desc="planning example routes", unit="route"):
-                launch.supervisor.check()
+                if time.monotonic() > end:
+                    raise RuntimeError("the planner serving the bundle never came up")
+            for a, g in pairs:
                 t0 = time.perf_counter()
-                r = client.plan(start, goal)
+                r = client.plan(tuple(a), tuple(g))
                 rtt = time.perf_counter() - t0
                 pts = path_from_msg(r.path)
-                ok = r.error_code == 0 and path_is_safe(cmap, pts)
-                results.append(
+                t1 = time.perf_counter()
+                try:
+                    f = plan_fmm(cmap, tuple(a), tuple(g))
+                    fmm_path, fmm_len = f.points.tolist(), f.length
+                except Exception:  # noqa: BLE001 - FMM is only the comparison
+                    fmm_path, fmm_len = None, None
+                fmm_t = time.perf_counter() - t1
+                routes.append(
                     {
-                        "start": start,
-                        "goal": goal,
+                        "start": a.tolist(),
+                        "goal": g.tolist(),
                         "error_code": int(r.error_code),
-                        "error_msg": r.error_msg,
-                        "valid": bool(ok),
-                        "planning_time_s": float(r.planning_time),
-                        "round_trip_s": rtt,
-                        "length_m": float(r.path_length),
+                        "valid": bool(r.error_code == 0 and path_is_safe(cmap, pts)),
                         "planner": r.planner,
-                        "path": pts.tolist(),
+                        "fallback_segments": list(r.fallback_segments),
+                        "mntf_time_s": float(r.planning_time),
+                        "round_trip_s": rtt,
+                        "mntf_length_m": float(r.path_length),
+                        "mntf_path": pts.tolist() if len(pts) else None,
+                        "fmm_time_s": fmm_t,
+                        "fmm_length_m": fmm_len,
+                        "fmm_path": fmm_path,
                     }
                 )
             if args.keep_running:
@@ -134,68 +111,121 @@ def run(args: argparse.Namespace) -> int:
                 )
                 with contextlib.suppress(KeyboardInterrupt):
                     launch.supervisor.wait()
-        except NodeDied as exc:
-            print(f"[mntf demo] {exc}; see {out / 'logs'}", file=sys.stderr)
-            return 1
         finally:
             node.destroy_node()
             rclpy.try_shutdown()
-    write_report(out, world, results, time.monotonic() - t_start)
-    ok = sum(r["valid"] for r in results)
-    print(f"[mntf demo] {ok}/{len(results)} routes planned and valid; report in {out / 'report.md'}", flush=True)
-    return 0 if results and ok == len(results) else 1
+    return routes
 
 
-def write_report(out: Path, world: str, results: list[dict], wall_s: float) -> None:
-    import matplotlib
+def run(args: argparse.Namespace) -> int:
+    from mntf_bringup.commands import report
+    from mntf_planner.core.bundle import load_bundle
+    from mntf_planner.core.models import planner_from_bundle
+    from mntf_planner.core.planner import PlannerOptions
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    t_start = time.monotonic()
+    world = args.world or str(paths.default_world())
+    out = Path(args.out).resolve()
+    try:
+        metrics = run_exploration(args, world)
+        routes = _routes(args, out, out / "bundle", args.domain_id)
+    except NodeDied as exc:
+        print(f"[mntf demo] {exc}; see {out / 'logs'}", file=sys.stderr)
+        return 1
+    bundle = load_bundle(out / "bundle")
+    planner, _ = planner_from_bundle(out / "bundle", PlannerOptions())
+    tl = json.loads((out / "timeline.json").read_text())
+    report.rooms_figure(out / "rooms.png", bundle)
+    n_fields = report.fields_figure(out / "fields.png", bundle, planner)
+    report.routes_figure(out / "routes.png", bundle.grid, routes)
+    report.exploration_figure(out / "exploration.png", bundle.grid, tl["timeline"], tl["trajectory"])
+    valid = [r for r in routes if r["valid"]]
+    metrics.update(
+        {
+            "routes": [{k: v for k, v in r.items() if not k.endswith("_path")} for r in routes],
+            "routes_valid": len(valid),
+            "route_time_median_s": float(np.median([r["mntf_time_s"] for r in valid])) if valid else None,
+            "fmm_time_median_s": float(np.median([r["fmm_time_s"] for r in routes])) if routes else None,
+            "wall_s": time.monotonic() - t_start,
+        }
+    )
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=1))
+    md = _markdown(metrics, world, n_fields)
+    (out / "report.md").write_text(md)
+    (out / "report.html").write_text(report.markdown_to_html(md, "mntf demo report"))
+    print(
+        f"\n[mntf demo] coverage {100 * metrics['coverage']:.1f} %, {metrics['collisions']} collisions, "
+        f"{metrics['rooms_confirmed']} rooms confirmed, planning success {100 * metrics['success_rate']:.1f} % "
+        f"(single network {100 * metrics['single_network']['success_rate']:.1f} %), {len(valid)}/{len(routes)} "
+        f"example routes valid; {metrics['wall_s']:.0f} s; report in {out / 'report.md'}",
+        flush=True,
+    )
+    return 0 if metrics["finished"] and routes and len(valid) == len(routes) else 1
 
-    grid = load_world(world).grid
-    valid = [r for r in results if r["valid"]]
-    times = np.array([r["planning_time_s"] for r in valid]) if valid else np.zeros(0)
-    metrics = {
-        "world": world,
-        "pairs": len(results),
-        "success_rate": len(valid) / max(len(results), 1),
-        "planning_time_median_s": float(np.median(times)) if len(times) else None,
-        "planning_time_mean_s": float(times.mean()) if len(times) else None,
-        "length_mean_m": float(np.mean([r["length_m"] for r in valid])) if valid else None,
-        "wall_s": wall_s,
-        "routes": [{k: v for k, v in r.items() if k != "path"} for r in results],
-    }
-    (out / "metrics.json").write_text(json.dumps(metrics, indent=2))
-    fig, ax = plt.subplots(figsize=(10, 10 * grid.rows / max(grid.cols, 1) + 1))
-    img = np.where(grid.data < 0, 0.75, np.where(grid.data >= 50, 0.0, 1.0))
-    ext = (grid.origin_x, grid.origin_x + grid.width_m, grid.origin_y, grid.origin_y + grid.height_m)
-    ax.imshow(img, cmap="gray", origin="lower", extent=ext, vmin=0, vmax=1)
-    for i, r in enumerate(results[:10]):
-        p = np.asarray(r["path"])
-        if len(p):
-            ax.plot(p[:, 0], p[:, 1], lw=1.5, label=f"route {i}: {r['length_m']:.1f} m")
-            ax.plot(*p[0], "go", ms=4)
-            ax.plot(*p[-1], "rs", ms=4)
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.set_title("Planned example routes (green: start, red: goal)")
-    ax.legend(loc="upper right", fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out / "paths.png", dpi=110)
-    plt.close(fig)
+
+def _markdown(m: dict[str, Any], world: str, n_fields: int) -> str:
+    s = m["single_network"]
+    rt = m.get("route_time_median_s")
+    ft = m.get("fmm_time_median_s")
     lines = [
         "# mntf demo report",
         "",
-        f"World: `{world}`  ",
-        f"Wall time: {wall_s:.1f} s",
+        f"World `{Path(world).name}`; the whole run took {m['wall_s']:.0f} s on {os.cpu_count()} CPU cores.",
         "",
-        "| metric | value |",
+        "## Headline",
+        "",
+        "| | value |",
         "| --- | --- |",
-        f"| routes planned | {len(results)} |",
-        f"| valid (clearance-checked) | {len(valid)} ({metrics['success_rate'] * 100:.1f} %) |",
+        f"| exploration finished | {m['finished']} |",
+        f"| coverage of the reachable free area | {100 * m['coverage']:.1f} % of {m['reachable_free_area_m2']:.0f} m² |",
+        f"| collisions (simulator) | {m['collisions']} |",
+        f"| distance travelled | {m['distance_m']:.1f} m |",
+        f"| mapping time (MT) | {m['mapping_time_s']:.0f} s simulated, {m['mapping_wall_s']:.0f} s wall |",
+        f"| rooms found / confirmed | {m['rooms_found']} / {m['rooms_confirmed']} |",
+        f"| subnetworks / trained | {m['subnetworks']} / {m['subnetworks_trained']} |",
+        f"| training time per map frame (FT) | {m['frame_train_s_mean']:.2f} s |",
+        f"| planning success on {m['pairs']} random pairs (any valid answer) | {100 * m['success_rate']:.1f} % |",
+        f"| ... neural only, no segment fell back | {100 * m['neural_success_rate']:.1f} % |",
+        f"| single network for the whole map (same pairs, raw rollouts) | {100 * s['success_rate']:.1f} % |",
+        f"| example routes valid | {m['routes_valid']} / {len(m['routes'])} |",
+        f"| median planning time, service / whole-map FMM | {_ms(rt)} / {_ms(ft)} |",
+        "",
+        "## Rooms, entry points and the navigation graph",
+        "",
+        "Rooms coloured with their subnetwork; red dots are entry points; edge labels are travel times.",
+        "",
+        "![rooms](rooms.png)",
+        "",
+        "## Travel-time fields",
+        "",
+        f"Contour lines of the arrival time predicted by {n_fields} subnetworks, each from one of its entry points (star).",
+        "",
+        "![fields](fields.png)",
+        "",
+        "## Example routes",
+        "",
+        "| # | mNTFields length | time | planner | FMM length | FMM time |",
+        "| --- | --- | --- | --- | --- | --- |",
     ]
-    if len(times):
-        lines.append(f"| planning time median / mean | {np.median(times) * 1e3:.1f} / {times.mean() * 1e3:.1f} ms |")
-        lines.append(f"| path length mean | {metrics['length_mean_m']:.2f} m |")
-    lines += ["", "![example routes](paths.png)", ""]
-    (out / "report.md").write_text("\n".join(lines))
+    for i, r in enumerate(m["routes"]):
+        fl = "-" if r["fmm_length_m"] is None else f"{r['fmm_length_m']:.2f} m"
+        lines.append(
+            f"| {i} | {r['mntf_length_m']:.2f} m | {1e3 * r['mntf_time_s']:.1f} ms | {r['planner']} | {fl} | {1e3 * r['fmm_time_s']:.1f} ms |"
+        )
+    lines += [
+        "",
+        "![routes](routes.png)",
+        "",
+        "## Exploration over time",
+        "",
+        "![exploration](exploration.png)",
+        "",
+        "Files: `metrics.json` (every number), `bundle/` (serve it with `mntf launch planner --bundle bundle`), "
+        "`bag/` (MCAP of the run), `logs/` (one log per node).",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def _ms(v: float | None) -> str:
+    return "-" if v is None else f"{1e3 * v:.1f} ms"

@@ -83,7 +83,7 @@ def add_explore_arguments(p: argparse.ArgumentParser, out_default: str | None = 
     p.add_argument(
         "--single-budget", type=float, default=0.0, help="[s] single-network training (0: as long as all modular nets)"
     )
-    p.add_argument("--max-vx", type=float, default=0.7, help="[m/s] explorer speed limit")
+    p.add_argument("--max-vx", type=float, default=0.5, help="[m/s] explorer speed limit")
     p.add_argument("--record-lidar", action="store_true", help="also record /lidar_points in the bag (large)")
     p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: one picked for this run)")
     p.add_argument("--quiet", action="store_true", help="no live status line")
@@ -184,6 +184,8 @@ def run_exploration(args: argparse.Namespace, world_yaml: str) -> dict[str, Any]
             "real_time_factor": str(args.rtf),
             "azimuth_step_deg": str(args.azimuth_step),
             "odom_origin_at_start": "false",
+            # Stop the body quickly when commands stop coming (a starved controller).
+            "cmd_timeout": "0.3",
             "start_x": str(start[0]),
             "start_y": str(start[1]),
         },

@@ -28,11 +28,13 @@ from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from std_srvs.srv import Trigger
+from visualization_msgs.msg import MarkerArray
 
 from mntf_common.conversions import grid_from_msg, path_from_msg, yaw_from_quaternion
 from mntf_common.errors import GridError
 from mntf_common.params import declare_config, param
 from mntf_common.qos import LATCHED, RELIABLE, SENSOR, SERVICE
+from mntf_explorer.conversions import exploration_markers
 from mntf_explorer.core.explorer import ExplorerOptions, View, ViewMemory
 from mntf_explorer.core.follower import FollowerOptions, PathFollower
 from mntf_explorer.core.frontiers import FrontierOptions, cluster_frontiers, reachable_mask
@@ -67,7 +69,7 @@ class ExplorerNodeConfig:
     robot_radius: float = param(0.30, "Robot disc radius for views and path checks [m]", lo=0.05, hi=3.0)
     plan_margin: float = param(0.05, "Extra clearance asked of plans, dropped where none is found [m]", lo=0.0, hi=1.0)
     monitor_horizon: float = param(
-        0.4, "Forward motion is refused if the body would not fit this far ahead [s]", lo=0.0, hi=5.0
+        0.8, "Forward motion is refused if the body would not fit this far ahead [s]", lo=0.0, hi=5.0
     )
     stuck_time: float = param(6.0, "Following without 5 cm of progress this long means stuck [s]", lo=0.5, hi=600.0)
     frame_id: str = param("map", "Frame of the map and of the plans")
@@ -150,6 +152,7 @@ class ExplorerNode(Node):
         self.create_subscription(RoomArray, "rooms", self._on_rooms, LATCHED)
         self._cmd_pub = self.create_publisher(Twist, "cmd_vel", RELIABLE)
         self._status_pub = self.create_publisher(ExplorationStatus, "exploration_status", RELIABLE)
+        self._marker_pub = self.create_publisher(MarkerArray, "exploration_markers", RELIABLE)
         self._plan = self.create_client(PlanPath, "plan_path", qos_profile=SERVICE, callback_group=group)
         self.create_service(Trigger, "pause", self._on_pause, callback_group=group)
         self.create_service(Trigger, "resume", self._on_resume, callback_group=group)
@@ -459,6 +462,7 @@ class ExplorerNode(Node):
         msg.elapsed = float((now - self._t0).nanoseconds * 1e-9)
         msg.message = self._message
         self._status_pub.publish(msg)
+        self._marker_pub.publish(exploration_markers(msg))
 
     def destroy_node(self) -> None:
         self._stop.set()

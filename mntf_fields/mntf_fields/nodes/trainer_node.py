@@ -21,11 +21,13 @@ from nav_msgs.msg import OccupancyGrid
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
+from visualization_msgs.msg import MarkerArray
 
 from mntf_common.conversions import grid_from_msg
 from mntf_common.errors import GridError
 from mntf_common.params import declare_config, param
 from mntf_common.qos import LATCHED, RELIABLE
+from mntf_fields.conversions import subnetwork_markers
 from mntf_fields.core.checkpoint import save_checkpoint
 from mntf_fields.core.config import FieldConfig, ModelConfig, SpeedConfig, TrainConfig
 from mntf_fields.core.trainer import EdgeQuery, SubnetTrainer
@@ -81,6 +83,7 @@ class TrainerNode(Node):
         self._stop = threading.Event()
         self._status_pub = self.create_publisher(SubnetworkStatusArray, "subnetwork_status", RELIABLE)
         self._weights_pub = self.create_publisher(EdgeWeights, "edge_weights", RELIABLE)
+        self._markers_pub = self.create_publisher(MarkerArray, "subnetwork_markers", RELIABLE)
         self.create_subscription(OccupancyGrid, "map", lambda m: self._take("_map", m), LATCHED)
         self.create_subscription(RoomArray, "rooms", lambda m: self._take("_rooms", m), LATCHED)
         self.create_subscription(RoomLabels, "room_labels", lambda m: self._take("_labels", m), LATCHED)
@@ -216,6 +219,7 @@ class TrainerNode(Node):
             s.message = net.message or f"device {self.field_config.train.device}"
             msg.subnetworks.append(s)
         self._status_pub.publish(msg)
+        self._markers_pub.publish(subnetwork_markers(msg))
 
     def destroy_node(self) -> None:
         self._stop.set()

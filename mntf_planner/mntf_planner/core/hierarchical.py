@@ -288,7 +288,11 @@ def _segment(
 
 
 def _finish(
-    rm: Roadmap, cmap: ClearanceMap, path: npt.NDArray[np.float64], a: npt.NDArray[np.float64], b: npt.NDArray[np.float64]
+    rm: Roadmap,
+    cmap: ClearanceMap,
+    path: npt.NDArray[np.float64],
+    a: npt.NDArray[np.float64],
+    b: npt.NDArray[np.float64],
 ) -> npt.NDArray[np.float64] | None:
     """A rolled-out path with its exact ends, nudged off obstacles it grazes (``push_out``)
     and smoothed; None when it still fails the check."""

@@ -1,0 +1,34 @@
+"""Conversions between explorer messages and the explorer core's types (RViz markers)."""
+
+from __future__ import annotations
+
+from geometry_msgs.msg import Point
+from std_msgs.msg import ColorRGBA
+from visualization_msgs.msg import Marker, MarkerArray
+
+from mntf_msgs.msg import ExplorationStatus
+
+
+def exploration_markers(status: ExplorationStatus) -> MarkerArray:
+    """Frontier cluster centres (orange spheres) and the current goal (green, red while
+    backtracking) for RViz, in the status message's frame."""
+    arr = MarkerArray()
+    front = Marker()
+    front.header = status.header
+    front.ns, front.id, front.type, front.action = "frontiers", 0, Marker.SPHERE_LIST, Marker.ADD
+    front.scale.x = front.scale.y = front.scale.z = 0.3
+    front.color = ColorRGBA(r=1.0, g=0.55, b=0.0, a=0.9)
+    front.pose.orientation.w = 1.0
+    front.points = [Point(x=p.x, y=p.y, z=0.1) for p in status.frontier_centres]
+    arr.markers.append(front)
+    goal = Marker()
+    goal.header = status.header
+    goal.ns, goal.id, goal.type = "goal", 0, Marker.CYLINDER
+    goal.action = Marker.ADD if status.has_goal else Marker.DELETE
+    goal.pose = status.current_goal.pose
+    goal.pose.orientation.w = 1.0
+    goal.scale.x = goal.scale.y = 0.4
+    goal.scale.z = 0.05
+    goal.color = ColorRGBA(r=0.9, g=0.1, b=0.1, a=0.8) if status.backtracking else ColorRGBA(r=0.1, g=0.8, b=0.2, a=0.8)
+    arr.markers.append(goal)
+    return arr

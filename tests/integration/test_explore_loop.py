@@ -1,0 +1,60 @@
+"""The whole online loop over DDS on a small generated building (issue: exploration).
+
+``mntf explore`` starts the simulator, mapper, segmenter, trainer, planner, explorer and
+recorder as separate processes, explores to the end with a tiny training budget, saves the
+bundle through the planner's service and evaluates. Checked: it finished, coverage, zero
+collisions, confirmed rooms, a valid plan afterwards, and the bag and bundle on disk.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.ros
+
+
+def test_explore_small_building(tmp_path: Path) -> None:
+    world = tmp_path / "w" / "house.yaml"
+    subprocess.run(
+        ["mntf", "world", "generate", "--out", str(world), "--rooms", "3", "--seed", "1"],
+        check=True,
+        capture_output=True,
+        env=os.environ.copy(),
+    )
+    out = tmp_path / "run"
+    cmd = ["mntf", "explore", str(world), "--out", str(out), "--train-budget", "2", "--pairs", "20"]
+    cmd += ["--time-limit", "300", "--train-wait", "90", "--single-budget", "5", "--quiet"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, env=os.environ.copy())
+    logs = "\n".join(p.read_text()[-3000:] for p in (out / "logs").glob("*.log")) if (out / "logs").exists() else ""
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:] + logs
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["finished"] is True
+    assert m["coverage"] >= 0.95, m
+    assert m["collisions"] == 0, m
+    assert m["rooms_confirmed"] >= 2 and m["subnetworks_trained"] >= 1, m
+    assert m["success_rate"] >= 0.9, m
+    assert m["mapping_time_s"] > 0 and m["distance_m"] > 1.0
+    assert 0.0 <= m["single_network"]["success_rate"] <= 1.0
+    assert (out / "bag" / "metadata.yaml").exists()
+    assert "exploration" in (out / "report.md").read_text().lower()
+
+    # A valid plan afterwards with the saved bundle, checked against the ground truth too.
+    from mntf_common.core.world import load_world
+    from mntf_planner.core.clearance import ClearanceMap, path_is_safe
+    from mntf_planner.core.models import planner_from_bundle
+    from mntf_planner.core.planner import PlannerOptions
+
+    planner, b = planner_from_bundle(out / "bundle", PlannerOptions())
+    cmap = ClearanceMap(b.grid, 0.30)
+    from mntf_bringup.commands.bench import sample_pairs
+
+    truth = ClearanceMap(load_world(world).grid, 0.25)  # a little slack for mapping error
+    for a, g in sample_pairs(cmap, 5, 3, 2.0):
+        plan = planner.plan(tuple(a), tuple(g))
+        assert path_is_safe(cmap, plan.points)
+        assert path_is_safe(truth, plan.points)
