@@ -31,6 +31,16 @@ os.environ.pop("ROS_LOCALHOST_ONLY", None)
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 
+def generated_world(folder: Path, name: str, rooms: int, seed: int) -> Path:
+    """A procedural building written by ``mntf world generate`` (the product's own command)."""
+    import subprocess
+
+    path = folder / name / f"{name}.yaml"
+    cmd = ["mntf", "world", "generate", "--out", str(path), "--rooms", str(rooms), "--seed", str(seed)]
+    subprocess.run(cmd, check=True, capture_output=True, env=os.environ.copy())
+    return path
+
+
 def shared_world(name: str) -> Path:
     path = SHARED_WORLDS / f"{name}.yaml"
     if not path.exists():

@@ -49,3 +49,15 @@ def call(node: Node, client: Any, request: Any, timeout: float = 30.0) -> Any:
     if not future.done():
         raise TimeoutError(f"{client.srv_name} did not answer within {timeout:.0f} s")
     return future.result()
+
+
+def pose_stamped(x: float, y: float, frame: str = "map") -> Any:
+    """A PoseStamped at (x, y) [m] in ``frame``, identity orientation."""
+    from geometry_msgs.msg import PoseStamped
+
+    p = PoseStamped()
+    p.header.frame_id = frame
+    p.pose.position.x = float(x)
+    p.pose.position.y = float(y)
+    p.pose.orientation.w = 1.0
+    return p

@@ -10,18 +10,13 @@ import subprocess
 from pathlib import Path
 
 import pytest
+from conftest import generated_world
 
 pytestmark = pytest.mark.ros
 
 
 def test_demo_writes_report(tmp_path: Path) -> None:
-    world = tmp_path / "w" / "flat.yaml"
-    subprocess.run(
-        ["mntf", "world", "generate", "--out", str(world), "--rooms", "3", "--seed", "2"],
-        check=True,
-        capture_output=True,
-        env=os.environ.copy(),
-    )
+    world = generated_world(tmp_path, "flat", 3, 2)
     out = tmp_path / "demo"
     cmd = ["mntf", "demo", "--world", str(world), "--out", str(out), "--routes", "3", "--pairs", "20"]
     cmd += ["--train-budget", "2", "--single-budget", "5", "--time-limit", "300", "--train-wait", "90", "--quiet"]

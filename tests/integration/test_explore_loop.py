@@ -14,18 +14,13 @@ import subprocess
 from pathlib import Path
 
 import pytest
+from conftest import generated_world
 
 pytestmark = pytest.mark.ros
 
 
 def test_explore_small_building(tmp_path: Path) -> None:
-    world = tmp_path / "w" / "house.yaml"
-    subprocess.run(
-        ["mntf", "world", "generate", "--out", str(world), "--rooms", "3", "--seed", "1"],
-        check=True,
-        capture_output=True,
-        env=os.environ.copy(),
-    )
+    world = generated_world(tmp_path, "house", 3, 1)
     out = tmp_path / "run"
     cmd = ["mntf", "explore", str(world), "--out", str(out), "--train-budget", "2", "--pairs", "20"]
     cmd += ["--time-limit", "300", "--train-wait", "90", "--single-budget", "5", "--quiet"]

@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 from conftest import shared_world
 from ros_helpers import call, wait_for_service
+from ros_helpers import pose_stamped as _pose
 
 from mntf_common.conversions import path_from_msg
 from mntf_common.core.world import load_world
@@ -35,17 +36,6 @@ def bundle(tmp_path_factory: pytest.TempPathFactory) -> Path:
     rep = build_bundle(shared_world(WORLD), out, time_budget=4.0, jobs=2, progress=False)
     assert rep.subnetworks >= 5 and not rep.failed
     return rep.path
-
-
-def _pose(x: float, y: float, frame: str = "map"):  # type: ignore[no-untyped-def]
-    from geometry_msgs.msg import PoseStamped
-
-    p = PoseStamped()
-    p.header.frame_id = frame
-    p.pose.position.x = float(x)
-    p.pose.position.y = float(y)
-    p.pose.orientation.w = 1.0
-    return p
 
 
 def _request(start, goal, frame: str = "map"):  # type: ignore[no-untyped-def]

@@ -15,23 +15,13 @@ import numpy as np
 import pytest
 from conftest import shared_world
 from ros_helpers import call, wait_for_message, wait_for_service
+from ros_helpers import pose_stamped as _pose
 
 from mntf_common.conversions import grid_from_msg, path_from_msg
 from mntf_common.core.world import load_world
 from mntf_planner.core.clearance import ClearanceMap, path_is_safe
 
 pytestmark = pytest.mark.ros
-
-
-def _pose(x: float, y: float, frame: str = "map"):  # type: ignore[no-untyped-def]
-    from geometry_msgs.msg import PoseStamped
-
-    p = PoseStamped()
-    p.header.frame_id = frame
-    p.pose.position.x = float(x)
-    p.pose.position.y = float(y)
-    p.pose.orientation.w = 1.0
-    return p
 
 
 def test_map_and_plans_over_dds(launch_stack, ros_node) -> None:  # type: ignore[no-untyped-def]

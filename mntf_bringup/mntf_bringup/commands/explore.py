@@ -259,37 +259,36 @@ def run_exploration(args: argparse.Namespace, world_yaml: str) -> dict[str, Any]
             node.create_subscription(RoomArray, "/mntf/rooms", lambda s: setattr(m, "rooms", s), LATCHED)
             node.create_subscription(OccupancyGrid, "/map", on_map, LATCHED)
             node.create_subscription(Odometry, "/sim/ground_truth", on_truth, RELIABLE)
-            deadline = t_start + args.time_limit
-            last_say = 0.0
-            while time.monotonic() < deadline:
-                rclpy.spin_once(node, timeout_sec=0.05)
-                launch.supervisor.check()
-                if time.monotonic() - last_say > 0.5:
-                    say(_line(m, t_start))
-                    last_say = time.monotonic()
-                if m.status is not None and m.status.state in (
-                    ExplorationStatus.STATE_FINISHED,
-                    ExplorationStatus.STATE_FAILED,
-                ):
-                    finished = m.status.state == ExplorationStatus.STATE_FINISHED
-                    break
+            last_say = [0.0]
+
+            def spin_until(end: float, done) -> bool:  # type: ignore[no-untyped-def]
+                """Spin, watch the processes and refresh the status line until ``done()`` or ``end``."""
+                while time.monotonic() < end:
+                    rclpy.spin_once(node, timeout_sec=0.05)
+                    launch.supervisor.check()
+                    if time.monotonic() - last_say[0] > 0.5:
+                        say(_line(m, t_start))
+                        last_say[0] = time.monotonic()
+                    if done():
+                        return True
+                return False
+
+            ended = (ExplorationStatus.STATE_FINISHED, ExplorationStatus.STATE_FAILED)
+            spin_until(t_start + args.time_limit, lambda: m.status is not None and m.status.state in ended)
+            finished = m.status is not None and m.status.state == ExplorationStatus.STATE_FINISHED
             explore_wall = time.monotonic() - t_start
             explore_sim = float(m.status.elapsed) if m.status is not None else 0.0
-            # Let the trainer finish the confirmed rooms' networks.
-            wait_end = time.monotonic() + args.train_wait
-            while time.monotonic() < wait_end:
-                rclpy.spin_once(node, timeout_sec=0.05)
-                launch.supervisor.check()
-                if time.monotonic() - last_say > 0.5:
-                    say(_line(m, t_start))
-                    last_say = time.monotonic()
-                nets = m.nets.subnetworks if m.nets is not None else []
-                if nets and all(x.state in (2, 3) for x in nets):
-                    break
+            # Let the trainer finish the confirmed rooms' networks (trained or failed: 2, 3).
+            spin_until(
+                time.monotonic() + args.train_wait,
+                lambda: (
+                    m.nets is not None
+                    and bool(m.nets.subnetworks)
+                    and all(x.state in (2, 3) for x in m.nets.subnetworks)
+                ),
+            )
             # The planner rebuilds its roadmap from the trainer's status within its period.
-            settle = time.monotonic() + 4.0
-            while time.monotonic() < settle:
-                rclpy.spin_once(node, timeout_sec=0.05)
+            spin_until(time.monotonic() + 4.0, lambda: False)
             saver = node.create_client(SaveMap, "/mntf/save_map", qos_profile=SERVICE)
             saver.wait_for_service(timeout_sec=20.0)
             req = SaveMap.Request()
