@@ -1,8 +1,9 @@
 explorer:
   ros__parameters:
     robot_radius: 0.30          # [m]
-    plan_margin: 0.05           # [m]
+    plan_margin: 0.10           # [m]
     monitor_horizon: 0.8        # [s]
+    monitor_margin: 0.0         # [m]
     stuck_time: 6.0             # [s]
     frame_id: map
     dbscan_eps: 0.3             # [m]

@@ -134,15 +134,33 @@ def test_bundle_plans_errors_concurrency_reload(launch_stack, ros_node, bundle, 
     # Bundle reload while clients are calling: every answer stays correct.
     copy = tmp_path / "copy"
     shutil.copytree(bundle, copy)
+    # The reloading client spins in its own thread with its own executor.
+    from rclpy.executors import SingleThreadedExecutor
+
     other = rclpy.create_node("reload_client", context=ros_node.context)
+    ex = SingleThreadedExecutor(context=ros_node.context)
+    ex.add_node(other)
+
+    def other_call(cli, req, timeout: float = 120.0):  # type: ignore[no-untyped-def]
+        fut = cli.call_async(req)
+        ex.spin_until_future_complete(fut, timeout_sec=timeout)
+        assert fut.done(), f"{cli.srv_name} did not answer"
+        return fut.result()
+
     loader = other.create_client(LoadMap, "/mntf/load_map")
-    wait_for_service(loader, supervisor=launch.supervisor)
+    end = time.monotonic() + 20
+    while not loader.service_is_ready() and time.monotonic() < end:
+        ex.spin_once(timeout_sec=0.1)
     lreq = LoadMap.Request()
     lreq.bundle_path = str(copy)
     result: list[object] = []
+    errors: list[BaseException] = []
 
     def reload() -> None:
-        result.append(call(other, loader, lreq, timeout=120))
+        try:
+            result.append(other_call(loader, lreq))
+        except BaseException as exc:  # noqa: BLE001 - reported by the assertion below
+            errors.append(exc)
 
     th = threading.Thread(target=reload)
     th.start()
@@ -152,27 +170,31 @@ def test_bundle_plans_errors_concurrency_reload(launch_stack, ros_node, bundle, 
         _check_ok(call(ros_node, client, _request(s, g)), cmap, s, g)
         answered += 1
     th.join()
+    assert not errors, errors
     assert result and result[0].success, getattr(result[0], "error_msg", "")
     assert result[0].subnetwork_count >= 5
 
     # Bad bundles are refused with their codes; the served bundle stays in place.
     lreq.bundle_path = str(tmp_path / "missing")
-    assert call(other, loader, lreq).error_code == LoadMap.Response.NOT_FOUND
+    assert other_call(loader, lreq).error_code == LoadMap.Response.NOT_FOUND
     (tmp_path / "not_a_bundle").mkdir()
     lreq.bundle_path = str(tmp_path / "not_a_bundle")
-    assert call(other, loader, lreq).error_code == LoadMap.Response.INVALID_BUNDLE
+    assert other_call(loader, lreq).error_code == LoadMap.Response.INVALID_BUNDLE
     _check_ok(call(ros_node, client, _request(*pairs[1])), cmap, *pairs[1])
 
     # SaveMap writes a bundle that loads back with the same rooms and networks.
     saver = other.create_client(SaveMap, "/mntf/save_map")
-    wait_for_service(saver, supervisor=launch.supervisor)
+    end = time.monotonic() + 20
+    while not saver.service_is_ready() and time.monotonic() < end:
+        ex.spin_once(timeout_sec=0.1)
     sreq = SaveMap.Request()
     sreq.bundle_path = str(tmp_path / "saved")
-    sres = call(other, saver, sreq, timeout=60)
+    sres = other_call(saver, sreq, timeout=60)
     assert sres.success, sres.error_msg
     back, orig = load_bundle(sres.bundle_path), load_bundle(bundle)
     assert sorted(back.checkpoints) == sorted(orig.checkpoints)
     assert np.array_equal(back.labels, orig.labels)
+    ex.shutdown()
     other.destroy_node()
 
 

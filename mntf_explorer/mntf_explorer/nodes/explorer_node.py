@@ -67,10 +67,11 @@ _MARGIN_RETRY = {
 @dataclass(frozen=True)
 class ExplorerNodeConfig:
     robot_radius: float = param(0.30, "Robot disc radius for views and path checks [m]", lo=0.05, hi=3.0)
-    plan_margin: float = param(0.05, "Extra clearance asked of plans, dropped where none is found [m]", lo=0.0, hi=1.0)
+    plan_margin: float = param(0.10, "Extra clearance asked of plans, dropped where none is found [m]", lo=0.0, hi=1.0)
     monitor_horizon: float = param(
         0.8, "Forward motion is refused if the body would not fit this far ahead [s]", lo=0.0, hi=5.0
     )
+    monitor_margin: float = param(0.0, "Clearance beyond the body radius the monitor keeps [m]", lo=0.0, hi=1.0)
     stuck_time: float = param(6.0, "Following without 5 cm of progress this long means stuck [s]", lo=0.5, hi=600.0)
     frame_id: str = param("map", "Frame of the map and of the plans")
     dbscan_eps: float = param(0.3, "DBSCAN neighbourhood radius of frontier cells [m]", lo=0.01, hi=10.0)
@@ -221,14 +222,8 @@ class ExplorerNode(Node):
         cmd = f.command(*pose)
         vx = float(cmd.vx)
         cmap = self._cmap
-        if vx > 0 and cmap is not None:
-            # Collision monitor (as Nav2's): never drive forward into a cell where the body
-            # would not fit within the next ``monitor_horizon``; turn on the spot instead.
-            d = max(vx * self.config.monitor_horizon, 0.05)
-            ahead = np.array([[pose[0] + d * math.cos(pose[2]), pose[1] + d * math.sin(pose[2])]])
-            here = np.array([[pose[0], pose[1]]])
-            if not cmap.points_safe(ahead)[0] and cmap.clearance_at(ahead)[0] < cmap.clearance_at(here)[0]:
-                vx = 0.0
+        if vx > 0 and cmap is not None and not self._arc_clear(cmap, pose, vx, float(cmd.wz)):
+            vx = 0.0  # turn on the spot until the way ahead is clear
         t = Twist()
         t.linear.x, t.angular.z = vx, float(cmd.wz)
         self._cmd_pub.publish(t)
@@ -237,6 +232,26 @@ class ExplorerNode(Node):
                 if self._follower is f:
                     self._follower = None
             self._cmd_pub.publish(Twist())
+
+    def _arc_clear(self, cmap: ClearanceMap, pose: tuple[float, float, float], vx: float, wz: float) -> bool:
+        """Collision monitor (as Nav2's): the arc the command drives over ``monitor_horizon``
+        keeps ``monitor_margin`` more than the body radius from every obstacle of the map, or
+        at least does not get closer to one than the robot is now."""
+        n = 6
+        ts = np.linspace(self.config.monitor_horizon / n, self.config.monitor_horizon, n)
+        x, y, yaw = pose
+        if abs(wz) < 1e-6:
+            px, py = x + vx * ts * math.cos(yaw), y + vx * ts * math.sin(yaw)
+        else:
+            rad = vx / wz
+            px = x + rad * (np.sin(yaw + wz * ts) - math.sin(yaw))
+            py = y - rad * (np.cos(yaw + wz * ts) - math.cos(yaw))
+        clear = cmap.clearance_at(np.column_stack([px, py]))
+        need = self.config.robot_radius + self.config.monitor_margin
+        if bool((clear >= need).all()):
+            return True
+        now = float(cmap.clearance_at(np.array([[x, y]]))[0])
+        return bool(clear.min() >= now)
 
     def _stop_robot(self, why: str) -> None:
         with self._lock:
