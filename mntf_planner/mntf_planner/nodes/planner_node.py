@@ -89,6 +89,7 @@ class PlannerNode(Node):
             )
         )
         self._lock = threading.Lock()
+        self._build_lock = threading.Lock()  # one roadmap build at a time (worker or save_map)
         self._inputs: dict[str, Any] = {}
         self._fresh = threading.Event()
         self._stop = threading.Event()
@@ -173,7 +174,8 @@ class PlannerNode(Node):
                 continue
             last = time.monotonic()
             try:
-                self._rebuild_live()
+                with self._build_lock:
+                    self._rebuild_live()
             except Exception as exc:  # noqa: BLE001 - a bad input must not stop the planner
                 self.get_logger().error(f"roadmap not rebuilt: {type(exc).__name__}: {exc}", throttle_duration_sec=5.0)
 
@@ -306,6 +308,14 @@ class PlannerNode(Node):
         if not path:
             response.error_code, response.error_msg = SaveMap.Response.INVALID_REQUEST, "empty bundle_path"
             return response
+        if not self._bundle_mode and self.config.mode != "fmm":
+            # Save the latest state: rebuild from the newest inputs first (the background
+            # rebuild may be up to rebuild_period behind the trainer's last checkpoint).
+            try:
+                with self._build_lock:
+                    self._rebuild_live()
+            except Exception as exc:  # noqa: BLE001 - save what is being served instead
+                self.get_logger().warn(f"save_map: roadmap not refreshed ({type(exc).__name__}: {exc})")
         rm = self._planner.roadmap
         checkpoints = dict(self._checkpoints)
         if rm is None:
