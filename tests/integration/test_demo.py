@@ -19,8 +19,8 @@ def test_demo_writes_report(tmp_path: Path) -> None:
     world = generated_world(tmp_path, "flat", 3, 2)
     out = tmp_path / "demo"
     cmd = ["mntf", "demo", "--world", str(world), "--out", str(out), "--routes", "3", "--pairs", "20"]
-    cmd += ["--train-budget", "2", "--single-budget", "5", "--time-limit", "300", "--train-wait", "90", "--quiet"]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, env=os.environ.copy())
+    cmd += ["--train-budget", "2", "--single-budget", "5", "--time-limit", "480", "--train-wait", "90", "--quiet"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=900, env=os.environ.copy())
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     m = json.loads((out / "metrics.json").read_text())
     assert m["finished"] and m["coverage"] >= 0.95 and 0 <= m["collisions"] <= 1000

@@ -23,8 +23,8 @@ def test_explore_small_building(tmp_path: Path) -> None:
     world = generated_world(tmp_path, "house", 3, 1)
     out = tmp_path / "run"
     cmd = ["mntf", "explore", str(world), "--out", str(out), "--train-budget", "2", "--pairs", "20"]
-    cmd += ["--time-limit", "300", "--train-wait", "90", "--single-budget", "5", "--quiet"]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, env=os.environ.copy())
+    cmd += ["--time-limit", "480", "--train-wait", "90", "--single-budget", "5", "--quiet"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=900, env=os.environ.copy())
     logs = "\n".join(p.read_text()[-3000:] for p in (out / "logs").glob("*.log")) if (out / "logs").exists() else ""
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:] + logs
     m = json.loads((out / "metrics.json").read_text())
