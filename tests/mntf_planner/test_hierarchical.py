@@ -82,8 +82,8 @@ def test_failed_rollouts_fall_back_and_are_reported(freiburg) -> None:  # type: 
     grid, bundle = freiburg
     b = load_bundle(bundle)
     fields = load_fields(b.checkpoints, grid, b.labels, 0.1)
-    # One rollout step and no visibility meet: no neural segment can reach its end.
-    opts = PlannerOptions(roadmap=RoadmapOptions(max_steps=1, visibility_meet=False, meet_distance=0.01))
+    # No rollout step and no visibility meet: no neural segment can reach its end.
+    opts = PlannerOptions(roadmap=RoadmapOptions(max_steps=0, visibility_meet=False, meet_distance=0.001))
     planner = Planner(opts)
     rm = planner.set_roadmap(grid, b.layout, fields)
     cmap = ClearanceMap(grid, 0.30)
