@@ -122,25 +122,11 @@ def routes_figure(path: Path, grid, routes: list[dict[str, Any]]) -> None:  # ty
     cols = plt.get_cmap("tab10")
     for i, r in enumerate(routes):
         col = cols(i % 10)
-        if r.get("mntf_path"):
-            p = np.array(r["mntf_path"])
-            ax.plot(
-                p[:, 0],
-                p[:, 1],
-                color=col,
-                lw=1.8,
-                label=f"#{i} mNTFields {r['mntf_length_m']:.1f} m, {1e3 * r['mntf_time_s']:.1f} ms",
-            )
-        if r.get("fmm_path"):
-            p = np.array(r["fmm_path"])
-            ax.plot(
-                p[:, 0],
-                p[:, 1],
-                color=col,
-                lw=1.0,
-                ls="--",
-                label=f"#{i} FMM {r['fmm_length_m']:.1f} m, {1e3 * r['fmm_time_s']:.1f} ms",
-            )
+        for key, name, lw, ls in (("mntf", "mNTFields", 1.8, "-"), ("fmm", "FMM", 1.0, "--")):
+            if r.get(f"{key}_path"):
+                p = np.array(r[f"{key}_path"])
+                label = f"#{i} {name} {r[f'{key}_length_m']:.1f} m, {1e3 * r[f'{key}_time_s']:.1f} ms"
+                ax.plot(p[:, 0], p[:, 1], color=col, lw=lw, ls=ls, label=label)
         ax.scatter(*r["start"], c=[col], marker="o", s=25, zorder=5)
         ax.scatter(*r["goal"], c=[col], marker="*", s=60, zorder=5)
     ax.legend(loc="upper right", fontsize=6, ncol=2)

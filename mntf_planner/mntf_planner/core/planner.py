@@ -180,7 +180,7 @@ class Planner:
             raise EmptyGraph("the navigation graph has no rooms yet (no roadmap loaded)")
         outcome: PlanOutcome | None = None
         graph_error: NoRouteInGraph | NoValidPath | None = None
-        if rm is not None and rm.grid is cmap.grid:
+        if rm is not None:  # same state: its grid is the one cmap was built on
             if not rm.layout.room_subnet:
                 raise EmptyGraph("the navigation graph has no rooms")
             try:
