@@ -128,6 +128,9 @@ class Roadmap:
     snap_r: npt.NDArray[np.int64] | None = None  # nearest labelled cell, per cell
     snap_c: npt.NDArray[np.int64] | None = None
     snap_d: npt.NDArray[np.float64] | None = None  # [cells] distance to it
+    # Fallback domains by room, built on first use. Filled from planning threads; a race only
+    # computes the same read-only mask twice.
+    domains: dict[int, npt.NDArray[np.bool_]] = field(default_factory=dict)
 
     @property
     def subnetworks(self) -> int:
@@ -149,6 +152,9 @@ class Roadmap:
     def room_domain(self, room: int) -> npt.NDArray[np.bool_]:
         """FMM fallback domain: the room dilated by ``room_margin`` cells plus a disc around each
         of its entry points (which lie on the room's edge, or off it after snapping)."""
+        cached = self.domains.get(room)
+        if cached is not None:
+            return cached
         m = self.layout.labels == room
         m = np.asarray(ndimage.binary_dilation(m, _SQUARE, iterations=self.options.room_margin), dtype=bool)
         g = self.grid
@@ -160,6 +166,8 @@ class Roadmap:
             c0, c1 = max(c - rad, 0), min(c + rad + 1, g.cols)
             yy, xx = np.ogrid[r0:r1, c0:c1]
             m[r0:r1, c0:c1] |= (yy - r) ** 2 + (xx - c) ** 2 <= rad * rad
+        m.setflags(write=False)
+        self.domains[room] = m
         return m
 
 
