@@ -25,6 +25,7 @@ setup(
     entry_points={
         "console_scripts": [
             "mntf = mntf_bringup.cli:main",
+            "plan_route = mntf_bringup.examples.plan_route:main",
         ],
     },
 )

@@ -8,7 +8,9 @@ process calls PlanPath / GetPlan / LoadMap / SaveMap as a client.
 from __future__ import annotations
 
 import math
+import os
 import shutil
+import subprocess
 import threading
 import time
 from pathlib import Path
@@ -99,6 +101,27 @@ def test_bundle_plans_errors_concurrency_reload(launch_stack, ros_node, bundle, 
     req.start, req.goal = _pose(*pairs[0][0]), _pose(*pairs[0][1])
     pts = path_from_msg(call(ros_node, gp, req).plan)
     assert len(pts) >= 2 and path_is_safe(cmap, pts)
+
+    # The shipped example client, run as a user would (its own process, the stack's domain).
+    (s, g), wall_cell = pairs[1], np.argwhere(truth.data >= 50)[0]
+    wall_xy = truth.cell_to_world(*wall_cell)
+    ex_env = {**os.environ, **{k: launch.env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")}}
+    cmd = ["plan_route", "--start", *map(str, s), "--goal", *map(str, g), "--poses"]
+    ok = subprocess.run(cmd, env=ex_env, capture_output=True, text=True, timeout=120)
+    assert ok.returncode == 0, ok.stdout + ok.stderr
+    head, *rows = ok.stdout.strip().splitlines()
+    assert head.startswith("path:"), ok.stdout
+    shown = np.array([[float(v) for v in row.split()] for row in rows])
+    assert np.allclose(shown[0], s, atol=1e-3) and np.allclose(shown[-1], g, atol=1e-3)
+    assert path_is_safe(cmap, shown)
+    bad = subprocess.run(
+        ["plan_route", "--start", str(wall_xy[0]), str(wall_xy[1]), "--goal", *map(str, g)],
+        env=ex_env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert bad.returncode == 1 and f"error {PlanPath.Response.START_OCCUPIED}" in bad.stdout, bad.stdout + bad.stderr
 
     # Each bad request has its code.
     free = pairs[0][0]

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import torch
 from mntf_fields.core.checkpoint import load_checkpoint, save_checkpoint
-from mntf_fields.core.config import FieldConfig, ModelConfig, SamplingConfig, SpeedConfig
+from mntf_fields.core.config import FieldConfig, ModelConfig, SamplingConfig, SpeedConfig, TrainConfig
 from mntf_fields.core.domain import build_domain, sample_pairs
 from mntf_fields.core.model import TimeField
 from mntf_fields.core.rollout import predict_time, rollout
@@ -58,6 +58,14 @@ def test_ground_truth_speed_and_normals() -> None:
     assert abs(dom.normalise(np.array([[2.0, 1.5]]))).max() <= 0.5
     with pytest.raises(EmptyDomain):
         build_domain(g, np.zeros_like(mask), SpeedConfig())
+
+
+@pytest.mark.parametrize(
+    ("area", "reference", "expected"),
+    [(10.0, 50.0, 1.0), (50.0, 50.0, 1.0), (125.0, 50.0, 2.5), (330.0, 50.0, 6.0), (330.0, 0.0, 1.0)],
+)
+def test_budget_grows_with_the_domain_area(area: float, reference: float, expected: float) -> None:
+    assert TrainConfig(area_reference=reference, max_scale=6.0).scale(area) == pytest.approx(expected)
 
 
 def test_sampling_mix() -> None:

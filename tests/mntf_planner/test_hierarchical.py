@@ -78,6 +78,34 @@ def test_random_pairs_plan_valid_neural_paths(freiburg) -> None:  # type: ignore
     assert neural >= 36 and fallback <= 0.3 * segments
 
 
+def test_rollouts_enter_rooms_at_anchors(freiburg) -> None:  # type: ignore[no-untyped-def]
+    grid, bundle = freiburg
+    planner, _ = planner_from_bundle(bundle, PlannerOptions())
+    rm = planner.roadmap
+    assert rm is not None and rm.anchors
+    o, cmap = rm.options, rm.cmap
+    covered = 0
+    for room, idx in rm.room_doors.items():
+        for i in idx:
+            door = np.array([rm.layout.doors[i].x, rm.layout.doors[i].y])
+            a = rm.inner(i, room)
+            if (i, room) not in rm.anchors:
+                assert np.array_equal(a, door)  # no anchor: the entry point itself
+                continue
+            covered += 1
+            r, c = grid.world_to_cell(*a)
+            assert rm.layout.labels[r, c] == room
+            assert cmap.clearance_at(a[None])[0] >= cmap.robot_radius + o.anchor_clearance - 1e-9
+            assert np.hypot(*(a - door)) <= o.anchor_reach
+            assert segments_safe(cmap, door[None], a[None])[0]
+    assert covered >= 0.8 * sum(len(v) for v in rm.room_doors.values())
+    # Precomputed segments still run exactly from entry point to entry point.
+    for (i, j), seg in rm.edge.items():
+        di, dj = rm.layout.doors[i], rm.layout.doors[j]
+        assert np.allclose(seg.points[0], (di.x, di.y)) and np.allclose(seg.points[-1], (dj.x, dj.y))
+        assert path_is_safe(cmap, seg.points)
+
+
 def test_failed_rollouts_fall_back_and_are_reported(freiburg) -> None:  # type: ignore[no-untyped-def]
     grid, bundle = freiburg
     b = load_bundle(bundle)

@@ -374,7 +374,7 @@ def evaluate_bundle(bundle: Path, args: argparse.Namespace, modular_train_s: flo
     dom = build_domain(grid, grid.data == 0, cfg.speed)
     state = new_state(cfg)
     t0 = time.perf_counter()
-    train(state, dom, cfg)
+    train(state, dom, cfg, iterations=cfg.train.iterations, time_budget=budget)  # no area scaling: budget as given
     single_train = time.perf_counter() - t0
     cache = cache_for_domain(state.model, dom, 0.10)
     rc = RolloutConfig(step=0.10, meet_distance=0.15, max_steps=1500)

@@ -59,6 +59,16 @@ class TrainConfig:
     validate_every: int = 250  # [1] iterations between validations
     threads: int = 1  # [1] torch CPU threads (two are slower than one for these small tensors)
     device: str = "cpu"  # "cpu" or "cuda" (used when present)
+    # Large domains (a ring corridor of 330 m^2 on ipa_office_d) need more steps than a room of
+    # 40 m^2: the budget and the step limit grow with the area up to ``max_scale`` times.
+    area_reference: float = 50.0  # [m^2] a domain up to this size gets the plain budget (0: no scaling)
+    max_scale: float = 6.0  # [1]
+
+    def scale(self, area: float) -> float:
+        """[1] budget factor for a domain of ``area`` [m^2]."""
+        if self.area_reference <= 0:
+            return 1.0
+        return float(min(max(area / self.area_reference, 1.0), self.max_scale))
 
 
 @dataclass(frozen=True)

@@ -42,6 +42,11 @@ class Domain:
     entries: npt.NDArray[np.float64]  # (K, 2) [m] entry points
     speed: SpeedConfig
 
+    @property
+    def area(self) -> float:
+        """[m^2] of the cells where the robot fits."""
+        return float(len(self.valid)) * self.grid.resolution**2
+
     def normalise(self, q: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
         return np.asarray((np.asarray(q, dtype=np.float64) - np.array(self.centre)) / self.extent, dtype=np.float64)
 

@@ -128,14 +128,16 @@ def train(
     pairs: PairBatch | None = None,
     final_validation: bool = True,
 ) -> TrainState:
-    """Train ``state`` in place for at most ``iterations`` steps / ``time_budget`` seconds."""
+    """Train ``state`` in place for at most ``iterations`` steps / ``time_budget`` seconds
+    (defaults: the config's, scaled by :meth:`TrainConfig.scale` of the domain's area)."""
     tc = cfg.train
     torch.set_num_threads(tc.threads)
     device = next(state.model.parameters()).device
     rng = np.random.default_rng(cfg.seed + state.iterations)
     pool = pairs if pairs is not None else sample_pairs(dom, cfg.sampling, rng)
-    n_iter = tc.iterations if iterations is None else iterations
-    budget = tc.time_budget if time_budget is None else time_budget
+    scale = tc.scale(dom.area)  # explicit limits are taken as given
+    n_iter = int(tc.iterations * scale) if iterations is None else iterations
+    budget = tc.time_budget * scale if time_budget is None else time_budget
     snapshot = (copy.deepcopy(state.model.state_dict()), copy.deepcopy(state.optimiser.state_dict()))
     best = math.inf
     # Rollout success does not fall monotonically with the loss (saddles appear and vanish as

@@ -46,7 +46,13 @@ from mntf_msgs.msg import (
 class TrainerConfig:
     robot_radius: float = param(0.30, "Robot disc radius: C-space erosion [m]", lo=0.0, hi=3.0)
     iterations: int = param(1500, "Training steps per network after its last change", lo=1, hi=10_000_000)
-    time_budget: float = param(20.0, "Training seconds per network after its last change [s]", lo=0.1, hi=100_000.0)
+    time_budget: float = param(
+        20.0, "Training seconds per network after its last change, times its area scale [s]", lo=0.1, hi=100_000.0
+    )
+    area_reference: float = param(
+        50.0, "A network's budget grows with its area beyond this (0: no scaling) [m^2]", lo=0.0, hi=100_000.0
+    )
+    max_scale: float = param(6.0, "Largest budget scale for a large network", lo=1.0, hi=1000.0)
     slice_seconds: float = param(1.0, "Training time given to one network at a time [s]", lo=0.05, hi=600.0)
     batch_pairs: int = param(256, "Pairs per optimiser step", lo=16, hi=65536)
     width: int = param(64, "Hidden width of the encoder", lo=8, hi=4096)
@@ -69,7 +75,12 @@ class TrainerNode(Node):
             model=ModelConfig(width=c.width, fourier_features=c.fourier_features),
             speed=SpeedConfig(robot_radius=c.robot_radius),
             train=TrainConfig(
-                iterations=c.iterations, time_budget=c.time_budget, batch_pairs=c.batch_pairs, device=c.device
+                iterations=c.iterations,
+                time_budget=c.time_budget,
+                batch_pairs=c.batch_pairs,
+                device=c.device,
+                area_reference=c.area_reference,
+                max_scale=c.max_scale,
             ),
             seed=c.seed,
         )

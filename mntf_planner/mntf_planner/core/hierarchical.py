@@ -6,6 +6,9 @@ Paper Sec. IV.D. A query (start, goal) is answered in five steps:
    labelled cell within ``snap_distance``);
 2. connect the start to every entry point of its room, and every entry point of the goal's
    room to the goal, with travel times predicted by that room's network (one batched call);
+   rollouts and predictions use each entry point's *anchor*, the nearest point of the room
+   with some clearance to spare, joined to the entry point by a straight stub (the doorway
+   is the edge of the network's domain, where its gradient is least reliable);
 3. shortest route over the navigation graph: entry-to-entry costs are precomputed all-pairs
    (Dijkstra, scipy), so a query only adds its two connections, ``min_ij cs_i + D_ij + cg_j``;
 4. the path: the first and last segments are rolled out along the arrival-time gradients of
@@ -39,6 +42,8 @@ from mntf_common.core.grid import GridMap
 from mntf_planner.core.clearance import ClearanceMap, path_is_safe, polyline_length, push_out, segments_safe
 from mntf_planner.core.fmm import plan_fmm, shortcut
 from mntf_planner.errors import NoRouteInGraph, NoValidPath
+
+Point = npt.NDArray[np.float64]  # [m] (2,)
 
 _SQUARE = np.ones((3, 3), dtype=bool)
 
@@ -80,6 +85,13 @@ class RoadmapOptions:
     visibility_meet: bool = True  # the halves meet as soon as they see each other (a free straight segment)
     visibility_every: int = 4  # [1] rollout steps between visibility checks
     door_snap: float = 0.5  # [m] an entry point where the robot does not fit moves to the nearest safe cell within this
+    # Rollouts enter a room at an anchor: the point of the room nearest to the entry point with
+    # this much clearance beyond the robot radius, joined to the entry point by a straight stub.
+    # An entry point lies in the doorway, at the edge of the network's training domain, where
+    # the learnt gradient is least reliable (on ipa_office_d most door-to-door rollouts from
+    # the entry points themselves never met).
+    anchor_clearance: float = 0.25  # [m]
+    anchor_reach: float = 1.5  # [m] farthest an anchor may lie from its entry point
 
     def rollout_config(self) -> RolloutConfig:
         return RolloutConfig(step=self.rollout_step, max_steps=self.max_steps, meet_distance=self.meet_distance)
@@ -131,6 +143,7 @@ class Roadmap:
     # Fallback domains by room, built on first use. Filled from planning threads; a race only
     # computes the same read-only mask twice.
     domains: dict[int, npt.NDArray[np.bool_]] = field(default_factory=dict)
+    anchors: dict[tuple[int, int], npt.NDArray[np.float64]] = field(default_factory=dict)  # (door, room) -> [m]
 
     @property
     def subnetworks(self) -> int:
@@ -144,6 +157,11 @@ class Roadmap:
         if self.snap_d[r, c] * self.grid.resolution > self.options.snap_distance:
             return 0
         return int(self.layout.labels[self.snap_r[r, c], self.snap_c[r, c]])
+
+    def inner(self, door: int, room: int) -> npt.NDArray[np.float64]:
+        """[m] where rollouts in ``room`` start or end for entry point ``door``."""
+        a = self.anchors.get((door, room))
+        return a if a is not None else _door_xy(self, door)
 
     def net_of(self, room: int) -> int:
         """Index in the bank of the room's trained network, or -1."""
@@ -208,6 +226,7 @@ def build_roadmap(
         snap_r=snap_r,
         snap_c=snap_c,
         snap_d=snap_d,
+        anchors=_anchors(grid, cmap, layout, room_doors, options),
     )
     # Entry-to-entry segments: all neural pairs in one batch, then checks and fallbacks.
     pairs: list[tuple[int, int, int]] = []  # (room, i, j)
@@ -222,8 +241,8 @@ def build_roadmap(
         nets = np.array([rm.net_of(p[0]) for _, p in neural], dtype=np.int64)
         see = (lambda p, q: segments_safe(cmap, p, q)) if options.visibility_meet else None
         ro = bank.rollout(
-            xy[[p[1] for _, p in neural]],
-            xy[[p[2] for _, p in neural]],
+            np.array([rm.inner(p[1], p[0]) for _, p in neural]),
+            np.array([rm.inner(p[2], p[0]) for _, p in neural]),
             nets,
             options.rollout_config(),
             see,
@@ -234,7 +253,7 @@ def build_roadmap(
     n_doors = len(layout.doors)
     best: dict[tuple[int, int], tuple[float, Segment]] = {}
     for k, (room, i, j) in enumerate(pairs):
-        seg, cost = _segment(rm, cmap, room, xy[i], xy[j], rolled.get(k))
+        seg, cost = _segment(rm, cmap, room, xy[i], xy[j], rolled.get(k), rm.inner(i, room), rm.inner(j, room))
         if seg is None:
             continue
         key = (i, j)
@@ -251,6 +270,47 @@ def build_roadmap(
     return replace(
         rm, dist=np.asarray(dist), pred=np.asarray(pred, dtype=np.int32), edge={k: v[1] for k, v in best.items()}
     )
+
+
+def _anchors(
+    grid: GridMap, cmap: ClearanceMap, layout: RoomLayout, room_doors: dict[int, list[int]], options: RoadmapOptions
+) -> dict[tuple[int, int], npt.NDArray[np.float64]]:
+    """Anchor of every (entry point, room): see ``RoadmapOptions.anchor_clearance``."""
+    out: dict[tuple[int, int], npt.NDArray[np.float64]] = {}
+    res = grid.resolution
+    need = cmap.robot_radius + options.anchor_clearance + 0.5 * res  # on the centre-to-centre EDT
+    reach = int(math.ceil(options.anchor_reach / res))
+    for room, idx in room_doors.items():
+        for i in idx:
+            d = layout.doors[i]
+            r, c = (int(v) for v in grid.world_to_cell(d.x, d.y))
+            r0, r1 = max(r - reach, 0), min(r + reach + 1, grid.rows)
+            c0, c1 = max(c - reach, 0), min(c + reach + 1, grid.cols)
+            if r0 >= r1 or c0 >= c1:
+                continue
+            ok = (layout.labels[r0:r1, c0:c1] == room) & (cmap.edt[r0:r1, c0:c1] >= need)
+            rr, cc = np.nonzero(ok)
+            if not len(rr):
+                continue
+            k = int(np.argmin((rr + r0 - r) ** 2 + (cc + c0 - c) ** 2))
+            x, y = grid.cell_to_world(rr[k] + r0, cc[k] + c0)
+            p = np.array([float(x), float(y)])
+            door = np.array([d.x, d.y], dtype=np.float64)
+            if math.hypot(*(p - door)) <= options.anchor_reach and bool(segments_safe(cmap, door[None], p[None])[0]):
+                out[(i, room)] = p
+    return out
+
+
+def _with_stubs(
+    a: npt.NDArray[np.float64], path: npt.NDArray[np.float64], b: npt.NDArray[np.float64]
+) -> npt.NDArray[np.float64]:
+    """``path`` (anchor to anchor) with the straight stubs from and to the entry points."""
+    parts = [path]
+    if not np.allclose(path[0], a):
+        parts.insert(0, a[None])
+    if not np.allclose(path[-1], b):
+        parts.append(b[None])
+    return np.vstack(parts) if len(parts) > 1 else path
 
 
 def _snap_doors(grid: GridMap, cmap: ClearanceMap, layout: RoomLayout, limit: float) -> RoomLayout:
@@ -279,14 +339,20 @@ def _segment(
     a: npt.NDArray[np.float64],
     b: npt.NDArray[np.float64],
     rolled: tuple[npt.NDArray[np.float64], float, bool] | None,
+    ia: npt.NDArray[np.float64],
+    ib: npt.NDArray[np.float64],
 ) -> tuple[Segment | None, float]:
-    """A checked segment a -> b inside ``room`` and its cost [m at unit speed]."""
+    """A checked segment a -> b inside ``room`` and its cost [m at unit speed]; ``rolled`` is
+    the rollout between their anchors ``ia`` and ``ib``."""
     if rolled is not None:
         path, t, met = rolled
         if met:
-            pts = _finish(rm, cmap, path, a, b)
+            path = path.copy()
+            path[0], path[-1] = ia, ib
+            pts = _finish(rm, cmap, _with_stubs(a, path, b), a, b)
             if pts is not None:
-                cost = max(t, polyline_length(pts))
+                stubs = math.hypot(*(ia - a)) + math.hypot(*(ib - b))
+                cost = max(t + stubs, polyline_length(pts))
                 return Segment(pts, room, neural=True, fallback=False, cost=cost), cost
     pts_g = _grid_segment(rm, cmap, room, a, b)
     if pts_g is None:
@@ -340,7 +406,7 @@ def plan_hierarchical(
     s = np.array(start, dtype=np.float64)
     g = np.array(goal, dtype=np.float64)
     if rs == rg:
-        seg = _query_segments(rm, cmap, [(rs, s, g)])[0]
+        seg = _query_segments(rm, cmap, [(rs, s, g, s, g)])[0]
         if seg is not None:
             return HierarchicalPlan(seg.points, (seg,), (rs,), polyline_length(seg.points))
         # The room alone does not connect them (e.g. a narrow passage): try the graph route.
@@ -348,9 +414,8 @@ def plan_hierarchical(
     dg = rm.room_doors.get(rg, ())
     if not ds or not dg:
         raise NoRouteInGraph(f"room {rs if not ds else rg} has no entry point in the navigation graph")
-    xy = np.array([[rm.layout.doors[i].x, rm.layout.doors[i].y] for i in (*ds, *dg)]).reshape(-1, 2)
-    cs = _connection_costs(rm, cmap, rs, s, xy[: len(ds)])
-    cg = _connection_costs(rm, cmap, rg, g, xy[len(ds) :])
+    cs = _connection_costs(rm, rs, s, ds)
+    cg = _connection_costs(rm, rg, g, dg)
     total = cs[:, None] + rm.dist[np.ix_(ds, dg)] + cg[None, :]
     if not np.isfinite(total).any():
         raise NoRouteInGraph(f"rooms {rs} and {rg} are not connected in the navigation graph")
@@ -368,9 +433,9 @@ def plan_hierarchical(
             continue
         want = []
         if i not in firsts:
-            want.append((rs, s, _door_xy(rm, i)))
+            want.append((rs, s, _door_xy(rm, i), s, rm.inner(i, rs)))
         if j not in lasts:
-            want.append((rg, _door_xy(rm, j), g))
+            want.append((rg, _door_xy(rm, j), g, rm.inner(j, rg), g))
         if want:
             got = _query_segments(rm, cmap, want)
             k = 0
@@ -423,36 +488,46 @@ def _middle(rm: Roadmap, cmap: ClearanceMap, i: int, j: int) -> list[Segment] | 
 
 
 def _connection_costs(
-    rm: Roadmap, cmap: ClearanceMap, room: int, p: npt.NDArray[np.float64], doors: npt.NDArray[np.float64]
+    rm: Roadmap, room: int, p: npt.NDArray[np.float64], idx: tuple[int, ...]
 ) -> npt.NDArray[np.float64]:
-    """[m at unit speed] from ``p`` to each entry point of its room: the network's prediction,
-    or the straight-line distance where the room has no network yet."""
+    """[m at unit speed] from ``p`` to each entry point ``idx`` of its room: the network's
+    prediction to the anchor plus the stub, or the straight-line distance where the room has
+    no network yet."""
+    doors = np.array([_door_xy(rm, i) for i in idx]).reshape(-1, 2)
     k = rm.net_of(room)
     if k < 0 or rm.bank is None:
         return np.asarray(np.hypot(*(doors - p).T), dtype=np.float64).reshape(-1)
-    nets = np.full(len(doors), k, dtype=np.int64)
-    return rm.bank.predict_time(np.repeat(p[None], len(doors), axis=0), doors, nets)
+    inner = np.array([rm.inner(i, room) for i in idx]).reshape(-1, 2)
+    nets = np.full(len(idx), k, dtype=np.int64)
+    t = rm.bank.predict_time(np.repeat(p[None], len(idx), axis=0), inner, nets)
+    return np.asarray(t + np.hypot(*(doors - inner).T), dtype=np.float64).reshape(-1)
 
 
 def _query_segments(
-    rm: Roadmap, cmap: ClearanceMap, wanted: list[tuple[int, npt.NDArray[np.float64], npt.NDArray[np.float64]]]
+    rm: Roadmap, cmap: ClearanceMap, wanted: list[tuple[int, Point, Point, Point, Point]]
 ) -> list[Segment | None]:
-    """Roll out the query's own segments together; check each; FMM in the room where one fails."""
+    """Roll out the query's own segments together; check each; FMM in the room where one fails.
+
+    ``wanted``: (room, a, b, rollout start, rollout end); the rollout ends are the anchors of
+    entry points and the query's own points otherwise."""
     out: list[Segment | None] = [None] * len(wanted)
-    neural = [k for k, (room, _, _) in enumerate(wanted) if rm.net_of(room) >= 0]
+    neural = [k for k, w in enumerate(wanted) if rm.net_of(w[0]) >= 0]
     if neural and rm.bank is not None:
         nets = np.array([rm.net_of(wanted[k][0]) for k in neural], dtype=np.int64)
-        a = np.array([wanted[k][1] for k in neural])
-        b = np.array([wanted[k][2] for k in neural])
+        a = np.array([wanted[k][3] for k in neural])
+        b = np.array([wanted[k][4] for k in neural])
         see = (lambda p, q: segments_safe(cmap, p, q)) if rm.options.visibility_meet else None
         ro = rm.bank.rollout(a, b, nets, rm.options.rollout_config(), see, rm.options.visibility_every)
         for n, k in enumerate(neural):
             if not ro.met[n]:
                 continue
-            pts = _finish(rm, cmap, ro.paths[n], a[n], b[n])
+            path = ro.paths[n].copy()
+            path[0], path[-1] = a[n], b[n]
+            wa, wb = wanted[k][1], wanted[k][2]
+            pts = _finish(rm, cmap, _with_stubs(wa, path, wb), wa, wb)
             if pts is not None:
                 out[k] = Segment(pts, wanted[k][0], neural=True, fallback=False)
-    for k, (room, a_k, b_k) in enumerate(wanted):
+    for k, (room, a_k, b_k, _, _) in enumerate(wanted):
         if out[k] is None:
             pts_g = _grid_segment(rm, cmap, room, a_k, b_k)
             if pts_g is not None:
