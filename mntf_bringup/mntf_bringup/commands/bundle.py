@@ -31,7 +31,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     )
     p.add_argument("world", help="map_server world YAML")
     p.add_argument("--out", required=True, help="bundle directory to write (replaced if it exists)")
-    p.add_argument("--time-budget", type=float, default=20.0, help="[s] training time per subnetwork, times its area scale (TrainConfig.scale)")
+    p.add_argument(
+        "--time-budget",
+        type=float,
+        default=20.0,
+        help="[s] training time per subnetwork, times its area scale (TrainConfig.scale)",
+    )
     p.add_argument("--iterations", type=int, default=3000, help="training steps per subnetwork at most")
     p.add_argument("--robot-radius", type=float, default=0.30, help="[m]")
     p.add_argument("--seed", type=int, default=0)
