@@ -14,7 +14,7 @@ setup(
         (f"share/{PACKAGE}/config", glob("config/*.yaml") + glob("config/*.rviz")),
         (f"share/{PACKAGE}/launch", glob("launch/*.py")),
         (f"share/{PACKAGE}/rviz", glob("rviz/*.rviz")),
-        ("bin", ["bin/mntf"]),
+        ("bin", ["bin/mntf", "bin/plan_route"]),
     ],
     install_requires=["setuptools"],
     zip_safe=True,
