@@ -16,6 +16,7 @@ explorer:
     retry_period: 10.0          # [s]
     candidates: 6
     lookahead: 0.4              # [m]
+    corner_lookahead: 0.15      # [m] where the normal look-ahead would cut a corner
     max_vx: 0.7                 # [m/s]
     max_wz: 1.2                 # [rad/s]
     goal_tolerance: 0.3         # [m]

@@ -47,24 +47,25 @@ class PathFollower:
         self.opts = opts
         self._i = 0
 
-    def _lookahead_point(self, x: float, y: float) -> tuple[npt.NDArray[np.float64], int]:
+    def _lookahead_point(self, x: float, y: float, lookahead: float) -> tuple[npt.NDArray[np.float64], int]:
         p = self.path
         # Advance the progress index to the nearest vertex ahead (never backwards).
         window = p[self._i : min(len(p), self._i + 40)]
         d = np.hypot(window[:, 0] - x, window[:, 1] - y)
         self._i += int(np.argmin(d))
         for j in range(self._i, len(p)):
-            if math.hypot(p[j, 0] - x, p[j, 1] - y) >= self.opts.lookahead:
+            if math.hypot(p[j, 0] - x, p[j, 1] - y) >= lookahead:
                 return p[j], j
         return p[-1], len(p) - 1
 
-    def command(self, x: float, y: float, yaw: float) -> FollowCommand:
+    def command(self, x: float, y: float, yaw: float, lookahead: float | None = None) -> FollowCommand:
+        """The command at pose (x, y [m], yaw [rad]); ``lookahead`` [m] overrides the option's."""
         o = self.opts
         goal = self.path[-1]
         dist_goal = math.hypot(goal[0] - x, goal[1] - y)
         if dist_goal <= o.goal_tolerance:
             return FollowCommand(0.0, 0.0, True, len(self.path) - 1)
-        target, _ = self._lookahead_point(x, y)
+        target, _ = self._lookahead_point(x, y, o.lookahead if lookahead is None else lookahead)
         alpha = math.atan2(target[1] - y, target[0] - x) - yaw
         alpha = math.atan2(math.sin(alpha), math.cos(alpha))
         if abs(alpha) > o.turn_in_place:

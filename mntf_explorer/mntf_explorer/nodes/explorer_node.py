@@ -84,6 +84,9 @@ class ExplorerNodeConfig:
     retry_period: float = param(10.0, "A view that failed is not tried again for this long [s]", lo=0.0, hi=3600.0)
     candidates: int = param(6, "Nearest views the planner is asked about per decision [1]", lo=1, hi=100)
     lookahead: float = param(0.4, "Pure-pursuit lookahead [m]", lo=0.05, hi=5.0)
+    corner_lookahead: float = param(
+        0.15, "Lookahead where the normal one would cut a corner of the path [m]", lo=0.02, hi=5.0
+    )
     max_vx: float = param(0.7, "Forward speed limit sent to the robot [m/s]", lo=0.05, hi=3.0)
     max_wz: float = param(1.2, "Yaw rate limit sent to the robot [rad/s]", lo=0.05, hi=5.0)
     goal_tolerance: float = param(0.3, "A goal this close is reached [m]", lo=0.02, hi=5.0)
@@ -220,12 +223,17 @@ class ExplorerNode(Node):
         if f is None or pose is None:
             return
         cmd = f.command(*pose)
-        vx = float(cmd.vx)
+        vx, wz = float(cmd.vx), float(cmd.wz)
         cmap = self._cmap
-        if vx > 0 and cmap is not None and not self._arc_clear(cmap, pose, vx, float(cmd.wz)):
-            vx = 0.0  # turn on the spot until the way ahead is clear
+        if vx > 0 and cmap is not None and not self._arc_clear(cmap, pose, vx, wz):
+            # The pursuit point cuts a corner of the path (it aims past a turn, across the
+            # inside of the bend): follow the path itself, slowly, with a short look-ahead.
+            close = f.command(*pose, lookahead=self.config.corner_lookahead)
+            vx, wz = 0.5 * float(close.vx), 0.5 * float(close.wz)
+            if vx > 0 and not self._arc_clear(cmap, pose, vx, wz):
+                vx = 0.0  # turn on the spot until the way ahead is clear
         t = Twist()
-        t.linear.x, t.angular.z = vx, float(cmd.wz)
+        t.linear.x, t.angular.z = vx, wz
         self._cmd_pub.publish(t)
         if cmd.done:
             with self._lock:
