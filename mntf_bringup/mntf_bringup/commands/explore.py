@@ -238,6 +238,7 @@ def run_exploration(args: argparse.Namespace, world_yaml: str) -> dict[str, Any]
                         "rooms_confirmed": msg.rooms_confirmed,
                         "nets_trained": trained,
                         "distance_m": msg.distance_travelled,
+                        "collisions": int(m.sim.collision_count) if m.sim is not None else 0,
                     }
                 )
 

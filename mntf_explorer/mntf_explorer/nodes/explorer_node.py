@@ -52,7 +52,13 @@ _TRANSIENT = {
     PlanPath.Response.START_OCCUPIED,
     PlanPath.Response.START_UNKNOWN,
     PlanPath.Response.EMPTY_GRAPH,
-    PlanPath.Response.GOAL_UNKNOWN,  # the planner's map is older than ours
+    # The view is a safe cell of the explorer's map when asked for: a planner that finds it
+    # unknown, outside or in an obstacle holds another version of the map (older, or newer:
+    # a wall just seen near the frontier). The view is recomputed from the newest map at the
+    # next decision; counting these as failures abandoned live frontiers on a loaded machine.
+    PlanPath.Response.GOAL_UNKNOWN,
+    PlanPath.Response.GOAL_OUTSIDE_MAP,
+    PlanPath.Response.GOAL_OCCUPIED,
 }
 
 

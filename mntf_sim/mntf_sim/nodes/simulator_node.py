@@ -174,12 +174,21 @@ class SimulatorNode(Node):
         wall0 = time.monotonic()
         sim0 = sim.time
         rate_mark = (wall0, sim0)
+        seen = sim.body.collisions
         while not self._stop.is_set() and rclpy.ok(context=self.context):
             with self._lock:
                 sweep_due = sim.step()
                 now = sim.time
                 state = BodyState(**vars(sim.body.state))
                 odom = BodyState(**vars(sim.body.odom))
+                hits = sim.body.collisions
+            if hits != seen:
+                seen = hits
+                self.get_logger().warn(
+                    f"collision {hits}: a step into an obstacle was refused at ({state.x:.2f}, {state.y:.2f}) m, "
+                    f"heading {math.degrees(state.yaw):.0f} deg",
+                    throttle_duration_sec=1.0,
+                )
             stamp = stamp_from_seconds(now)
             try:
                 if self._clock_pub is not None:
