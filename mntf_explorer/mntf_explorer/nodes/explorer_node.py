@@ -251,7 +251,11 @@ class ExplorerNode(Node):
         """Collision monitor (as Nav2's): the arc the command drives over ``monitor_horizon``
         keeps ``monitor_margin`` more than the body radius from every obstacle of the map, or
         at least does not get closer to one than the robot is now."""
-        n = 6
+        # Samples at most half a cell apart along the arc: coarser ones stepped over the one
+        # cell, right ahead, where the body no longer fits (hundreds of refused steps at a
+        # door frame on the default world).
+        length = abs(vx) * self.config.monitor_horizon
+        n = max(6, int(math.ceil(length / (0.5 * cmap.grid.resolution))))
         ts = np.linspace(self.config.monitor_horizon / n, self.config.monitor_horizon, n)
         x, y, yaw = pose
         if abs(wz) < 1e-6:
