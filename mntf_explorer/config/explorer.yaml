@@ -3,7 +3,7 @@ explorer:
     robot_radius: 0.30          # [m]
     plan_margin: 0.10           # [m]
     monitor_horizon: 0.8        # [s]
-    monitor_margin: 0.0         # [m]
+    monitor_margin: 0.05        # [m] one map cell: a door jamb's end cell is often not mapped yet
     stuck_time: 6.0             # [s]
     frame_id: map
     dbscan_eps: 0.3             # [m]

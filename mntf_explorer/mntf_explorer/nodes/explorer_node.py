@@ -77,7 +77,7 @@ class ExplorerNodeConfig:
     monitor_horizon: float = param(
         0.8, "Forward motion is refused if the body would not fit this far ahead [s]", lo=0.0, hi=5.0
     )
-    monitor_margin: float = param(0.0, "Clearance beyond the body radius the monitor keeps [m]", lo=0.0, hi=1.0)
+    monitor_margin: float = param(0.05, "Clearance beyond the body radius the monitor keeps [m]", lo=0.0, hi=1.0)
     stuck_time: float = param(6.0, "Following without 5 cm of progress this long means stuck [s]", lo=0.5, hi=600.0)
     frame_id: str = param("map", "Frame of the map and of the plans")
     dbscan_eps: float = param(0.3, "DBSCAN neighbourhood radius of frontier cells [m]", lo=0.01, hi=10.0)
