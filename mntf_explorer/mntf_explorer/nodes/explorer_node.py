@@ -179,7 +179,8 @@ class ExplorerNode(Node):
         except GridError as exc:
             self.get_logger().error(f"map skipped: {exc}", throttle_duration_sec=5.0)
             return
-        cmap = ClearanceMap(grid, self.config.robot_radius)
+        # Views, re-planning checks and recoveries all keep the monitor's margin.
+        cmap = ClearanceMap(grid, self.config.robot_radius + self.config.monitor_margin)
         with self._lock:
             self._grid, self._cmap = grid, cmap
             self._map_version += 1
@@ -285,7 +286,10 @@ class ExplorerNode(Node):
         # Plans keep ``plan_margin`` more clearance than the body needs, so that tracking
         # errors of the follower do not touch walls; without it when that finds nothing.
         resp = None
-        for radius in (self.config.robot_radius + self.config.plan_margin, self.config.robot_radius):
+        # The fallback keeps the collision monitor's margin: a path the monitor would stop on
+        # (a corner hugged at the bare radius) is no path for this robot.
+        c = self.config
+        for radius in (c.robot_radius + c.plan_margin, c.robot_radius + c.monitor_margin):
             resp = self._call(pose[:2], goal, radius)
             if resp is None or resp.error_code not in _MARGIN_RETRY or self.config.plan_margin <= 0:
                 return resp
@@ -379,10 +383,11 @@ class ExplorerNode(Node):
                 self._memory.failed(target, robot, time.monotonic())
             self._target = None
             return
-        if not cmap.points_safe(np.array([robot]))[0]:
+        need = self.config.robot_radius + self.config.monitor_margin
+        if float(cmap.clearance_at(np.array([robot]))[0]) < need:
             # Inside the safety margin (a corner cut while following): no plan can start here.
             # Recover like Nav2's back-up behaviour: straight to the nearest cell where the robot fits.
-            escape = self._escape_point(cmap, robot)
+            escape = self._escape_point(cmap, robot, need)
             if escape is not None:
                 with self._lock:
                     self._path, self._goal = np.array([robot, escape]), escape
@@ -441,7 +446,9 @@ class ExplorerNode(Node):
         self._message = f"view {decision.view.id}: {decision.kind} after {decision.view.attempts} failed tries"
 
     @staticmethod
-    def _escape_point(cmap: ClearanceMap, robot: tuple[float, float], limit: float = 0.6) -> tuple[float, float] | None:
+    def _escape_point(
+        cmap: ClearanceMap, robot: tuple[float, float], clearance: float, limit: float = 0.6
+    ) -> tuple[float, float] | None:
         g = cmap.grid
         r, c = (int(v) for v in g.world_to_cell(*robot))
         if not g.in_bounds(r, c) or cmap.edt[r, c] < 0.5 * g.resolution:
@@ -449,7 +456,7 @@ class ExplorerNode(Node):
         k = int(math.ceil(limit / g.resolution))
         r0, c0 = max(r - k, 0), max(c - k, 0)
         # A few centimetres inside the safe region, not on its edge.
-        need = cmap.robot_radius + 0.5 * g.resolution + 0.05
+        need = clearance + 0.5 * g.resolution + 0.05  # on the centre-to-centre EDT
         win = cmap.edt[r0 : r + k + 1, c0 : c + k + 1] >= need
         cells = np.argwhere(win)
         if not len(cells):
