@@ -43,6 +43,15 @@ def test_views_only_where_the_robot_can_drive() -> None:
     assert all(c.view is None for c in clusters)
 
 
+def test_a_view_visited_again_and_again_is_given_up() -> None:
+    mem = ViewMemory(ExplorerOptions(max_attempts=3, retry_period=10.0))
+    (v,) = mem.update([((2.0, 1.0), 12)], (0.0, 0.0))
+    assert not mem.visited(v, 0.0) and mem.candidates([v], (2.0, 1.0), 5.0) == []  # waits
+    assert not mem.visited(v, 20.0)
+    assert mem.visited(v, 40.0) and v.abandoned
+    assert mem.update([((2.0, 1.0), 12)], (2.0, 1.0)) == []  # its frontier offered again: still given up
+
+
 def test_backtracking_rule() -> None:
     mem = ViewMemory(ExplorerOptions(max_attempts=3, retry_period=10.0))
     live = mem.update([((5.0, 5.0), 20)], robot=(1.0, 1.0))

@@ -89,6 +89,15 @@ class ViewMemory:
     def reachable(self, path_points: int) -> bool:
         return 0 < path_points <= self.opts.max_path_points
 
+    def visited(self, view: View, now: float) -> bool:
+        """The robot reached ``view`` and its frontier is still there (cells no sensor ray
+        reaches from it, say): wait ``retry_period`` before going again, and give it up after
+        ``max_attempts`` visits, so that exploration ends. True when it was given up."""
+        view.attempts += 1
+        view.retry_at = now + self.opts.retry_period
+        view.abandoned = view.attempts >= self.opts.max_attempts
+        return view.abandoned
+
     def failed(self, view: View, robot: tuple[float, float], now: float) -> Decision:
         """The view was unreachable from ``robot``: backtrack to where it was observed (when
         not there already), else wait ``retry_period`` (the map and the fields change); give

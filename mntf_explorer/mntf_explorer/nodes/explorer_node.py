@@ -383,6 +383,11 @@ class ExplorerNode(Node):
                 self._memory.failed(target, robot, time.monotonic())
             self._target = None
             return
+        if target is not None:
+            # Arrived at the view (the follower finished) and its frontier is still offered.
+            if self._memory.visited(target, time.monotonic()):
+                self.get_logger().info(f"view {target.id} given up: visited {target.attempts} times, frontier remains")
+            self._target = None
         need = self.config.robot_radius + self.config.monitor_margin
         if float(cmap.clearance_at(np.array([robot]))[0]) < need:
             # Inside the safety margin (a corner cut while following): no plan can start here.
