@@ -3,6 +3,7 @@ explorer:
     robot_radius: 0.30          # [m]
     plan_margin: 0.10           # [m]
     monitor_horizon: 0.8        # [s]
+    path_corridor: 0.10         # [m] near the followed path the monitor needs only the radius
     monitor_margin: 0.05        # [m] one map cell: a door jamb's end cell is often not mapped yet
     stuck_time: 6.0             # [s]
     frame_id: map

@@ -77,6 +77,9 @@ class ExplorerNodeConfig:
     monitor_horizon: float = param(
         0.8, "Forward motion is refused if the body would not fit this far ahead [s]", lo=0.0, hi=5.0
     )
+    path_corridor: float = param(
+        0.10, "Within this of the followed path the monitor needs only the body radius [m]", lo=0.0, hi=1.0
+    )
     monitor_margin: float = param(0.05, "Clearance beyond the body radius the monitor keeps [m]", lo=0.0, hi=1.0)
     stuck_time: float = param(6.0, "Following without 5 cm of progress this long means stuck [s]", lo=0.5, hi=600.0)
     frame_id: str = param("map", "Frame of the map and of the plans")
@@ -232,12 +235,12 @@ class ExplorerNode(Node):
         cmd = f.command(*pose)
         vx, wz = float(cmd.vx), float(cmd.wz)
         cmap = self._cmap
-        if vx > 0 and cmap is not None and not self._arc_clear(cmap, pose, vx, wz):
+        if vx > 0 and cmap is not None and not self._arc_clear(cmap, pose, vx, wz, f.path):
             # The pursuit point cuts a corner of the path (it aims past a turn, across the
             # inside of the bend): follow the path itself, slowly, with a short look-ahead.
             close = f.command(*pose, lookahead=self.config.corner_lookahead)
             vx, wz = 0.5 * float(close.vx), 0.5 * float(close.wz)
-            if vx > 0 and not self._arc_clear(cmap, pose, vx, wz):
+            if vx > 0 and not self._arc_clear(cmap, pose, vx, wz, f.path):
                 vx = 0.0  # turn on the spot until the way ahead is clear
         t = Twist()
         t.linear.x, t.angular.z = vx, wz
@@ -248,10 +251,19 @@ class ExplorerNode(Node):
                     self._follower = None
             self._cmd_pub.publish(Twist())
 
-    def _arc_clear(self, cmap: ClearanceMap, pose: tuple[float, float, float], vx: float, wz: float) -> bool:
+    def _arc_clear(
+        self,
+        cmap: ClearanceMap,
+        pose: tuple[float, float, float],
+        vx: float,
+        wz: float,
+        path: np.ndarray | None = None,
+    ) -> bool:
         """Collision monitor (as Nav2's): the arc the command drives over ``monitor_horizon``
         keeps ``monitor_margin`` more than the body radius from every obstacle of the map, or
-        at least does not get closer to one than the robot is now."""
+        only the body radius where it stays within ``path_corridor`` of the path being
+        followed (planned with the margin: a few centimetres of tracking error must not stop
+        the robot in a doorway), or at least does not get closer to one than the robot is now."""
         # Samples at most half a cell apart along the arc: coarser ones stepped over the one
         # cell, right ahead, where the body no longer fits (hundreds of refused steps at a
         # door frame on the default world).
@@ -269,6 +281,11 @@ class ExplorerNode(Node):
         need = self.config.robot_radius + self.config.monitor_margin
         if bool((clear >= need).all()):
             return True
+        if path is not None and len(path) and bool((clear >= self.config.robot_radius).all()):
+            pts = np.column_stack([px, py])
+            near = np.hypot(pts[:, None, 0] - path[None, :, 0], pts[:, None, 1] - path[None, :, 1]).min(axis=1)
+            if bool(((clear >= need) | (near <= self.config.path_corridor)).all()):
+                return True
         now = float(cmap.clearance_at(np.array([[x, y]]))[0])
         return bool(clear.min() >= now)
 
