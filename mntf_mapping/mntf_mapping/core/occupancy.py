@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
+from scipy import ndimage
 
 from mntf_common.core.grid import GridMap
 
@@ -212,8 +213,13 @@ class OccupancyMapper:
         hit_mask_flat = np.zeros(h * w, bool)
         hit_mask_flat[hr * w + hc] = True
         hit_idx = np.flatnonzero(hit_mask_flat)
-        free_idx = np.flatnonzero(free_mask & ~hit_mask_flat)
         lo = self.logodds.reshape(-1)
+        # A cell already believed occupied is not cleared by a ray passing beside this sweep's
+        # hits: at the end of a door jamb, beams that graze the corner cell (missing it by a
+        # hair, or sampled along a slightly different azimuth) cleared it, and the map lost the
+        # wall's last cell that the robot then touched.
+        beside = ndimage.binary_dilation(hit_mask_flat.reshape(h, w), np.ones((3, 3), bool)).reshape(-1)
+        free_idx = np.flatnonzero(free_mask & ~hit_mask_flat & ~(beside & (lo > 0.0)))
         ob = self.observed.reshape(-1)
         lo[free_idx] = np.clip(lo[free_idx] + self._l_miss, self._l_min, self._l_max)
         lo[hit_idx] = np.clip(lo[hit_idx] + self._l_hit, self._l_min, self._l_max)
