@@ -42,7 +42,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--routes", type=int, default=6, help="example routes planned through the service")
     p.add_argument("--keep-running", action="store_true", help="keep serving plans after the report (Ctrl-C stops)")
     add_explore_arguments(p, out_default="mntf_demo")
-    p.set_defaults(func=run, pairs=100, train_budget=10.0, time_limit=780.0, train_wait=90.0, single_budget=60.0)
+    p.set_defaults(func=run, pairs=100, train_budget=10.0, time_limit=720.0, train_wait=240.0, single_budget=60.0)
 
 
 def _routes(args: argparse.Namespace, out: Path, bundle: Path, domain_id: int | None) -> list[dict[str, Any]]:

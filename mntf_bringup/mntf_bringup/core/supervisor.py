@@ -109,7 +109,8 @@ class Supervisor:
     def stop(self, timeout: float = 10.0) -> dict[str, int]:
         """SIGINT every node, then SIGTERM and SIGKILL the ones still alive; return codes."""
         self._stopping = True
-        for sig, grace in ((signal.SIGINT, timeout), (signal.SIGTERM, 3.0), (signal.SIGKILL, 2.0)):
+        # SIGTERM gets a long grace too: the recorder closes its bag then (index and rename).
+        for sig, grace in ((signal.SIGINT, timeout), (signal.SIGTERM, 15.0), (signal.SIGKILL, 2.0)):
             alive = [p for p in self._procs.values() if p.popen.poll() is None]
             if not alive:
                 break

@@ -8,6 +8,7 @@ message with its receive time (sim time under ``use_sim_time``), and writes thro
 
 from __future__ import annotations
 
+import signal
 from dataclasses import dataclass
 
 import rclpy
@@ -90,6 +91,8 @@ def main(args: list[str] | None = None) -> None:
     # SIGINT raises KeyboardInterrupt here instead of shutting the context down under the
     # executor (which rclpy reports as an RCLError during a clean stop).
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    # SIGTERM (a supervisor losing patience, docker stop) closes the bag like Ctrl-C does.
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
     try:
         node = RecorderNode()
     except BagError as exc:
