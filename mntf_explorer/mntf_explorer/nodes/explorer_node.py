@@ -182,7 +182,8 @@ class ExplorerNode(Node):
         except GridError as exc:
             self.get_logger().error(f"map skipped: {exc}", throttle_duration_sec=5.0)
             return
-        cmap = ClearanceMap(grid, self.config.robot_radius)
+        # Views, re-planning checks and recoveries all keep the monitor's margin.
+        cmap = ClearanceMap(grid, self.config.robot_radius + self.config.monitor_margin)
         with self._lock:
             self._grid, self._cmap = grid, cmap
             self._map_version += 1
@@ -302,10 +303,10 @@ class ExplorerNode(Node):
         # Plans keep ``plan_margin`` more clearance than the body needs, so that tracking
         # errors of the follower do not touch walls; without it when that finds nothing.
         resp = None
-        # Then with the collision monitor's margin, and only then at the bare radius (a narrow
-        # doorway; the monitor lets the robot follow such a path within ``path_corridor``).
+        # The fallback keeps the collision monitor's margin: a path the monitor would stop on
+        # (a corner hugged at the bare radius) is no path for this robot.
         c = self.config
-        for radius in (c.robot_radius + c.plan_margin, c.robot_radius + c.monitor_margin, c.robot_radius):
+        for radius in (c.robot_radius + c.plan_margin, c.robot_radius + c.monitor_margin):
             resp = self._call(pose[:2], goal, radius)
             if resp is None or resp.error_code not in _MARGIN_RETRY or self.config.plan_margin <= 0:
                 return resp
@@ -404,7 +405,7 @@ class ExplorerNode(Node):
             if self._memory.visited(target, time.monotonic()):
                 self.get_logger().info(f"view {target.id} given up: visited {target.attempts} times, frontier remains")
             self._target = None
-        need = self.config.robot_radius
+        need = self.config.robot_radius + self.config.monitor_margin
         if float(cmap.clearance_at(np.array([robot]))[0]) < need:
             # Inside the safety margin (a corner cut while following): no plan can start here.
             # Recover like Nav2's back-up behaviour: straight to the nearest cell where the robot fits.
