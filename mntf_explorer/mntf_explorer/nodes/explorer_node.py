@@ -81,6 +81,7 @@ class ExplorerNodeConfig:
         0.10, "Within this of the followed path the monitor needs only the body radius [m]", lo=0.0, hi=1.0
     )
     monitor_margin: float = param(0.05, "Clearance beyond the body radius the monitor keeps [m]", lo=0.0, hi=1.0)
+    finish_patience: float = param(15.0, "No reachable frontier for this long ends exploration [s]", lo=0.0, hi=3600.0)
     stuck_time: float = param(6.0, "Following without 5 cm of progress this long means stuck [s]", lo=0.5, hi=600.0)
     frame_id: str = param("map", "Frame of the map and of the plans")
     dbscan_eps: float = param(0.3, "DBSCAN neighbourhood radius of frontier cells [m]", lo=0.01, hi=10.0)
@@ -158,6 +159,7 @@ class ExplorerNode(Node):
         self._explored = 0.0
         self._t0 = self.get_clock().now()
         self._moved_at: tuple[float, float, float] | None = None
+        self._idle_since: float | None = None  # [s monotonic] since when no view is live
         self._stop = threading.Event()
         group = ReentrantCallbackGroup()
         self.create_subscription(OccupancyGrid, "map", self._on_map, LATCHED)
@@ -421,10 +423,19 @@ class ExplorerNode(Node):
         self._centres = [c.centre for c in clusters]
         live = self._memory.update([(c.view, c.cells) for c in clusters if c.view is not None], robot)
         if not live:
+            # Only for ``finish_patience``: a doorway half-mapped at this moment can cut the
+            # views off for a few sweeps (seen once: exploration ended at 55 %).
+            now = time.monotonic()
+            if self._idle_since is None:
+                self._idle_since = now
+            if now - self._idle_since < self.config.finish_patience:
+                self._message = "no reachable view: waiting for the map"
+                return
             self._stop_robot("no frontier left" if n_cells == 0 or not clusters else "remaining frontiers unreachable")
             self._set_state(ExplorationStatus.STATE_FINISHED)
             self.get_logger().info(f"exploration finished: {self._message}")
             return
+        self._idle_since = None
         best = None
         failed: list[View] = []
         now = time.monotonic()
