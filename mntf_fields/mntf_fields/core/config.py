@@ -70,6 +70,11 @@ class TrainConfig:
             return 1.0
         return float(min(max(area / self.area_reference, 1.0), self.max_scale))
 
+    def limits(self, area: float) -> tuple[int, float]:
+        """(steps [1], time [s]) for a domain of ``area`` [m^2]: both scaled by :meth:`scale`."""
+        k = self.scale(area)
+        return int(self.iterations * k), self.time_budget * k
+
 
 @dataclass(frozen=True)
 class RolloutConfig:

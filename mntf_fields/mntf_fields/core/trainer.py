@@ -114,8 +114,8 @@ class SubnetTrainer:
 
     def finished(self, net: Subnet) -> bool:
         t = self.cfg.train
-        k = t.scale(net.domain.area) if net.domain is not None else 1.0
-        return net.confirmed and (net.since_change >= t.iterations * k or net.time_since_change >= t.time_budget * k)
+        steps, seconds = t.limits(net.domain.area) if net.domain is not None else (t.iterations, t.time_budget)
+        return net.confirmed and (net.since_change >= steps or net.time_since_change >= seconds)
 
     def pending(self) -> list[Subnet]:
         return [n for n in self.nets.values() if n.domain is not None and not self.finished(n)]
@@ -130,7 +130,7 @@ class SubnetTrainer:
         assert net.domain is not None
         if net.state is None:
             net.state = new_state(replace(self.cfg, seed=self.cfg.seed + net.id))
-        left = int(self.cfg.train.iterations * self.cfg.train.scale(net.domain.area)) - net.since_change
+        left = self.cfg.train.limits(net.domain.area)[0] - net.since_change
         before = net.state.iterations
         t0 = time.perf_counter()
         train(

@@ -135,9 +135,9 @@ def train(
     device = next(state.model.parameters()).device
     rng = np.random.default_rng(cfg.seed + state.iterations)
     pool = pairs if pairs is not None else sample_pairs(dom, cfg.sampling, rng)
-    scale = tc.scale(dom.area)  # explicit limits are taken as given
-    n_iter = int(tc.iterations * scale) if iterations is None else iterations
-    budget = tc.time_budget * scale if time_budget is None else time_budget
+    steps, seconds = tc.limits(dom.area)  # explicit limits are taken as given
+    n_iter = steps if iterations is None else iterations
+    budget = seconds if time_budget is None else time_budget
     snapshot = (copy.deepcopy(state.model.state_dict()), copy.deepcopy(state.optimiser.state_dict()))
     best = math.inf
     # Rollout success does not fall monotonically with the loss (saddles appear and vanish as

@@ -27,7 +27,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-from scipy import ndimage
 
 from mntf_common.core.grid import GridMap
 
@@ -218,7 +217,14 @@ class OccupancyMapper:
         # hits: at the end of a door jamb, beams that graze the corner cell (missing it by a
         # hair, or sampled along a slightly different azimuth) cleared it, and the map lost the
         # wall's last cell that the robot then touched.
-        beside = ndimage.binary_dilation(hit_mask_flat.reshape(h, w), np.ones((3, 3), bool)).reshape(-1)
+        # The 3 x 3 neighbourhood of the hits, from their indices (not a whole-grid dilation
+        # every sweep).
+        beside = np.zeros(h * w, bool)
+        for dr in (-1, 0, 1):
+            for dc in (-1, 0, 1):
+                nr, nc = hr + dr, hc + dc
+                inside = (nr >= 0) & (nr < h) & (nc >= 0) & (nc < w)
+                beside[nr[inside] * w + nc[inside]] = True
         free_idx = np.flatnonzero(free_mask & ~hit_mask_flat & ~(beside & (lo > 0.0)))
         ob = self.observed.reshape(-1)
         lo[free_idx] = np.clip(lo[free_idx] + self._l_miss, self._l_min, self._l_max)
