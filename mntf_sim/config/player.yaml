@@ -9,3 +9,4 @@ player:
     publish_clock: true
     clock_rate: 100.0       # [Hz]
     wait_for_subscribers: 0.5  # [s]
+    ack_timeout: 5.0           # [s]

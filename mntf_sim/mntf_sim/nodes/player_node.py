@@ -15,6 +15,7 @@ import time
 from dataclasses import dataclass
 
 import rclpy
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
@@ -40,6 +41,12 @@ class PlayerConfig:
     clock_rate: float = param(100.0, "/clock messages per second while waiting [Hz]", lo=1.0, hi=1000.0)
     wait_for_subscribers: float = param(
         0.5, "Before playing, wait up to this long until every topic has a subscriber [s]", lo=0.0, hi=600.0
+    )
+    ack_timeout: float = param(
+        5.0,
+        "At the end, wait up to this long until reliable subscribers acknowledged every message [s]",
+        lo=0.0,
+        hi=600.0,
     )
 
 
@@ -103,11 +110,21 @@ class PlayerNode(Node):
                 self._play_once()
                 if not c.loop:
                     break
+            self._wait_for_acks()
         except BagError as exc:
             self.error = str(exc)
             self.get_logger().error(self.error)
         finally:
             self.finished.set()
+
+    def _wait_for_acks(self) -> None:
+        # Ending the process right after the last publish drops what reliable readers have not
+        # acknowledged yet (the last ~0.1 s of /odom was lost that way).
+        timeout = Duration(seconds=self.config.ack_timeout)
+        pubs = [*self._pubs.values(), *([self._clock] if self._clock is not None else [])]
+        late = [p.topic_name for p in pubs if not p.wait_for_all_acked(timeout)]  # type: ignore[attr-defined]
+        if late:
+            self.get_logger().warn(f"not every subscriber acknowledged the end of {', '.join(late)}")
 
     def _play_once(self) -> None:
         c = self.config
