@@ -2,7 +2,7 @@ trainer:
   ros__parameters:
     robot_radius: 0.30      # [m]
     iterations: 1500
-    time_budget: 20.0       # [s] per network after its last change, times its area scale
+    time_budget: 20.0       # [s] per network after its last change (training thread's CPU time on cpu), times its area scale
     area_reference: 50.0    # [m^2] budget scale = clip(area / area_reference, 1, max_scale)
     max_scale: 6.0
     slice_seconds: 1.0      # [s]

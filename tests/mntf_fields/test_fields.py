@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import threading
+import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -14,7 +16,7 @@ from mntf_fields.core.config import FieldConfig, ModelConfig, SamplingConfig, Sp
 from mntf_fields.core.domain import build_domain, sample_pairs
 from mntf_fields.core.model import TimeField
 from mntf_fields.core.rollout import predict_time, rollout
-from mntf_fields.core.training import new_state, train
+from mntf_fields.core.training import new_state, train, training_clock
 from mntf_fields.errors import CheckpointError, EmptyDomain
 
 from mntf_common.core.grid import OCCUPIED, GridMap
@@ -66,6 +68,29 @@ def test_ground_truth_speed_and_normals() -> None:
 )
 def test_budget_grows_with_the_domain_area(area: float, reference: float, expected: float) -> None:
     assert TrainConfig(area_reference=reference, max_scale=6.0).scale(area) == pytest.approx(expected)
+
+
+def test_training_budget_counts_only_the_training_threads_own_time() -> None:
+    # During exploration the whole stack shares the cores; a network's budget must buy the same
+    # steps however busy the machine is, so time spent off the CPU does not count.
+    clock = training_clock(torch.device("cpu"))
+    t0 = clock()
+    time.sleep(0.3)
+    assert clock() - t0 < 0.05
+    spent: list[float] = []
+
+    def busy() -> None:
+        t = clock()
+        give_up = time.perf_counter() + 20.0
+        while clock() - t < 0.2 and time.perf_counter() < give_up:
+            pass
+        spent.append(clock() - t)
+
+    worker = threading.Thread(target=busy)
+    worker.start()
+    worker.join()
+    assert spent[0] >= 0.2  # the working thread's own time is counted
+    assert clock() - t0 < 0.05  # and not charged to this one
 
 
 def test_sampling_mix() -> None:

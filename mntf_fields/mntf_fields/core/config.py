@@ -49,7 +49,7 @@ class SamplingConfig:
 @dataclass(frozen=True)
 class TrainConfig:
     iterations: int = 3000  # [1] optimiser steps at most
-    time_budget: float = 20.0  # [s] wall-clock limit
+    time_budget: float = 20.0  # [s] training time limit (the thread's CPU time on cpu: training_clock)
     batch_pairs: int = 256  # [1] (on 2 cores, 256 pairs at 15 ms beat 512 at 40 ms per step)
     lr: float = 1e-3  # [1] AdamW learning rate
     weight_decay: float = 1e-4  # [1]

@@ -6,13 +6,13 @@ map), a :class:`~mntf_fields.core.training.TrainState`, and whether its rooms ar
 confirmed room's cells changed on the map) is marked for training and continues from its
 current weights. ``step`` trains the neediest subnetwork for one slice; a network is finished
 when all its rooms are confirmed and it has trained ``iterations`` steps (or ``time_budget``
-seconds) since its domain last changed.
+seconds of training time, :func:`~mntf_fields.core.training.training_clock`) since its domain
+last changed.
 """
 
 from __future__ import annotations
 
 import hashlib
-import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -22,7 +22,7 @@ from mntf_common.core.grid import GridMap
 from mntf_fields.core.config import FieldConfig
 from mntf_fields.core.domain import Domain, ObstacleTransform, build_domain, obstacle_transform
 from mntf_fields.core.rollout import predict_time, rollout
-from mntf_fields.core.training import TrainState, new_state, restore_best, train
+from mntf_fields.core.training import TrainState, new_state, restore_best, train, training_clock
 from mntf_fields.errors import EmptyDomain
 
 WAITING, TRAINING, TRAINED, FAILED = 0, 1, 2, 3  # mirrors SubnetworkStatus.STATE_*
@@ -37,7 +37,7 @@ class Subnet:
     state: TrainState | None = None
     signature: str = ""
     since_change: int = 0  # iterations since the domain last changed
-    time_since_change: float = 0.0  # [s]
+    time_since_change: float = 0.0  # [s] on the training clock
     status: int = WAITING
     message: str = ""
     entries: npt.NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 2)))
@@ -132,7 +132,8 @@ class SubnetTrainer:
             net.state = new_state(replace(self.cfg, seed=self.cfg.seed + net.id))
         left = self.cfg.train.limits(net.domain.area)[0] - net.since_change
         before = net.state.iterations
-        t0 = time.perf_counter()
+        clock = training_clock(next(net.state.model.parameters()).device)
+        t0 = clock()
         train(
             net.state,
             net.domain,
@@ -141,7 +142,7 @@ class SubnetTrainer:
             time_budget=self.slice_seconds,
             final_validation=False,
         )
-        net.time_since_change += time.perf_counter() - t0
+        net.time_since_change += clock() - t0
         net.since_change += net.state.iterations - before
         net.status = TRAINED if self.finished(net) else TRAINING
         if net.status == TRAINED:

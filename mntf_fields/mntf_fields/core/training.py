@@ -10,7 +10,7 @@ For a batch of pairs with ground-truth speeds and normals at both ends:
 * causality weight ``L_C = exp(-c T)`` (detached), so short pairs are learned first;
 ``L = mean[(l_E L_E + l_TD L_TD + l_N L_N) L_C]``.
 
-The loop is seeded, bounded by iterations and wall time, keeps in-memory snapshots and rolls
+The loop is seeded, bounded by iterations and training time (:func:`training_clock`), keeps in-memory snapshots and rolls
 back (halving the learning rate) when the loss jumps above ``rollback_factor`` x the recent
 best or turns NaN; training continues from the current weights when called again (a room grew).
 """
@@ -20,6 +20,7 @@ from __future__ import annotations
 import copy
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -119,6 +120,14 @@ def validation_score(model: TimeField, dom: Domain, cfg: FieldConfig, pairs: tup
     return float(np.mean(ok))
 
 
+def training_clock(device: torch.device) -> Callable[[], float]:
+    """[s] the clock training budgets are measured on: the training thread's CPU time on the
+    CPU, so that other processes sharing the cores (the whole stack, during exploration) do
+    not cut a network short: under that load a 10 s wall budget bought 200 steps, not 1200.
+    On a GPU the work happens off-thread, so wall time."""
+    return time.thread_time if device.type == "cpu" else time.perf_counter
+
+
 def train(
     state: TrainState,
     dom: Domain,
@@ -148,10 +157,11 @@ def train(
         ij = vrng.integers(len(dom.valid), size=(tc.validate_pairs, 2))
         val_pairs = (dom.valid[ij[:, 0]], dom.valid[ij[:, 1]])
     ema = math.nan
-    t0 = time.perf_counter()
+    clock = training_clock(device)
+    t0 = clock()
     val_cost = 0.0  # [s] of one validation: kept inside the budget
     for _ in range(n_iter):
-        if time.perf_counter() - t0 > budget - (val_cost if final_validation else 0.0):
+        if clock() - t0 > budget - (val_cost if final_validation else 0.0):
             break
         idx = rng.integers(len(pool.qs), size=tc.batch_pairs)
         loss, _ = loss_terms(state.model, _to_torch(pool, idx, device), cfg.loss)
@@ -172,9 +182,9 @@ def train(
         ema = value if not math.isfinite(ema) else 0.9 * ema + 0.1 * value
         state.history.append(value)
         if val_pairs is not None and state.iterations % tc.validate_every == 0:
-            tv = time.perf_counter()
+            tv = clock()
             score = validation_score(state.model, dom, cfg, val_pairs)
-            val_cost = time.perf_counter() - tv
+            val_cost = clock() - tv
             state.validation = score
             if score >= state.best_validation:
                 state.best_validation, state.best_weights = score, copy.deepcopy(state.model.state_dict())
@@ -185,6 +195,6 @@ def train(
     if val_pairs is not None and final_validation:
         state.validation = validation_score(state.model, dom, cfg, val_pairs)
         restore_best(state)
-    state.train_time += time.perf_counter() - t0
+    state.train_time += clock() - t0
     state.loss = ema
     return state

@@ -47,7 +47,10 @@ class TrainerConfig:
     robot_radius: float = param(0.30, "Robot disc radius: C-space erosion [m]", lo=0.0, hi=3.0)
     iterations: int = param(1500, "Training steps per network after its last change", lo=1, hi=10_000_000)
     time_budget: float = param(
-        20.0, "Training seconds per network after its last change, times its area scale [s]", lo=0.1, hi=100_000.0
+        20.0,
+        "Training time per network after its last change (CPU time of the training thread on cpu), times its area scale [s]",
+        lo=0.1,
+        hi=100_000.0,
     )
     area_reference: float = param(
         50.0, "A network's budget grows with its area beyond this (0: no scaling) [m^2]", lo=0.0, hi=100_000.0
