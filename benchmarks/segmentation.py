@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Room segmentation against ground truth, and segmentation + graph timing.
 
-For each world with a ``NAME_rooms.png`` (full map given): precision and recall by best-overlap
+For each world with a ``NAME_rooms.png`` (full map given; the pieces of a cut corridor scored as
+the one room they are): precision and recall by best-overlap
 matching (ipa_room_segmentation's benchmark: each predicted room's largest overlap with one
 ground-truth room over its area, averaged, and vice versa), rooms under 1 m^2 ignored; F1 per
 world and the mean; the number of predicted rooms that join two ground-truth rooms (a predicted
@@ -83,7 +84,7 @@ def main() -> None:
         world = load_world(w)
         gt = load_labels(labels_path_for(w), world.grid.data.shape)
         rg = RoomGraphBuilder(SegmentationOptions(), GraphOptions()).update(world.grid)
-        s = score(rg.segmentation.labels, gt, world.grid.resolution**2)
+        s = score(rg.segmentation.whole_room_labels(), gt, world.grid.resolution**2)
         s.update(
             world=world.name,
             free_m2=float((world.grid.data == 0).sum()) * world.grid.resolution**2,

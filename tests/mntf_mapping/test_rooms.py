@@ -63,7 +63,29 @@ def test_shared_world_segmentation_quality(name: str) -> None:
     w = load_world(shared_world(name))
     gt = load_labels(labels_path_for(w.yaml_path), w.grid.data.shape)
     seg = segment_once(w.grid)
-    assert best_overlap_f1(seg.labels, gt) > 0.9
+    assert best_overlap_f1(seg.whole_room_labels(), gt) > 0.9
+
+
+def test_long_corridor_is_cut_into_pieces_joined_by_doorways() -> None:
+    data = np.full((60, 1000), 100, np.int8)
+    data[10:50, 10:990] = FREE  # 49 m x 2 m
+    grid = GridMap(data, 0.05, 0.0, 0.0)
+    rg = RoomGraphBuilder(SegmentationOptions(max_room_length=20.0), GraphOptions()).update(grid)
+    seg = rg.segmentation
+    assert len(seg.rooms) == 3  # ceil(49 / 20)
+    spans = []
+    for room in seg.rooms.values():
+        assert room.part_of == min(seg.rooms)
+        cols = room.cells[:, 1]
+        spans.append((int(cols.min()), int(cols.max())))
+        assert (cols.max() - cols.min() + 1) * 0.05 <= 20.0
+    spans.sort()
+    # Cut across the corridor (iso-distance arcs from one end: a few cells of curvature).
+    assert all(-8 <= b[0] - a[1] <= 1 for a, b in zip(spans, spans[1:], strict=False))
+    assert len(rg.doors) == 2 and all(d.width == pytest.approx(2.0, abs=0.1) for d in rg.doors)
+    assert len(np.unique(seg.whole_room_labels()[data == FREE])) == 1
+    # Off: one room.
+    assert len(segment_once(grid, SegmentationOptions(max_room_length=0.0)).rooms) == 1
 
 
 def test_confirmed_rooms_are_frozen_while_the_map_grows() -> None:
@@ -108,7 +130,8 @@ def test_frozen_rooms_survive_a_moving_origin() -> None:
 
 def test_subnetwork_rule() -> None:
     b = generate_building(BuildingOptions(rooms=10, seed=4, furniture_per_room=(0, 0)))
-    rg = RoomGraphBuilder(SegmentationOptions(), GraphOptions(min_overlap=0.0, max_size=1000.0)).update(b.grid)
+    uncut = SegmentationOptions(max_room_length=0.0)  # the greedy rule meets pieces of a cut corridor late
+    rg = RoomGraphBuilder(uncut, GraphOptions(min_overlap=0.0, max_size=1000.0)).update(b.grid)
     # No size limit and no overlap requirement: connected rooms all join one network.
     assert len(set(rg.subnetworks.values())) == 1
     rg = RoomGraphBuilder(SegmentationOptions(), GraphOptions(min_overlap=0.0, max_size=6.0)).update(b.grid)

@@ -31,6 +31,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
         default=d.min_component_area,
         help="[m^2] enclosed pockets below get no room",
     )
+    p.add_argument(
+        "--max-room-length",
+        type=float,
+        default=d.max_room_length,
+        help="[m] longer rooms (corridors) are cut into pieces, each its own label (0: never)",
+    )
     p.set_defaults(func=run)
 
 
@@ -40,6 +46,7 @@ def run(args: argparse.Namespace) -> int:
         erosion_levels=tuple(args.erosion_levels),
         max_room_area=args.max_room_area,
         min_component_area=args.min_component_area,
+        max_room_length=args.max_room_length,
     )
     t0 = time.perf_counter()
     rg = RoomGraphBuilder(opts, GraphOptions()).update(world.grid)
@@ -51,8 +58,9 @@ def run(args: argparse.Namespace) -> int:
         labels[seg.labels == rid] = new
     save_labels(labels, args.out)
     nets = len(set(rg.subnetworks.values()))
+    pieces = sum(1 for r in seg.rooms.values() if r.part_of)
     print(
-        f"{world.name}: {len(seg.rooms)} rooms, {len(rg.doors)} doorways, {len(rg.edges)} edges, "
+        f"{world.name}: {len(seg.rooms)} rooms ({pieces} of them pieces of cut corridors), {len(rg.doors)} doorways, {len(rg.edges)} edges, "
         f"{nets} subnetworks in {dt:.2f} s; wrote {args.out}"
     )
     return 0

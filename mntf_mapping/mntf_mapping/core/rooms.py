@@ -7,7 +7,13 @@
 2. Rooms are grown back over ``F`` by a geodesic wavefront from the seeds (``_flood``), so no
    room reaches through a wall. Free regions no seed reaches become rooms of their own if at
    least ``min_room_area``; smaller ones stay unlabelled (unreachable specks).
-3. A room is *confirmed* when no stretch of its cells next to unknown space is longer than
+3. A room longer than ``max_room_length`` (geodesic, between its two farthest cells) is cut
+   into pieces of equal geodesic length along itself (``_split_long``): one network normalised
+   over a 68 m corridor does not resolve its 2 m width (paper Sec. IV.A: subnetworks are kept
+   small). The cuts are iso-distance lines across the corridor, so they become doorways of the
+   navigation graph like any other contact; ``Room.part_of`` names the piece the others were
+   cut from, so the room as a whole can still be scored against ground truth.
+4. A room is *confirmed* when no stretch of its cells next to unknown space is longer than
    ``max_open_gap`` (a sensor hole behind furniture is not an opening; 0 demands none at all). Confirmed rooms are frozen: later segmentations keep their id and their cells
    exactly and only segment the free space outside them. Unconfirmed rooms take the id of the
    previous room they overlap most, so ids stay stable while the map grows.
@@ -18,7 +24,8 @@ map whose origin moves as it grows keeps every frozen room in place.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, replace
 
 import numpy as np
 import numpy.typing as npt
@@ -40,6 +47,7 @@ class SegmentationOptions:
     max_open_gap: float = (
         0.5  # [m] stretches of room boundary on unknown space up to this long are sensor holes, not openings
     )
+    max_room_length: float = 20.0  # [m] longer rooms (corridors) are cut into pieces this long at most (0: never)
 
 
 @dataclass(frozen=True, eq=False)
@@ -47,6 +55,7 @@ class Room:
     id: int
     cells: npt.NDArray[np.int64]  # (N, 2) world-anchored (row, col) cells, sorted
     confirmed: bool
+    part_of: int = 0  # id of the piece of the same long room this one was cut with (0: not cut)
 
     @property
     def area_cells(self) -> int:
@@ -61,6 +70,14 @@ class Segmentation:
     labels: npt.NDArray[np.int32]
     rooms: dict[int, Room]
     offset: tuple[int, int]  # world-anchored (row, col) of grid cell (0, 0)
+
+    def whole_room_labels(self) -> npt.NDArray[np.int32]:
+        """``labels`` with the pieces of each cut room joined again (scoring against ground truth)."""
+        out = self.labels.copy()
+        for room in self.rooms.values():
+            if room.part_of and room.part_of != room.id:
+                out[out == room.id] = room.part_of
+        return out
 
 
 def anchor_offset(grid: GridMap) -> tuple[int, int]:
@@ -116,6 +133,63 @@ def _grow(seeds: npt.NDArray[np.int32], free: npt.NDArray[np.bool_]) -> npt.NDAr
         orphan = m & ~np.isin(cc, held[held > 0])
         labels[sl][orphan] = 0
     return _flood(labels, free)
+
+
+def _geodesic(mask: npt.NDArray[np.bool_], start: tuple[int, int], res: float) -> npt.NDArray[np.float64]:
+    """[m] distance from ``start`` through ``mask`` (scikit-fmm); -1 where it does not reach."""
+    import skfmm
+
+    phi = np.ones(mask.shape)
+    phi[start] = -1.0
+    d = skfmm.distance(np.ma.MaskedArray(phi, mask=~mask), dx=res)
+    return np.asarray(np.ma.filled(np.abs(d), -1.0), dtype=np.float64)
+
+
+def _split_long(
+    labels: npt.NDArray[np.int32], opts: SegmentationOptions, res: float
+) -> tuple[npt.NDArray[np.int32], dict[int, int]]:
+    """Cut rooms longer than ``max_room_length`` into pieces; returns the labels and, for
+    every piece, the label of the room it was cut from."""
+    parent: dict[int, int] = {}
+    if opts.max_room_length <= 0:
+        return labels, parent
+    out = labels.copy()
+    next_label = int(labels.max()) + 1
+    min_cells = opts.min_room_area / (res * res)
+    for lab, sl in enumerate(ndimage.find_objects(labels), start=1):
+        if sl is None or math.hypot(sl[0].stop - sl[0].start, sl[1].stop - sl[1].start) * res <= opts.max_room_length:
+            continue  # even the bounding box diagonal is short enough
+        m = labels[sl] == lab
+        # Two sweeps: the cell farthest from any cell is one end of the room's longest path.
+        first = tuple(int(v[0]) for v in np.nonzero(m))
+        d0 = _geodesic(m, (first[0], first[1]), res)
+        end = np.unravel_index(int(np.argmax(d0)), m.shape)
+        d = _geodesic(m, (int(end[0]), int(end[1])), res)
+        length = float(d.max())
+        k = math.ceil(length / opts.max_room_length)
+        if k <= 1:
+            continue
+        band = np.minimum((d / (length / k)).astype(np.int64), k - 1)
+        pieces = np.zeros(m.shape, np.int32)
+        n_pieces = 0
+        for b in range(k):
+            comp, n = ndimage.label(m & (d >= 0) & (band == b), structure=_EIGHT)
+            sizes = np.bincount(comp.ravel(), minlength=n + 1)
+            for j in range(1, n + 1):
+                if sizes[j] >= min_cells:  # slivers join a neighbouring piece below
+                    n_pieces += 1
+                    pieces[comp == j] = n_pieces
+        if n_pieces <= 1:
+            continue
+        pieces = _flood(pieces, m)
+        view = out[sl]
+        for j in range(1, n_pieces + 1):
+            new = lab if j == 1 else next_label
+            if j > 1:
+                next_label += 1
+            view[pieces == j] = new
+            parent[new] = lab
+    return out, parent
 
 
 def _seeds(edt: npt.NDArray[np.float64], opts: SegmentationOptions, res: float) -> npt.NDArray[np.int32]:
@@ -210,6 +284,7 @@ class RoomSegmenter:
             remap = np.zeros(k + 1, np.int32)
             remap[big] = np.arange(base, base + len(big), dtype=np.int32)
             labels = np.where(labels == 0, remap[pockets], labels)
+        labels, cut_from = _split_long(labels, o, res)
         # 3. ids: match to the previous unconfirmed rooms by overlap, else new; confirmation
         unknown = grid.data < 0
         # Room cells 8-adjacent to unknown space: a room holding any is not confirmed.
@@ -231,6 +306,7 @@ class RoomSegmenter:
         order = sorted(
             (lab for lab, sl in enumerate(slices, start=1) if sl is not None), key=lambda lab: -int(sizes[lab])
         )
+        rid_of: dict[int, int] = {}
         for lab in order:
             sl = slices[lab - 1]
             assert sl is not None
@@ -248,13 +324,22 @@ class RoomSegmenter:
                 rid = self._next_id
             self._next_id = max(self._next_id, rid + 1)
             taken.add(rid)
+            rid_of[lab] = rid
             out[sl][m] = rid
             confirmed = _closed(near_unknown[sl] & m, o.max_open_gap / res)
             rr, cc = np.nonzero(m)
             cells = np.column_stack([rr + sl[0].start + off[0], cc + sl[1].start + off[1]]).astype(np.int64)
             rooms[rid] = Room(rid, cells, confirmed)
-            if confirmed:
-                self._frozen[rid] = rooms[rid]
+        # Pieces of one long room name the lowest id among them.
+        siblings: dict[int, list[int]] = {}
+        for lab, src in cut_from.items():
+            siblings.setdefault(src, []).append(rid_of[lab])
+        for ids in siblings.values():
+            for rid in ids:
+                rooms[rid] = replace(rooms[rid], part_of=min(ids))
+        for rid, room in rooms.items():
+            if room.confirmed and rid not in self._frozen:
+                self._frozen[rid] = room
         self._previous = rooms
         return Segmentation(grid=grid, labels=out, rooms=rooms, offset=off)
 
