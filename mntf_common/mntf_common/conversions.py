@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import array
+import hashlib
 import math
 
 import numpy as np
@@ -42,6 +43,14 @@ def grid_from_msg(msg: OccupancyGrid) -> GridMap:
     # The message carries float32: 0.05 arrives as 0.0500000007; 7 digits recover the intent.
     resolution = float(f"{msg.info.resolution:.7g}")
     return GridMap(data, resolution, msg.info.origin.position.x, msg.info.origin.position.y)
+
+
+def map_digest(msg: OccupancyGrid) -> str:
+    """Digest of a map's content and placement (not its stamp): equal digests, same map. A
+    robot standing still makes the mapper republish the same map; consumers skip those."""
+    i = msg.info
+    head = repr((i.width, i.height, round(i.resolution, 9), i.origin.position.x, i.origin.position.y)).encode()
+    return hashlib.sha1(head + np.asarray(msg.data, dtype=np.int8).tobytes()).hexdigest()
 
 
 def grid_to_msg(grid: GridMap, stamp: Time, frame_id: str = "map") -> OccupancyGrid:

@@ -43,6 +43,26 @@ def test_views_only_where_the_robot_can_drive() -> None:
     assert all(c.view is None for c in clusters)
 
 
+def test_a_thin_wedge_seen_through_a_doorway_gets_its_view_at_the_doorway() -> None:
+    # A closed room whose one door shows a long thin wedge of rays into unknown space (seen on
+    # ipa_lab_c: the wedge's mean lay metres beyond the door, no view, exploration over at 5 %).
+    data = np.full((240, 200), UNKNOWN, np.int8)
+    data[160:240, 50:151] = OCCUPIED
+    data[161:239, 51:150] = 0  # the room: y 8.05-11.95 m
+    data[160, 92:109] = 0  # a 0.85 m doorway in its bottom wall
+    for k in range(1, 150):  # the wedge: 0.45 m wide at the door, narrowing over 7.5 m
+        half = max(1, 4 - k // 40)
+        data[160 - k, 100 - half : 100 + half + 1] = 0
+    grid = GridMap(data, 0.05, 0.0, 0.0)
+    cmap = ClearanceMap(grid, 0.3)
+    reach = reachable_mask(cmap, (5.0, 10.0))
+    clusters, _ = cluster_frontiers(grid, reach, FrontierOptions())
+    views = [c.view for c in clusters if c.view is not None]
+    assert views, "no view: exploration would end here"
+    assert all(abs(v[0] - 5.0) < 0.5 and 8.0 <= v[1] <= 8.7 for v in views)  # just inside the door
+    assert all(cmap.points_safe(np.array(views)))
+
+
 def test_a_view_visited_again_and_again_is_given_up() -> None:
     mem = ViewMemory(ExplorerOptions(max_attempts=3, retry_period=10.0))
     (v,) = mem.update([((2.0, 1.0), 12)], (0.0, 0.0))

@@ -78,7 +78,7 @@ def add_explore_arguments(p: argparse.ArgumentParser, out_default: str | None = 
         "--train-budget", type=float, default=20.0, help="[s] training per subnetwork once its rooms are confirmed"
     )
     p.add_argument(
-        "--train-wait", type=float, default=180.0, help="[s wall] wait at most this long for training after exploring"
+        "--train-wait", type=float, default=600.0, help="[s wall] wait at most this long for training after exploring"
     )
     p.add_argument(
         "--single-budget", type=float, default=0.0, help="[s] single-network training (0: as long as all modular nets)"

@@ -4,7 +4,10 @@ A frontier cell is a free cell with an unknown 4-neighbour. Frontier cells are c
 DBSCAN (scikit-learn; ``eps`` and ``min_samples`` are the explorer's parameters); points DBSCAN
 calls noise are ignored. Each cluster's *view* is the cell nearest the cluster's mean where the
 robot fits and that it can reach on the current map (a frontier hugs walls and unknown space;
-the view must be plannable), searched within ``view_search`` of the mean.
+the view must be plannable), searched within ``view_search`` of the mean. A cluster whose mean
+has no such cell near (a long thin wedge of rays seen through a doorway: its mean lies metres
+beyond the door, where the robot does not fit) gets the reachable cell nearest to any of its
+cells instead, again within ``view_search``: the doorway, from which the rest can be seen.
 """
 
 from __future__ import annotations
@@ -14,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 from scipy import ndimage
+from scipy.spatial import cKDTree
 from sklearn.cluster import DBSCAN
 
 from mntf_common.core.grid import GridMap
@@ -27,7 +31,7 @@ class FrontierOptions:
     eps: float = 0.3  # [m] DBSCAN neighbourhood radius
     min_samples: int = 6  # [1] DBSCAN core-point neighbours (smaller groups are noise)
     min_cluster_cells: int = 8  # [1] clusters with fewer cells are ignored
-    view_search: float = 1.5  # [m] a view is searched this far from the cluster mean
+    view_search: float = 1.5  # [m] a view is searched this far from the cluster mean (else from its nearest cell)
 
 
 @dataclass(frozen=True)
@@ -69,6 +73,7 @@ def cluster_frontiers(
     labels = DBSCAN(eps=opts.eps, min_samples=opts.min_samples).fit_predict(xy)
     safe_rc = np.argwhere(safe)
     safe_xy = np.column_stack(grid.cell_to_world(safe_rc[:, 0], safe_rc[:, 1])) if len(safe_rc) else np.zeros((0, 2))
+    tree: cKDTree | None = None
     out = []
     for k in sorted(set(labels.tolist()) - {-1}):
         pts = xy[labels == k]
@@ -81,5 +86,11 @@ def cluster_frontiers(
             i = int(np.argmin(d))
             if d[i] <= opts.view_search:
                 view = (float(safe_xy[i, 0]), float(safe_xy[i, 1]))
+            else:
+                tree = tree if tree is not None else cKDTree(safe_xy)
+                dist, idx = tree.query(pts, distance_upper_bound=opts.view_search)
+                j = int(np.argmin(dist))
+                if np.isfinite(dist[j]):
+                    view = (float(safe_xy[idx[j], 0]), float(safe_xy[idx[j], 1]))
         out.append(FrontierCluster((float(centre[0]), float(centre[1])), view, len(pts)))
     return out, len(rc)

@@ -30,7 +30,7 @@ from rclpy.signals import SignalHandlerOptions
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
-from mntf_common.conversions import grid_from_msg, path_from_msg, yaw_from_quaternion
+from mntf_common.conversions import grid_from_msg, map_digest, path_from_msg, yaw_from_quaternion
 from mntf_common.errors import GridError
 from mntf_common.params import declare_config, param
 from mntf_common.qos import LATCHED, RELIABLE, SENSOR, SERVICE
@@ -87,7 +87,12 @@ class ExplorerNodeConfig:
     dbscan_eps: float = param(0.3, "DBSCAN neighbourhood radius of frontier cells [m]", lo=0.01, hi=10.0)
     dbscan_min_samples: int = param(6, "DBSCAN core-point neighbours [1]", lo=1, hi=1000)
     min_cluster_cells: int = param(8, "Frontier clusters with fewer cells are ignored [1]", lo=1, hi=100000)
-    view_search: float = param(1.5, "A view is searched this far from the cluster mean [m]", lo=0.1, hi=20.0)
+    view_search: float = param(
+        1.5,
+        "A view is searched this far from the cluster mean, else from its cell nearest a reachable one [m]",
+        lo=0.1,
+        hi=20.0,
+    )
     match_distance: float = param(1.0, "A view this close to a remembered one is the same [m]", lo=0.05, hi=20.0)
     max_path_points: int = param(3000, "Plans with more poses count as unreachable (step budget) [1]", lo=2, hi=10**7)
     max_attempts: int = param(3, "Failed tries before a view is abandoned [1]", lo=1, hi=100)
@@ -144,6 +149,7 @@ class ExplorerNode(Node):
         self._grid = None
         self._cmap: ClearanceMap | None = None
         self._map_version = 0
+        self._map_digest = ""
         self._pose: tuple[float, float, float] | None = None
         self._distance = 0.0
         self._rooms = (0, 0)
@@ -179,6 +185,10 @@ class ExplorerNode(Node):
 
     # -- inputs ------------------------------------------------------------------------------
     def _on_map(self, msg: OccupancyGrid) -> None:
+        digest = map_digest(msg)
+        if digest == self._map_digest:
+            return  # the same map again: its clearance map is the one we have
+        self._map_digest = digest
         try:
             grid = grid_from_msg(msg)
         except GridError as exc:

@@ -17,7 +17,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from visualization_msgs.msg import MarkerArray
 
-from mntf_common.conversions import grid_from_msg
+from mntf_common.conversions import grid_from_msg, map_digest
 from mntf_common.errors import GridError
 from mntf_common.params import declare_config, param
 from mntf_common.qos import LATCHED, RELIABLE
@@ -78,6 +78,7 @@ class RoomSegmenterNode(Node):
             ),
         )
         self._map: OccupancyGrid | None = None
+        self._digest = ""
         self._fresh = False
         self._rooms_pub = self.create_publisher(RoomArray, "rooms", LATCHED)
         self._graph_pub = self.create_publisher(NavGraph, "nav_graph", LATCHED)
@@ -88,13 +89,22 @@ class RoomSegmenterNode(Node):
         self.create_timer(c.period, self._update)
 
     def _on_map(self, msg: OccupancyGrid) -> None:
+        digest = map_digest(msg)
+        if digest == self._digest:
+            return  # the same map again (the robot stands still): nothing to re-segment
+        self._digest = digest
         self._map = msg
         self._fresh = True
 
     def _on_weights(self, msg: EdgeWeights) -> None:
+        changed = False
         for e in msg.edges:
-            self.builder.predicted[(min(e.from_id, e.to_id), max(e.from_id, e.to_id))] = (e.travel_time, e.length)
-        self._fresh = self._map is not None
+            key = (min(e.from_id, e.to_id), max(e.from_id, e.to_id))
+            value = (e.travel_time, e.length)
+            if self.builder.predicted.get(key) != value:
+                self.builder.predicted[key] = value
+                changed = True
+        self._fresh = self._fresh or (changed and self._map is not None)
 
     def _update(self) -> None:
         if not self._fresh or self._map is None:

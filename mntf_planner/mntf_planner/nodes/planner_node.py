@@ -32,7 +32,7 @@ from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-from mntf_common.conversions import grid_from_msg, path_to_msg
+from mntf_common.conversions import grid_from_msg, map_digest, path_to_msg
 from mntf_common.errors import GridError
 from mntf_common.params import declare_config, param
 from mntf_common.qos import LATCHED, RELIABLE, SERVICE
@@ -69,6 +69,14 @@ class PlannerNodeConfig:
 NODE_CONFIG = PlannerNodeConfig
 
 
+def _input_signature(key: str, msg: Any) -> object:
+    if key == "map":
+        return map_digest(msg)
+    if key == "subnetwork_status":
+        return tuple((s.id, s.state, s.checkpoint) for s in msg.subnetworks if s.state == _TRAINED)
+    return None  # published only when they changed
+
+
 class PlannerNode(Node):
     def __init__(self) -> None:
         super().__init__("planner")
@@ -91,6 +99,7 @@ class PlannerNode(Node):
         self._lock = threading.Lock()
         self._build_lock = threading.Lock()  # one roadmap build at a time (worker or save_map)
         self._inputs: dict[str, Any] = {}
+        self._signatures: dict[str, object] = {}
         self._fresh = threading.Event()
         self._stop = threading.Event()
         self._bundle_mode = False
@@ -144,8 +153,14 @@ class PlannerNode(Node):
     def _take(self, key: str, msg: object) -> None:
         if self._bundle_mode:
             return
+        # Only what the roadmap is built from counts: the same map again, or a status whose
+        # losses moved but whose trained networks did not, needs no rebuild.
+        sig = _input_signature(key, msg)
         with self._lock:
             self._inputs[key] = msg
+            if sig is not None and self._signatures.get(key) == sig:
+                return
+            self._signatures[key] = sig
         if key == "map" and self._planner.roadmap is None:
             self._set_plain_map(msg)  # type: ignore[arg-type]
         self._fresh.set()
