@@ -15,6 +15,7 @@ served at once. ``save_map`` writes the current state as a bundle.
 
 from __future__ import annotations
 
+import hashlib
 import os
 import threading
 import time
@@ -70,11 +71,22 @@ NODE_CONFIG = PlannerNodeConfig
 
 
 def _input_signature(key: str, msg: Any) -> object:
+    """What of an input the roadmap is built from (``_rebuild_live``, ``layout_from_msgs``)."""
     if key == "map":
         return map_digest(msg)
     if key == "subnetwork_status":
         return tuple((s.id, s.state, s.checkpoint) for s in msg.subnetworks if s.state == _TRAINED)
-    return None  # published only when they changed
+    if key == "room_labels":
+        i = msg.info
+        head = repr((i.width, i.height, i.resolution, i.origin.position.x, i.origin.position.y)).encode()
+        return hashlib.sha1(head + np.asarray(msg.data, dtype=np.uint16).tobytes()).hexdigest()
+    if key == "rooms":
+        return tuple((r.id, r.subnetwork_id) for r in msg.rooms)
+    if key == "nav_graph":
+        # Door positions only: the edge weights change with every prediction and the roadmap
+        # computes its own from the trained fields.
+        return tuple((n.id, n.position.x, n.position.y, tuple(n.room_ids)) for n in msg.nodes)
+    return None
 
 
 class PlannerNode(Node):
