@@ -93,6 +93,30 @@ def test_training_budget_counts_only_the_training_threads_own_time() -> None:
     assert clock() - t0 < 0.05  # and not charged to this one
 
 
+def test_trainer_finishes_confirmed_networks_one_at_a_time() -> None:
+    # Only finished networks are planned on: confirmed ones train first, the one nearest its
+    # budget first, and a room still growing gets what is left.
+    from mntf_fields.core.trainer import TRAINED, SubnetTrainer
+
+    g = room(120, 40)
+    labels = np.zeros(g.data.shape, np.int32)
+    labels[1:-1, 1:40], labels[1:-1, 40:80], labels[1:-1, 80:-1] = 1, 2, 3
+    cfg = FieldConfig(
+        sampling=SamplingConfig(pool_pairs=2000),
+        train=TrainConfig(iterations=40, time_budget=600.0, batch_pairs=32, validate_pairs=0),
+    )
+    trainer = SubnetTrainer(cfg, slice_seconds=600.0)
+    trainer.update(g, labels, {1: (1, True), 2: (2, True), 3: (3, False)}, {})
+    trainer.nets[2].since_change = 10  # further along than network 1
+    order = []
+    for _ in range(3):
+        net = trainer.step()
+        assert net is not None
+        order.append((net.id, net.status))
+    assert order[:2] == [(2, TRAINED), (1, TRAINED)]
+    assert order[2][0] == 3 and order[2][1] != TRAINED  # unconfirmed: trained, never finished
+
+
 def test_sampling_mix() -> None:
     g = room()
     dom = build_domain(g, g.data == 0, SpeedConfig())

@@ -4,7 +4,7 @@ The trainer holds, per subnetwork, its domain (the union of its rooms' cells on 
 map), a :class:`~mntf_fields.core.training.TrainState`, and whether its rooms are confirmed.
 ``update`` hands it a new map / rooms; a subnetwork whose domain changed (a room grew, or a
 confirmed room's cells changed on the map) is marked for training and continues from its
-current weights. ``step`` trains the neediest subnetwork for one slice; a network is finished
+current weights. ``step`` trains one subnetwork for one slice (confirmed ones first, nearest to done first); a network is finished
 when all its rooms are confirmed and it has trained ``iterations`` steps (or ``time_budget``
 seconds of training time, :func:`~mntf_fields.core.training.training_clock`) since its domain
 last changed.
@@ -121,12 +121,14 @@ class SubnetTrainer:
         return [n for n in self.nets.values() if n.domain is not None and not self.finished(n)]
 
     def step(self) -> Subnet | None:
-        """Train the neediest subnetwork for one slice; None when nothing needs training."""
+        """Train one subnetwork for one slice (confirmed first, nearest done first); None when nothing needs training."""
         todo = self.pending()
         if not todo:
             return None
-        # Least-trained first, so every network gets usable early: the explorer plans on them.
-        net = min(todo, key=lambda n: n.since_change)
+        # Confirmed networks first, the one closest to its budget first: only finished networks
+        # are planned on, and training all of them in turn left none finished when exploration
+        # ended. Unconfirmed rooms (still growing) get what is left, least-trained first.
+        net = min(todo, key=lambda n: (0, -n.since_change) if n.confirmed else (1, n.since_change))
         assert net.domain is not None
         if net.state is None:
             net.state = new_state(replace(self.cfg, seed=self.cfg.seed + net.id))
