@@ -10,7 +10,7 @@ explorer:
     frame_id: map
     dbscan_eps: 0.3             # [m]
     dbscan_min_samples: 6
-    min_cluster_cells: 8
+    min_cluster_cells: 15       # [cells] 0.75 m of frontier (explore_lite's min_frontier_size: 0.5 m)
     view_search: 1.5            # [m]
     match_distance: 1.0         # [m]
     max_path_points: 3000       # step budget: longer plans count as unreachable

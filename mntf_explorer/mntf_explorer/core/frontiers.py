@@ -30,7 +30,7 @@ _CROSS = np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]], dtype=bool)
 class FrontierOptions:
     eps: float = 0.3  # [m] DBSCAN neighbourhood radius
     min_samples: int = 6  # [1] DBSCAN core-point neighbours (smaller groups are noise)
-    min_cluster_cells: int = 8  # [1] clusters with fewer cells are ignored
+    min_cluster_cells: int = 15  # [1] clusters with fewer cells are ignored (0.75 m; a sensor hole is not worth a trip)
     view_search: float = 1.5  # [m] a view is searched this far from the cluster mean (else from its nearest cell)
 
 

@@ -86,7 +86,12 @@ class ExplorerNodeConfig:
     frame_id: str = param("map", "Frame of the map and of the plans")
     dbscan_eps: float = param(0.3, "DBSCAN neighbourhood radius of frontier cells [m]", lo=0.01, hi=10.0)
     dbscan_min_samples: int = param(6, "DBSCAN core-point neighbours [1]", lo=1, hi=1000)
-    min_cluster_cells: int = param(8, "Frontier clusters with fewer cells are ignored [1]", lo=1, hi=100000)
+    min_cluster_cells: int = param(
+        15,
+        "Frontier clusters with fewer cells are ignored (15: 0.75 m; explore_lite's min_frontier_size is 0.5 m) [1]",
+        lo=1,
+        hi=100000,
+    )
     view_search: float = param(
         1.5,
         "A view is searched this far from the cluster mean, else from its cell nearest a reachable one [m]",
