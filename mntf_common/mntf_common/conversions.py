@@ -9,7 +9,7 @@ import math
 import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Pose, PoseStamped, Quaternion
-from nav_msgs.msg import OccupancyGrid, Path
+from nav_msgs.msg import MapMetaData, OccupancyGrid, Path
 from sensor_msgs.msg import PointCloud2, PointField
 
 from mntf_common.core.grid import GridMap
@@ -45,12 +45,17 @@ def grid_from_msg(msg: OccupancyGrid) -> GridMap:
     return GridMap(data, resolution, msg.info.origin.position.x, msg.info.origin.position.y)
 
 
+def grid_digest(info: MapMetaData, data: object, dtype: type = np.int8) -> str:
+    """Digest of a grid message's content and placement (not its stamp): equal digests, same
+    grid. A robot standing still makes the mapper republish the same map (and the segmenter the
+    same labels); consumers skip those."""
+    head = repr((info.width, info.height, round(info.resolution, 9), info.origin.position.x, info.origin.position.y))
+    return hashlib.sha1(head.encode() + np.asarray(data, dtype=dtype).tobytes()).hexdigest()
+
+
 def map_digest(msg: OccupancyGrid) -> str:
-    """Digest of a map's content and placement (not its stamp): equal digests, same map. A
-    robot standing still makes the mapper republish the same map; consumers skip those."""
-    i = msg.info
-    head = repr((i.width, i.height, round(i.resolution, 9), i.origin.position.x, i.origin.position.y)).encode()
-    return hashlib.sha1(head + np.asarray(msg.data, dtype=np.int8).tobytes()).hexdigest()
+    """:func:`grid_digest` of an OccupancyGrid."""
+    return grid_digest(msg.info, msg.data)
 
 
 def grid_to_msg(grid: GridMap, stamp: Time, frame_id: str = "map") -> OccupancyGrid:

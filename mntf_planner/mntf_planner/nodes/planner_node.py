@@ -15,7 +15,6 @@ served at once. ``save_map`` writes the current state as a bundle.
 
 from __future__ import annotations
 
-import hashlib
 import os
 import threading
 import time
@@ -33,7 +32,7 @@ from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-from mntf_common.conversions import grid_from_msg, map_digest, path_to_msg
+from mntf_common.conversions import grid_digest, grid_from_msg, map_digest, path_to_msg
 from mntf_common.errors import GridError
 from mntf_common.params import declare_config, param
 from mntf_common.qos import LATCHED, RELIABLE, SERVICE
@@ -77,9 +76,7 @@ def _input_signature(key: str, msg: Any) -> object:
     if key == "subnetwork_status":
         return tuple((s.id, s.state, s.checkpoint) for s in msg.subnetworks if s.state == _TRAINED)
     if key == "room_labels":
-        i = msg.info
-        head = repr((i.width, i.height, i.resolution, i.origin.position.x, i.origin.position.y)).encode()
-        return hashlib.sha1(head + np.asarray(msg.data, dtype=np.uint16).tobytes()).hexdigest()
+        return grid_digest(msg.info, msg.data, np.uint16)
     if key == "rooms":
         return tuple((r.id, r.subnetwork_id) for r in msg.rooms)
     if key == "nav_graph":
