@@ -18,10 +18,11 @@ def test_record_replay_round_trip(launch_stack, ros_node, tmp_path: Path) -> Non
     import rclpy
     from nav_msgs.msg import Odometry
     from rclpy.serialization import deserialize_message
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import PointCloud2
 
-    from mntf_common.qos import RELIABLE, SENSOR
+    from mntf_common.qos import SENSOR
     from mntf_sim.core.bag import BagReader
 
     world = shared_world("ipa_lab_c_scan")
@@ -55,8 +56,12 @@ def test_record_replay_round_trip(launch_stack, ros_node, tmp_path: Path) -> Non
         return lambda msg: got[topic].__setitem__((msg.header.stamp.sec, msg.header.stamp.nanosec), msg)
 
     ros_node.create_subscription(PointCloud2, "/replayed/lidar_points", keep("/lidar_points"), SENSOR)
-    ros_node.create_subscription(Odometry, "/odom", keep("/odom"), RELIABLE)
-    ros_node.create_subscription(Clock, "/clock", clocks.append, RELIABLE)
+    # KEEP_ALL: with a depth-10 reader cache a slow spin loop (a loaded CI machine, /clock at
+    # 100 Hz) overwrites reliable samples before they are taken; that is the reader's loss, not
+    # the player's.
+    every = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
+    ros_node.create_subscription(Odometry, "/odom", keep("/odom"), every)
+    ros_node.create_subscription(Clock, "/clock", clocks.append, SENSOR)
     play = launch_stack(
         ("player",),
         overrides={

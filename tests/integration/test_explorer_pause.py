@@ -68,6 +68,8 @@ def test_pause_and_resume_by_service(launch_stack, ros_node, tmp_path) -> None: 
 
     t0 = time.monotonic()
     assert spin(120.0, lambda: travelled(t0) > 0.5), "the robot never got going"
+    # Status comes at 1 Hz and its subscription may match after the odometry's on a loaded machine.
+    assert spin(10.0, lambda: bool(status)), "no exploration status"
     assert status and status[-1].state in (ExplorationStatus.STATE_EXPLORING, ExplorationStatus.STATE_BACKTRACKING)
 
     r = call(pause)
