@@ -25,7 +25,7 @@ def test_frontiers_cluster_and_noise_is_dropped() -> None:
     assert mask[:, 69].sum() >= 70 and mask[40, 19]
     cmap = ClearanceMap(grid, 0.3)
     clusters, n = cluster_frontiers(grid, cmap.safe, FrontierOptions())
-    assert n == int(mask.sum())
+    assert n == int(frontier_mask(grid, FrontierOptions().min_unknown_width).sum())
     assert len(clusters) == 1  # the speck's 4 cells are noise
     c = clusters[0]
     assert abs(c.centre[0] - 3.475) < 0.05 and abs(c.centre[1] - 2.0) < 0.2
@@ -61,6 +61,31 @@ def test_a_thin_wedge_seen_through_a_doorway_gets_its_view_at_the_doorway() -> N
     assert views, "no view: exploration would end here"
     assert all(abs(v[0] - 5.0) < 0.5 and 8.0 <= v[1] <= 8.7 for v in views)  # just inside the door
     assert all(cmap.points_safe(np.array(views)))
+
+
+def test_thin_unknown_space_makes_no_frontier_but_a_doorway_does() -> None:
+    # A 10 m corridor (y 0.05-1.95 m) under a 0.3 m thick wall whose insides are unknown and
+    # whose corridor face is dotted (cells no ray hit); the room beyond it is known, except
+    # for one unknown room reached through a doorway at x 8 m (seen on ipa_office_d: the
+    # dotted wall was one long frontier the robot visited again and again).
+    data = np.zeros((100, 200), np.int8)
+    data[0, :] = data[-1, :] = data[:, 0] = data[:, -1] = OCCUPIED
+    data[40:46, 1:-1] = UNKNOWN  # the wall's insides, y 2.0-2.3 m
+    data[39, 1:-1] = data[46, 1:-1] = OCCUPIED
+    data[39, 5:150:4] = data[39, 6:150:4] = UNKNOWN  # holes in its corridor face
+    data[47:99, 140:199] = UNKNOWN  # the unknown room behind, x 7-10 m, walled off
+    data[47:99, 139] = OCCUPIED
+    data[46, 140:199] = UNKNOWN
+    data[39:47, 155:173] = 0  # a 0.9 m doorway through the wall into it
+    grid = GridMap(data, 0.05, 0.0, 0.0)
+    cmap = ClearanceMap(grid, 0.3)
+    reach = reachable_mask(cmap, (2.0, 1.0))
+    clusters, _ = cluster_frontiers(grid, reach, FrontierOptions())
+    assert len(clusters) == 1
+    (c,) = clusters
+    assert abs(c.centre[0] - 8.2) < 0.5 and c.centre[1] > 2.2  # the doorway's far side
+    walls, _ = cluster_frontiers(grid, reach, FrontierOptions(min_unknown_width=0.0))
+    assert any(w.centre[0] < 6.0 for w in walls)  # without the rule the dotted wall is one
 
 
 def test_a_view_visited_again_and_again_is_given_up() -> None:

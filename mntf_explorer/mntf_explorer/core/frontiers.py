@@ -1,6 +1,11 @@
 """Frontiers, their clustering, and the views they offer (paper Sec. IV.C).
 
-A frontier cell is a free cell with an unknown 4-neighbour. Frontier cells are clustered with
+A frontier cell is a free cell with an unknown 4-neighbour, where that unknown space is at least
+``min_unknown_width`` across (a morphological opening of the unknown mask). Thinner unknown
+space is never seen into: the inside of a thick wall, or the cells of a thin wall that no ray
+happened to hit (at 1 deg azimuth rays are 17 cm apart at 10 m, a 5 cm wall line comes out
+dotted). Without this rule a 20 m corridor wall was one long frontier that stayed after every
+visit (ipa_office_d). Frontier cells are clustered with
 DBSCAN (scikit-learn; ``eps`` and ``min_samples`` are the explorer's parameters); points DBSCAN
 calls noise are ignored. Each cluster's *view* is the cell nearest the cluster's mean where the
 robot fits and that it can reach on the current map (a frontier hugs walls and unknown space;
@@ -14,6 +19,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 import numpy.typing as npt
 from scipy import ndimage
@@ -32,6 +38,7 @@ class FrontierOptions:
     min_samples: int = 6  # [1] DBSCAN core-point neighbours (smaller groups are noise)
     min_cluster_cells: int = 15  # [1] clusters with fewer cells are ignored (0.75 m; a sensor hole is not worth a trip)
     view_search: float = 1.5  # [m] a view is searched this far from the cluster mean (else from its nearest cell)
+    min_unknown_width: float = 0.4  # [m] unknown space thinner than this makes no frontier (wall insides, wall holes)
 
 
 @dataclass(frozen=True)
@@ -53,9 +60,17 @@ def reachable_mask(cmap: ClearanceMap, robot: tuple[float, float]) -> npt.NDArra
     return np.asarray(lab == lab[r, c], dtype=bool)
 
 
-def frontier_mask(grid: GridMap) -> npt.NDArray[np.bool_]:
+def frontier_mask(grid: GridMap, min_unknown_width: float = 0.0) -> npt.NDArray[np.bool_]:
+    """Free cells 4-adjacent to unknown space at least ``min_unknown_width`` [m] across."""
     free = grid.data == 0
     unknown = grid.data < 0
+    k = int(round(min_unknown_width / grid.resolution)) | 1  # odd: OpenCV centres only odd kernels
+    if k >= 3:
+        disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
+        # Opening keeps the unknown cells a k-cell disk fits over; padded with unknown so that
+        # space beyond the map's edge is not cut back. (OpenCV: ten times scipy's speed here.)
+        padded = np.pad(unknown.astype(np.uint8), k, constant_values=1)
+        unknown = cv2.morphologyEx(padded, cv2.MORPH_OPEN, disk)[k:-k, k:-k].astype(bool)
     near_unknown = ndimage.binary_dilation(unknown, _CROSS)
     return np.asarray(free & near_unknown, dtype=bool)
 
@@ -65,7 +80,7 @@ def cluster_frontiers(
 ) -> tuple[list[FrontierCluster], int]:
     """Clusters (noise dropped) and the number of frontier cells. ``safe``: cells where the
     robot fits (a ClearanceMap's mask of the same grid)."""
-    mask = frontier_mask(grid)
+    mask = frontier_mask(grid, opts.min_unknown_width)
     rc = np.argwhere(mask)
     if len(rc) == 0:
         return [], 0

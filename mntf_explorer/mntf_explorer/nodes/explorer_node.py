@@ -98,6 +98,12 @@ class ExplorerNodeConfig:
         lo=0.1,
         hi=20.0,
     )
+    min_unknown_width: float = param(
+        0.4,
+        "Unknown space thinner than this makes no frontier (the insides of thick walls, unhit cells of thin ones) [m]",
+        lo=0.0,
+        hi=5.0,
+    )
     match_distance: float = param(1.0, "A view this close to a remembered one is the same [m]", lo=0.05, hi=20.0)
     max_path_points: int = param(3000, "Plans with more poses count as unreachable (step budget) [1]", lo=2, hi=10**7)
     max_attempts: int = param(3, "Failed tries before a view is abandoned [1]", lo=1, hi=100)
@@ -128,7 +134,9 @@ class ExplorerNode(Node):
         super().__init__("explorer")
         self.config = declare_config(self, ExplorerNodeConfig)
         c = self.config
-        self._front = FrontierOptions(c.dbscan_eps, c.dbscan_min_samples, c.min_cluster_cells, c.view_search)
+        self._front = FrontierOptions(
+            c.dbscan_eps, c.dbscan_min_samples, c.min_cluster_cells, c.view_search, c.min_unknown_width
+        )
         self._memory = ViewMemory(
             ExplorerOptions(
                 c.match_distance,
