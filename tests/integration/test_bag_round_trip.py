@@ -17,8 +17,8 @@ ROOT = Path(__file__).resolve().parents[2]
 def test_record_replay_round_trip(launch_stack, ros_node, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
     import rclpy
     from nav_msgs.msg import Odometry
-    from rclpy.serialization import deserialize_message
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from rclpy.serialization import deserialize_message
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import PointCloud2
 
