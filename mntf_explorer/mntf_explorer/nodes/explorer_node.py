@@ -404,15 +404,16 @@ class ExplorerNode(Node):
                     self._target = None
                 else:
                     self._drive(resp, goal)  # type: ignore[arg-type]
-            # A view whose frontier is gone is done early.
-            if target is not None and not self._backtracking:
-                clusters, _ = cluster_frontiers(grid, cmap.safe, self._front)
-                if all(
-                    math.hypot(c.view[0] - target.xy[0], c.view[1] - target.xy[1]) > 1.5 for c in clusters if c.view
-                ):
-                    self._stop_robot("view explored")
-                    self._target = None
-            return
+            # A view whose frontier is gone is done early. The next view is chosen while the
+            # robot drives on: stopping first cost a standstill per view while the planner
+            # answered (14 % of the time on ipa_office_d).
+            if target is None or self._backtracking:
+                return
+            clusters, _ = cluster_frontiers(grid, cmap.safe, self._front)
+            if any(math.hypot(c.view[0] - target.xy[0], c.view[1] - target.xy[1]) <= 1.5 for c in clusters if c.view):
+                return
+            self._message = "view explored"
+            self._target = target = None
         if target is not None and self._backtracking:
             # Reached the point the view was observed from: try the view again.
             self._backtracking = False
