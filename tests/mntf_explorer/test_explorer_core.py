@@ -43,6 +43,23 @@ def test_views_only_where_the_robot_can_drive() -> None:
     assert all(c.view is None for c in clusters)
 
 
+def test_a_doorway_narrowed_below_the_margin_does_not_wall_the_robot_in() -> None:
+    # Two rooms joined by a 0.7 m doorway: a disc of 0.35 m does not fit through, the bare
+    # 0.30 m body does (ipa_office_d: noisy jamb cells, exploration ended inside a room).
+    data = np.zeros((80, 160), np.int8)
+    data[0, :] = data[-1, :] = data[:, 0] = data[:, -1] = OCCUPIED
+    data[:, 80] = OCCUPIED
+    data[33:47, 80] = 0  # 14 free cells
+    data[1:-1, 120:-1] = UNKNOWN  # the far room's unknown half
+    grid = GridMap(data, 0.05, 0.0, 0.0)
+    cmap = ClearanceMap(grid, 0.35)
+    assert not reachable_mask(cmap, (1.0, 2.0))[40, 100]
+    reach = reachable_mask(cmap, (1.0, 2.0), connect_radius=0.30)
+    assert reach[40, 100] and not reach[40, 80]  # the far room, but no view in the doorway itself
+    clusters, _ = cluster_frontiers(grid, reach, FrontierOptions())
+    assert [c for c in clusters if c.view is not None and c.view[0] > 4.1]
+
+
 def test_a_thin_wedge_seen_through_a_doorway_gets_its_view_at_the_doorway() -> None:
     # A closed room whose one door shows a long thin wedge of rays into unknown space (seen on
     # ipa_lab_c: the wedge's mean lay metres beyond the door, no view, exploration over at 5 %).

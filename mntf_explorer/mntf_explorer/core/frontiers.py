@@ -48,16 +48,24 @@ class FrontierCluster:
     cells: int
 
 
-def reachable_mask(cmap: ClearanceMap, robot: tuple[float, float]) -> npt.NDArray[np.bool_]:
+def reachable_mask(
+    cmap: ClearanceMap, robot: tuple[float, float], connect_radius: float | None = None
+) -> npt.NDArray[np.bool_]:
     """Safe cells 8-connected to the robot's cell: views are only placed where the robot can
     drive on the current map (a frontier seen through an unmapped doorway gets its view on
-    this side of it)."""
+    this side of it). Connection goes through cells where a disc of ``connect_radius`` [m]
+    fits (default: the map's own radius): a doorway a few noisy jamb cells have narrowed below
+    the safe radius must not wall the robot in (ipa_office_d's 0.8 m doors are at the limit
+    of 0.35 m; exploration ended at 38 % inside a room)."""
     g = cmap.grid
+    passable = cmap.safe
+    if connect_radius is not None:
+        passable = cmap.edt >= connect_radius + 0.5 * g.resolution - 1e-9
     r, c = (int(v) for v in g.world_to_cell(*robot))
-    if not (g.in_bounds(r, c) and cmap.safe[r, c]):
+    if not (g.in_bounds(r, c) and passable[r, c]):
         return np.asarray(cmap.safe, dtype=bool)
-    lab, _ = ndimage.label(cmap.safe, structure=np.ones((3, 3), dtype=bool))
-    return np.asarray(lab == lab[r, c], dtype=bool)
+    lab, _ = ndimage.label(passable, structure=np.ones((3, 3), dtype=bool))
+    return np.asarray((lab == lab[r, c]) & cmap.safe, dtype=bool)
 
 
 def frontier_mask(grid: GridMap, min_unknown_width: float = 0.0) -> npt.NDArray[np.bool_]:

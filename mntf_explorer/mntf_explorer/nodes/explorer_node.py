@@ -328,10 +328,12 @@ class ExplorerNode(Node):
         # Plans keep ``plan_margin`` more clearance than the body needs, so that tracking
         # errors of the follower do not touch walls; without it when that finds nothing.
         resp = None
-        # The fallback keeps the collision monitor's margin: a path the monitor would stop on
-        # (a corner hugged at the bare radius) is no path for this robot.
+        # The first fallback keeps the collision monitor's margin (a path hugging a corner at
+        # the bare radius makes the monitor stop); the bare radius is the last resort, for a
+        # doorway that noisy jamb cells narrowed below the margin (the monitor lets the body
+        # pass within ``path_corridor`` of its path).
         c = self.config
-        for radius in (c.robot_radius + c.plan_margin, c.robot_radius + c.monitor_margin):
+        for radius in (c.robot_radius + c.plan_margin, c.robot_radius + c.monitor_margin, c.robot_radius):
             resp = self._call(pose[:2], goal, radius)
             if resp is None or resp.error_code not in _MARGIN_RETRY or self.config.plan_margin <= 0:
                 return resp
@@ -442,7 +444,7 @@ class ExplorerNode(Node):
                     self._follower = PathFollower(self._path, self._recover)
                 self._message = f"recovering: moving {math.hypot(escape[0] - robot[0], escape[1] - robot[1]):.2f} m out of the safety margin"
                 return
-        clusters, n_cells = cluster_frontiers(grid, reachable_mask(cmap, robot), self._front)
+        clusters, n_cells = cluster_frontiers(grid, reachable_mask(cmap, robot, self.config.robot_radius), self._front)
         self._frontier_cells = n_cells
         self._centres = [c.centre for c in clusters]
         live = self._memory.update([(c.view, c.cells) for c in clusters if c.view is not None], robot)
