@@ -7,6 +7,7 @@ room_segmenter:
     min_component_area: 8.0    # [m^2]
     max_open_gap: 0.5          # [m] sensor holes on a room's boundary
     max_room_length: 20.0      # [m] corridors longer than this are cut into pieces
+    min_unknown_width: 0.4     # [m] thinner unknown space (wall insides, wall holes) keeps no room open
     estimate: grid
     nominal_speed: 1.0         # [m/s]
     min_overlap: 0.5

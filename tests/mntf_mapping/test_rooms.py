@@ -112,6 +112,29 @@ def test_confirmed_rooms_are_frozen_while_the_map_grows() -> None:
     assert len(history) >= 4
 
 
+def test_a_dotted_thick_wall_does_not_keep_its_rooms_open() -> None:
+    # Two known 5 x 4 m rooms on either side of a 0.3 m thick wall whose insides are unknown and
+    # whose faces have unhit cells (ipa_office_d: after exploration ended, rooms along such
+    # walls were never confirmed and got no network). A 1 m opening to unknown space does.
+    from mntf_common.core.grid import OCCUPIED
+
+    data = np.zeros((100, 200), np.int8)
+    data[0, :] = data[-1, :] = data[:, 0] = data[:, -1] = OCCUPIED
+    data[1:-1, 100:106] = UNKNOWN
+    data[1:-1, 99] = data[1:-1, 106] = OCCUPIED
+    data[10:24, 99] = data[50:66, 106] = data[70:73, 99] = UNKNOWN  # 0.7 m, 0.8 m, 0.15 m unhit
+    grid = GridMap(data, 0.05, 0.0, 0.0)
+    seg = segment_once(grid)
+    assert len(seg.rooms) == 2 and all(r.confirmed for r in seg.rooms.values())
+    assert not any(r.confirmed for r in segment_once(grid, SegmentationOptions(min_unknown_width=0.0)).rooms.values())
+    opened = data.copy()
+    opened[-1, 20:40] = UNKNOWN  # 1 m of the outer wall unseen, with unknown space beyond
+    big = np.full((140, 200), UNKNOWN, np.int8)
+    big[:100] = opened
+    seg = segment_once(GridMap(big, 0.05, 0.0, 0.0))
+    assert sorted(r.confirmed for r in seg.rooms.values()) == [False, True]
+
+
 def test_frozen_rooms_survive_a_moving_origin() -> None:
     b = generate_building(BuildingOptions(rooms=4, seed=1, furniture_per_room=(0, 0)))
     g = b.grid

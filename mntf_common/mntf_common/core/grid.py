@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 import numpy.typing as npt
 
@@ -88,3 +89,22 @@ class GridMap:
 
     def with_data(self, data: npt.NDArray[np.int8]) -> GridMap:
         return GridMap(data, self.resolution, self.origin_x, self.origin_y)
+
+
+def open_unknown(grid: GridMap, min_width: float) -> npt.NDArray[np.bool_]:
+    """Unknown cells of ``grid`` in unknown space at least ``min_width`` [m] across.
+
+    A morphological opening of the unknown mask with a disc of ``min_width``: thinner unknown
+    space is never seen into (the inside of a thick wall, the cells of a thin wall no ray
+    happened to hit: at 1 deg azimuth rays are 17 cm apart at 10 m, a 5 cm wall line comes out
+    dotted), so it is neither a frontier to visit nor an opening that keeps a room unconfirmed.
+    The grid's border counts as unknown, so that space beyond the edge is not cut back.
+    """
+    unknown = grid.data < 0
+    k = int(round(min_width / grid.resolution)) | 1  # odd: OpenCV centres only odd kernels
+    if k < 3:
+        return np.asarray(unknown, dtype=bool)
+    disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
+    padded = np.pad(unknown.astype(np.uint8), k, constant_values=1)
+    opened = cv2.morphologyEx(padded, cv2.MORPH_OPEN, disk)[k:-k, k:-k]
+    return np.asarray(opened, dtype=bool)

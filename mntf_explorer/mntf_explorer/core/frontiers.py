@@ -1,11 +1,10 @@
 """Frontiers, their clustering, and the views they offer (paper Sec. IV.C).
 
 A frontier cell is a free cell with an unknown 4-neighbour, where that unknown space is at least
-``min_unknown_width`` across (a morphological opening of the unknown mask). Thinner unknown
-space is never seen into: the inside of a thick wall, or the cells of a thin wall that no ray
-happened to hit (at 1 deg azimuth rays are 17 cm apart at 10 m, a 5 cm wall line comes out
-dotted). Without this rule a 20 m corridor wall was one long frontier that stayed after every
-visit (ipa_office_d). Frontier cells are clustered with
+``min_unknown_width`` across (``open_unknown``: thinner unknown space, the inside of a thick wall
+or the unhit cells of a dotted thin one, is never seen into). Without this rule a 20 m corridor
+wall was one long frontier that stayed after every visit (ipa_office_d). The room segmenter
+uses the same rule to confirm rooms. Frontier cells are clustered with
 DBSCAN (scikit-learn; ``eps`` and ``min_samples`` are the explorer's parameters); points DBSCAN
 calls noise are ignored. Each cluster's *view* is the cell nearest the cluster's mean where the
 robot fits and that it can reach on the current map (a frontier hugs walls and unknown space;
@@ -19,14 +18,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 import numpy.typing as npt
 from scipy import ndimage
 from scipy.spatial import cKDTree
 from sklearn.cluster import DBSCAN
 
-from mntf_common.core.grid import GridMap
+from mntf_common.core.grid import GridMap, open_unknown
 from mntf_planner.core.clearance import ClearanceMap
 
 _CROSS = np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]], dtype=bool)
@@ -70,17 +68,8 @@ def reachable_mask(
 
 def frontier_mask(grid: GridMap, min_unknown_width: float = 0.0) -> npt.NDArray[np.bool_]:
     """Free cells 4-adjacent to unknown space at least ``min_unknown_width`` [m] across."""
-    free = grid.data == 0
-    unknown = grid.data < 0
-    k = int(round(min_unknown_width / grid.resolution)) | 1  # odd: OpenCV centres only odd kernels
-    if k >= 3:
-        disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
-        # Opening keeps the unknown cells a k-cell disk fits over; padded with unknown so that
-        # space beyond the map's edge is not cut back. (OpenCV: ten times scipy's speed here.)
-        padded = np.pad(unknown.astype(np.uint8), k, constant_values=1)
-        unknown = cv2.morphologyEx(padded, cv2.MORPH_OPEN, disk)[k:-k, k:-k].astype(bool)
-    near_unknown = ndimage.binary_dilation(unknown, _CROSS)
-    return np.asarray(free & near_unknown, dtype=bool)
+    near_unknown = ndimage.binary_dilation(open_unknown(grid, min_unknown_width), _CROSS)
+    return np.asarray((grid.data == 0) & near_unknown, dtype=bool)
 
 
 def cluster_frontiers(

@@ -14,7 +14,9 @@
    navigation graph like any other contact; ``Room.part_of`` names the piece the others were
    cut from, so the room as a whole can still be scored against ground truth.
 4. A room is *confirmed* when no stretch of its cells next to unknown space is longer than
-   ``max_open_gap`` (a sensor hole behind furniture is not an opening; 0 demands none at all). Confirmed rooms are frozen: later segmentations keep their id and their cells
+   ``max_open_gap`` (a sensor hole behind furniture is not an opening; 0 demands none at all);
+   unknown space thinner than ``min_unknown_width`` does not count (``open_unknown``, the
+   explorer's frontier rule: exploration leaves it unknown). Confirmed rooms are frozen: later segmentations keep their id and their cells
    exactly and only segment the free space outside them. Unconfirmed rooms take the id of the
    previous room they overlap most, so ids stay stable while the map grows.
 
@@ -31,7 +33,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy import ndimage
 
-from mntf_common.core.grid import GridMap
+from mntf_common.core.grid import GridMap, open_unknown
 
 _EIGHT = np.ones((3, 3), dtype=bool)
 
@@ -48,6 +50,9 @@ class SegmentationOptions:
         0.5  # [m] stretches of room boundary on unknown space up to this long are sensor holes, not openings
     )
     max_room_length: float = 20.0  # [m] longer rooms (corridors) are cut into pieces this long at most (0: never)
+    min_unknown_width: float = (
+        0.4  # [m] thinner unknown space (wall insides, wall holes) opens no room (the explorer's rule)
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -286,8 +291,10 @@ class RoomSegmenter:
             labels = np.where(labels == 0, remap[pockets], labels)
         labels, cut_from = _split_long(labels, o, res)
         # 3. ids: match to the previous unconfirmed rooms by overlap, else new; confirmation
-        unknown = grid.data < 0
-        # Room cells 8-adjacent to unknown space: a room holding any is not confirmed.
+        # Room cells 8-adjacent to unknown space: a room holding any is not confirmed. Unknown
+        # space too thin to see into is left out, as the explorer leaves it out of frontiers:
+        # else a room behind a dotted wall stays open after exploration ended.
+        unknown = open_unknown(grid, o.min_unknown_width)
         near_unknown = ndimage.binary_dilation(unknown, structure=_EIGHT)
         out = fixed.copy()
         rooms: dict[int, Room] = dict(self._frozen)

@@ -48,6 +48,12 @@ class RoomSegmenterConfig:
     max_room_length: float = param(
         20.0, "Rooms longer than this (corridors) are cut into pieces joined by doorways (0: never) [m]", lo=0.0, hi=1e4
     )
+    min_unknown_width: float = param(
+        0.4,
+        "Unknown space thinner than this does not keep a room open (the explorer's frontier rule) [m]",
+        lo=0.0,
+        hi=5.0,
+    )
     estimate: str = param("grid", "Edge estimate before training: grid (FMM in the room) or euclidean")
     nominal_speed: float = param(1.0, "Converts distances to travel times [m/s]", lo=0.01, hi=10.0)
     min_overlap: float = param(0.5, "Share of a room's box inside a subnetwork's box to join it [1]", lo=0.0, hi=1.0)
@@ -72,6 +78,7 @@ class RoomSegmenterNode(Node):
                 min_component_area=c.min_component_area,
                 max_open_gap=c.max_open_gap,
                 max_room_length=c.max_room_length,
+                min_unknown_width=c.min_unknown_width,
             ),
             GraphOptions(
                 estimate=c.estimate, nominal_speed=c.nominal_speed, min_overlap=c.min_overlap, max_size=c.max_size
