@@ -133,6 +133,9 @@ def test_a_dotted_thick_wall_does_not_keep_its_rooms_open() -> None:
     big[:100] = opened
     seg = segment_once(GridMap(big, 0.05, 0.0, 0.0))
     assert sorted(r.confirmed for r in seg.rooms.values()) == [False, True]
+    # Once exploration has finished, what is left unknown opens no room.
+    done = RoomSegmenter(SegmentationOptions()).segment(GridMap(big, 0.05, 0.0, 0.0), complete=True)
+    assert all(r.confirmed for r in done.rooms.values())
 
 
 def test_frozen_rooms_survive_a_moving_origin() -> None:

@@ -30,8 +30,9 @@ class RoomGraphBuilder:
         # Travel times the trainer predicted: (door a, door b) with a < b -> (seconds, metres).
         self.predicted: dict[tuple[int, int], tuple[float, float]] = {}
 
-    def update(self, grid: GridMap) -> RoomGraph:
-        seg = self.segmenter.segment(grid)
+    def update(self, grid: GridMap, complete: bool = False) -> RoomGraph:
+        """``complete``: exploration has finished, every room is confirmed (``RoomSegmenter.segment``)."""
+        seg = self.segmenter.segment(grid, complete)
         doors = self.doors.doors(seg)
         edges = [self._with_prediction(e) for e in room_edges(seg, doors, self.graph_opts)]
         nets = self.assigner.assign(seg, doors)

@@ -16,7 +16,8 @@
 4. A room is *confirmed* when no stretch of its cells next to unknown space is longer than
    ``max_open_gap`` (a sensor hole behind furniture is not an opening; 0 demands none at all);
    unknown space thinner than ``min_unknown_width`` does not count (``open_unknown``, the
-   explorer's frontier rule: exploration leaves it unknown). Confirmed rooms are frozen: later segmentations keep their id and their cells
+   explorer's frontier rule: exploration leaves it unknown). Once exploration has finished every
+   room is confirmed (``complete``). Confirmed rooms are frozen: later segmentations keep their id and their cells
    exactly and only segment the free space outside them. Unconfirmed rooms take the id of the
    previous room they overlap most, so ids stay stable while the map grows.
 
@@ -247,7 +248,10 @@ class RoomSegmenter:
     def confirmed_rooms(self) -> dict[int, Room]:
         return dict(self._frozen)
 
-    def segment(self, grid: GridMap) -> Segmentation:
+    def segment(self, grid: GridMap, complete: bool = False) -> Segmentation:
+        """Segment ``grid``. ``complete``: the map is as known as it will get (exploration has
+        finished), so every room is confirmed, open stretches or not: unknown space left in
+        a finished map (the inside of furniture, a shadow no view reaches) is no opening."""
         o = self.opts
         res = grid.resolution
         off = anchor_offset(grid)
@@ -333,7 +337,7 @@ class RoomSegmenter:
             taken.add(rid)
             rid_of[lab] = rid
             out[sl][m] = rid
-            confirmed = _closed(near_unknown[sl] & m, o.max_open_gap / res)
+            confirmed = complete or _closed(near_unknown[sl] & m, o.max_open_gap / res)
             rr, cc = np.nonzero(m)
             cells = np.column_stack([rr + sl[0].start + off[0], cc + sl[1].start + off[1]]).astype(np.int64)
             rooms[rid] = Room(rid, cells, confirmed)

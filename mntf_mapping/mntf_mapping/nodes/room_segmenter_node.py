@@ -2,7 +2,9 @@
 
 Wiring only (algorithms in mntf_mapping.core.pipeline). Re-segments at most every ``period``
 seconds when the map changed; confirmed rooms are frozen by the core. Predicted travel times
-from the trainer (``edge_weights``) replace the estimates. All outputs are latched.
+from the trainer (``edge_weights``) replace the estimates. Once the explorer reports
+``exploration_status`` FINISHED, every room is confirmed (the map is as known as it will get).
+All outputs are latched.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from mntf_mapping.conversions import graph_msg, labels_msg, markers_msg, rooms_m
 from mntf_mapping.core.graph import GraphOptions
 from mntf_mapping.core.pipeline import RoomGraphBuilder
 from mntf_mapping.core.rooms import SegmentationOptions
-from mntf_msgs.msg import EdgeWeights, NavGraph, RoomArray, RoomLabels
+from mntf_msgs.msg import EdgeWeights, ExplorationStatus, NavGraph, RoomArray, RoomLabels
 
 
 @dataclass(frozen=True)
@@ -87,12 +89,14 @@ class RoomSegmenterNode(Node):
         self._map: OccupancyGrid | None = None
         self._digest = ""
         self._fresh = False
+        self._complete = False
         self._rooms_pub = self.create_publisher(RoomArray, "rooms", LATCHED)
         self._graph_pub = self.create_publisher(NavGraph, "nav_graph", LATCHED)
         self._labels_pub = self.create_publisher(RoomLabels, "room_labels", LATCHED)
         self._markers_pub = self.create_publisher(MarkerArray, "room_markers", LATCHED)
         self.create_subscription(OccupancyGrid, "map", self._on_map, LATCHED)
         self.create_subscription(EdgeWeights, "edge_weights", self._on_weights, RELIABLE)
+        self.create_subscription(ExplorationStatus, "exploration_status", self._on_status, RELIABLE)
         self.create_timer(c.period, self._update)
 
     def _on_map(self, msg: OccupancyGrid) -> None:
@@ -113,6 +117,13 @@ class RoomSegmenterNode(Node):
                 changed = True
         self._fresh = self._fresh or (changed and self._map is not None)
 
+    def _on_status(self, msg: ExplorationStatus) -> None:
+        complete = msg.state == ExplorationStatus.STATE_FINISHED
+        if complete and not self._complete:
+            self.get_logger().info("exploration finished: every room is confirmed")
+        self._fresh = self._fresh or (complete != self._complete and self._map is not None)
+        self._complete = complete
+
     def _update(self) -> None:
         if not self._fresh or self._map is None:
             return
@@ -123,7 +134,7 @@ class RoomSegmenterNode(Node):
             self.get_logger().warn(f"map skipped: {exc}", throttle_duration_sec=5.0)
             return
         t0 = time.perf_counter()
-        rg = self.builder.update(grid)
+        rg = self.builder.update(grid, self._complete)
         stamp = self._map.header.stamp
         f = self.config.map_frame
         self._rooms_pub.publish(rooms_msg(rg, stamp, f))
