@@ -164,3 +164,21 @@ def test_subnetwork_rule() -> None:
     builder_nets = set(rg.subnetworks.values())
     assert len(builder_nets) > 1
     assert BBox(0, 0, 2, 2).intersection_area(BBox(1, 1, 3, 3)) == 1.0
+
+
+def test_new_predictions_reweigh_the_graph_without_segmenting_again() -> None:
+    b = generate_building(BuildingOptions(rooms=5, seed=3, furniture_per_room=(0, 0)))
+    builder = RoomGraphBuilder(SegmentationOptions(), GraphOptions())
+    assert builder.reweigh() is None  # nothing to re-weigh before the first map
+    first = builder.update(b.grid)
+    e = first.edges[0]
+    builder.predicted[(min(e.a, e.b), max(e.a, e.b))] = (42.0, 7.0)
+    again = builder.reweigh()
+    assert again is not None and again.segmentation is first.segmentation and again.doors is first.doors
+    hit = next(x for x in again.edges if (x.a, x.b) == (e.a, e.b))
+    assert hit.predicted and hit.travel_time == 42.0 and hit.length == 7.0
+    others = [(x, y) for x, y in zip(again.edges, first.edges, strict=True) if {x.a, x.b} != {e.a, e.b}]
+    assert others and all(x.travel_time == y.travel_time for x, y in others)
+    # A full update keeps the prediction.
+    full = builder.update(b.grid)
+    assert next(x for x in full.edges if (x.a, x.b) == (e.a, e.b)).travel_time == 42.0

@@ -29,14 +29,26 @@ class RoomGraphBuilder:
         self.graph_opts = graph_opts
         # Travel times the trainer predicted: (door a, door b) with a < b -> (seconds, metres).
         self.predicted: dict[tuple[int, int], tuple[float, float]] = {}
+        self._last: RoomGraph | None = None
+        self._estimated: list[Edge] = []  # the last update's edges before predictions
 
     def update(self, grid: GridMap, complete: bool = False) -> RoomGraph:
         """``complete``: exploration has finished, every room is confirmed (``RoomSegmenter.segment``)."""
         seg = self.segmenter.segment(grid, complete)
         doors = self.doors.doors(seg)
-        edges = [self._with_prediction(e) for e in room_edges(seg, doors, self.graph_opts)]
+        self._estimated = room_edges(seg, doors, self.graph_opts)
         nets = self.assigner.assign(seg, doors)
-        return RoomGraph(seg, doors, edges, nets)
+        self._last = RoomGraph(seg, doors, [self._with_prediction(e) for e in self._estimated], nets)
+        return self._last
+
+    def reweigh(self) -> RoomGraph | None:
+        """The last graph with the current ``predicted`` travel times, for new predictions on an
+        unchanged map: no re-segmentation (1 s on ipa_office_d; redone for every prediction it
+        took a core from the trainer after exploration). None before the first ``update``."""
+        if self._last is None:
+            return None
+        self._last = replace(self._last, edges=[self._with_prediction(e) for e in self._estimated])
+        return self._last
 
     def _with_prediction(self, e: Edge) -> Edge:
         key = (min(e.a, e.b), max(e.a, e.b))

@@ -88,7 +88,8 @@ class RoomSegmenterNode(Node):
         )
         self._map: OccupancyGrid | None = None
         self._digest = ""
-        self._fresh = False
+        self._fresh = False  # a new map (or exploration finished): segment again
+        self._reweigh = False  # new predictions only: re-weigh the last graph
         self._complete = False
         self._rooms_pub = self.create_publisher(RoomArray, "rooms", LATCHED)
         self._graph_pub = self.create_publisher(NavGraph, "nav_graph", LATCHED)
@@ -115,7 +116,7 @@ class RoomSegmenterNode(Node):
             if self.builder.predicted.get(key) != value:
                 self.builder.predicted[key] = value
                 changed = True
-        self._fresh = self._fresh or (changed and self._map is not None)
+        self._reweigh = self._reweigh or (changed and self._map is not None)
 
     def _on_status(self, msg: ExplorationStatus) -> None:
         complete = msg.state == ExplorationStatus.STATE_FINISHED
@@ -125,9 +126,18 @@ class RoomSegmenterNode(Node):
         self._complete = complete
 
     def _update(self) -> None:
-        if not self._fresh or self._map is None:
+        if self._map is None or not (self._fresh or self._reweigh):
             return
-        self._fresh = False
+        stamp = self._map.header.stamp
+        f = self.config.map_frame
+        if not self._fresh:
+            self._reweigh = False
+            rg = self.builder.reweigh()
+            if rg is not None:
+                self._graph_pub.publish(graph_msg(rg, stamp, f))
+                self._markers_pub.publish(markers_msg(rg, stamp, f))
+            return
+        self._fresh = self._reweigh = False
         try:
             grid = grid_from_msg(self._map)
         except GridError as exc:
@@ -135,8 +145,6 @@ class RoomSegmenterNode(Node):
             return
         t0 = time.perf_counter()
         rg = self.builder.update(grid, self._complete)
-        stamp = self._map.header.stamp
-        f = self.config.map_frame
         self._rooms_pub.publish(rooms_msg(rg, stamp, f))
         self._graph_pub.publish(graph_msg(rg, stamp, f))
         self._labels_pub.publish(labels_msg(rg, stamp, f))
