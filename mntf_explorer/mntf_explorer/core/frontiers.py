@@ -56,9 +56,7 @@ def reachable_mask(
     the safe radius must not wall the robot in (ipa_office_d's 0.8 m doors are at the limit
     of 0.35 m; exploration ended at 38 % inside a room)."""
     g = cmap.grid
-    passable = cmap.safe
-    if connect_radius is not None:
-        passable = cmap.edt >= connect_radius + 0.5 * g.resolution - 1e-9
+    passable = cmap.safe if connect_radius is None else cmap.fits(connect_radius)
     r, c = (int(v) for v in g.world_to_cell(*robot))
     if not (g.in_bounds(r, c) and passable[r, c]):
         return np.asarray(cmap.safe, dtype=bool)

@@ -39,8 +39,12 @@ class ClearanceMap:
         else:
             edt = np.full(data.shape, np.inf)
         object.__setattr__(self, "edt", np.asarray(edt, dtype=np.float64))
-        margin = self.robot_radius + 0.5 * self.grid.resolution
-        object.__setattr__(self, "safe", self.edt >= margin - 1e-9)
+        object.__setattr__(self, "safe", self.fits(self.robot_radius))
+
+    def fits(self, radius: float) -> npt.NDArray[np.bool_]:
+        """Cells where a disc of ``radius`` [m] is safe by the rule above (``safe`` is this for
+        ``robot_radius``)."""
+        return np.asarray(self.edt >= radius + 0.5 * self.grid.resolution - 1e-9, dtype=bool)
 
     def cells(
         self, points: npt.NDArray[np.float64]
