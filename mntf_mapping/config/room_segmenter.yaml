@@ -2,6 +2,7 @@ room_segmenter:
   ros__parameters:
     erosion_levels: [0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0]   # [m]
     max_room_area: 40.0        # [m^2]
+    max_grown_area: 60.0       # [m^2]
     min_seed_area: 0.3         # [m^2]
     min_room_area: 1.0         # [m^2]
     min_component_area: 8.0    # [m^2]

@@ -10,6 +10,6 @@ planner:
     mode: mntf              # mntf | fmm
     require_graph: false
     cache_resolution: 0.10  # [m]
-    rollout_step: 0.10      # [m]
+    rollout_step: 0.20      # [m]
     rebuild_period: 2.0     # [s]
     device: cpu

@@ -30,7 +30,7 @@ def test_cached_time_and_gradient_match_the_network() -> None:
     z, jac = bank._encode(bank.normalise(a, net), net)
     zb, _ = bank._encode(bank.normalise(b, net), net)
     _, dz = bank._metric(z, zb)
-    g_cache = np.einsum("nl,nlc->nc", dz, jac)
+    g_cache = (jac * dz[:, None, :]).sum(axis=2)  # jac: (N, 2, L)
     cos = (g_cache * g.numpy()).sum(1) / (np.linalg.norm(g_cache, axis=1) * np.linalg.norm(g.numpy(), axis=1))
     assert np.median(cos) > 0.99
 

@@ -182,3 +182,29 @@ def test_new_predictions_reweigh_the_graph_without_segmenting_again() -> None:
     # A full update keeps the prediction.
     full = builder.update(b.grid)
     assert next(x for x in full.edges if (x.a, x.b) == (e.a, e.b)).travel_time == 42.0
+
+
+def test_open_bays_along_a_corridor_become_rooms_of_their_own() -> None:
+    # A 1.9 m corridor with four 3 m x 5 m bays open along their whole width (ipa_lab_c's lab
+    # bays): eroded, corridor and bays stay one component, small by its eroded area, until the
+    # corridor vanishes; only the grown-area limit keeps it eroding. (The corridor then goes
+    # to the bays' rooms: no seed is left in it.)
+    data = np.full((200, 360), 100, np.int8)
+    data[20:58, 10:350] = FREE  # corridor 17 m x 1.9 m
+    for k in range(4):
+        c0 = 20 + k * 80
+        data[58:158, c0 : c0 + 60] = FREE  # bay 3 m x 5 m
+    grid = GridMap(data, 0.05, 0.0, 0.0)
+
+    def bay_rooms(opts: SegmentationOptions) -> int:
+        labels = segment_once(grid, opts).labels
+        rooms = set()
+        for k in range(4):
+            c0 = 20 + k * 80
+            bay = labels[80:158, c0 : c0 + 60]
+            v, n = np.unique(bay[bay > 0], return_counts=True)
+            rooms.add(int(v[np.argmax(n)]))
+        return len(rooms)
+
+    assert bay_rooms(SegmentationOptions(max_grown_area=0.0)) == 1
+    assert bay_rooms(SegmentationOptions()) == 4

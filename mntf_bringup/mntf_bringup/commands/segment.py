@@ -26,6 +26,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--erosion-levels", type=float, nargs="+", default=list(d.erosion_levels), help="[m] erosion radii")
     p.add_argument("--max-room-area", type=float, default=d.max_room_area, help="[m^2] eroded room area limit")
     p.add_argument(
+        "--max-grown-area",
+        type=float,
+        default=d.max_grown_area,
+        help="[m^2] limit on the free area within the erosion radius of a seed (0: none)",
+    )
+    p.add_argument(
         "--min-component-area",
         type=float,
         default=d.min_component_area,
@@ -45,6 +51,7 @@ def run(args: argparse.Namespace) -> int:
     opts = SegmentationOptions(
         erosion_levels=tuple(args.erosion_levels),
         max_room_area=args.max_room_area,
+        max_grown_area=args.max_grown_area,
         min_component_area=args.min_component_area,
         max_room_length=args.max_room_length,
     )

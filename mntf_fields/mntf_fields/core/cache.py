@@ -78,25 +78,29 @@ class FieldBank:
         self.step = np.array([c.step for c in caches], dtype=np.float64)
         self.centre = np.array([c.centre for c in caches], dtype=np.float64)
         self.extent = np.array([c.extent for c in caches], dtype=np.float64)
+        # Offsets of a cell's four corners in the table, per network (row-major nodes).
+        self.corners = np.column_stack([np.zeros_like(self.cols), np.ones_like(self.cols), self.cols, self.cols + 1])
 
     def _encode(
         self, q: npt.NDArray[np.float64], net: npt.NDArray[np.int64]
     ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]:
-        """Interpolated latent (N, L) and Jacobian (N, L, 2) at normalised points (N, 2)."""
+        """Interpolated latent (N, L) and Jacobian (N, 2, L) at normalised points (N, 2)."""
         st = self.step[net]
         cols = self.cols[net]
         u = (q[:, 0] - self.origin[net, 0]) / st
         v = (q[:, 1] - self.origin[net, 1]) / st
-        j = np.minimum(np.maximum(np.floor(u), 0), cols - 2).astype(np.int64)
-        i = np.minimum(np.maximum(np.floor(v), 0), self.rows[net] - 2).astype(np.int64)
-        fu = np.minimum(np.maximum(u - j, 0.0), 1.0)
-        fv = np.minimum(np.maximum(v - i, 0.0), 1.0)
-        k = self.base[net] + i * cols + j
-        corners = self.table[np.stack([k, k + 1, k + cols, k + cols + 1], axis=1)]  # (N, 4, 3L)
-        w = np.stack([(1 - fu) * (1 - fv), fu * (1 - fv), (1 - fu) * fv, fu * fv], axis=1).astype(np.float32)
-        out = np.einsum("nk,nkf->nf", w, corners)
+        j = np.clip(np.floor(u), 0, cols - 2).astype(np.int64)
+        i = np.clip(np.floor(v), 0, self.rows[net] - 2).astype(np.int64)
+        fu = np.clip(u - j, 0.0, 1.0).astype(np.float32)
+        fv = np.clip(v - i, 0.0, 1.0).astype(np.float32)
+        corners = self.table[(self.base[net] + i * cols + j)[:, None] + self.corners[net]]  # (N, 4, 3L)
+        # Bilinear weights of the corners (0, 0), (0, 1), (1, 0), (1, 1), as (N, 4, 1).
+        wu = np.stack([1 - fu, fu], axis=1)
+        wv = np.stack([1 - fv, fv], axis=1)
+        w = (wv[:, :, None] * wu[:, None, :]).reshape(len(q), 4, 1)
+        out = (w * corners).sum(axis=1)
         m = self.latent
-        return out[:, :m], out[:, m:].reshape(len(q), 2, m).transpose(0, 2, 1)
+        return out[:, :m], out[:, m:].reshape(len(q), 2, m)
 
     def _metric(
         self, zs: npt.NDArray[np.float32], zg: npt.NDArray[np.float32]
@@ -166,8 +170,8 @@ class FieldBank:
             z, jac = self._encode(np.vstack([xs, xg]), np.concatenate([nn, nn]))
             m = len(idx)
             _, dz = self._metric(z[:m], z[m:])
-            gs = np.einsum("nl,nlc->nc", dz, jac[:m])
-            gg = -np.einsum("nl,nlc->nc", dz, jac[m:])
+            gs = (jac[:m] * dz[:, None, :]).sum(axis=2)
+            gg = -(jac[m:] * dz[:, None, :]).sum(axis=2)
             lim = np.minimum(0.5 * np.sqrt(((xs - xg) ** 2).sum(axis=1)), h)
             ns = np.maximum(np.sqrt((gs * gs).sum(axis=1)), 1e-12)
             ng = np.maximum(np.sqrt((gg * gg).sum(axis=1)), 1e-12)

@@ -43,6 +43,11 @@ _EIGHT = np.ones((3, 3), dtype=bool)
 class SegmentationOptions:
     erosion_levels: tuple[float, ...] = (0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0)  # [m] erosion radii tried in turn
     max_room_area: float = 40.0  # [m^2] eroded area under which a component becomes a room
+    # ... and the room it grows back to (its free cells within the erosion radius) at most this
+    # (0: no limit). The eroded area alone lets a corridor with open bays along it pass as one
+    # room at a large radius, because the erosion shrinks it most (ipa_lab_c: 135 m^2, five
+    # bays and a corridor, one network that rolled out badly in it).
+    max_grown_area: float = 60.0  # [m^2]
     min_seed_area: float = 0.3  # [m^2] eroded components smaller than this are noise
     min_room_area: float = 1.0  # [m^2] seedless free regions at least this large become rooms
     min_component_area: float = 8.0  # [m^2] enclosed free pockets smaller than this (hollow walls) get no room
@@ -203,7 +208,8 @@ def _seeds(edt: npt.NDArray[np.float64], opts: SegmentationOptions, res: float) 
 
     Eroding by growing radii r (``erosion_levels``), each connected component of
     ``{EDT > r}`` that no earlier seed covers becomes a room seed once its eroded area is at
-    most ``max_room_area``; larger components keep eroding, and whatever is left at the last
+    most ``max_room_area`` and the free area within ``r`` of it (what it grows back to, nearly)
+    at most ``max_grown_area``; larger components keep eroding, and whatever is left at the last
     level is accepted too. Rooms behind narrow doorways thus split off early, and large halls
     joined by wide openings split later, at the radius that separates them.
     """
@@ -211,15 +217,22 @@ def _seeds(edt: npt.NDArray[np.float64], opts: SegmentationOptions, res: float) 
     n_seeds = 0
     cell_area = res * res
     levels = list(opts.erosion_levels)
+    free = edt > 0
     for i, r in enumerate(levels):
         core = (edt > r) & (seeds == 0)
         comp, n = ndimage.label(core, structure=_EIGHT)
         if n == 0:
             break
-        # Components overlapping an existing seed's dilation belong to it already.
         sizes = np.bincount(comp.ravel(), minlength=n + 1) * cell_area
+        small = sizes <= opts.max_room_area
+        if opts.max_grown_area > 0:
+            # Each free cell within r (plus a cell) of a component counts for the nearest one.
+            d, (ir, ic) = ndimage.distance_transform_edt(comp == 0, return_indices=True)
+            near = free & (d * res <= r + res)
+            grown = np.bincount(comp[ir[near], ic[near]], minlength=n + 1) * cell_area
+            small &= grown <= opts.max_grown_area
         last = i == len(levels) - 1
-        accept = (sizes >= opts.min_seed_area) & ((sizes <= opts.max_room_area) | last)
+        accept = (sizes >= opts.min_seed_area) & (small | last)
         accept[0] = False
         if n_seeds:
             # A component still touching an accepted seed at this level is its remnant.

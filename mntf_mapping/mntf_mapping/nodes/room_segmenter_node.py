@@ -36,6 +36,9 @@ class RoomSegmenterConfig:
         (0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0), "Erosion radii tried in turn; half the door widths to close [m]"
     )
     max_room_area: float = param(40.0, "Eroded area under which a component becomes a room [m^2]", lo=1.0, hi=10000.0)
+    max_grown_area: float = param(
+        60.0, "...and the free area within the erosion radius of it at most this (0: no limit) [m^2]", lo=0.0, hi=1e5
+    )
     min_seed_area: float = param(0.3, "Smaller eroded components are noise [m^2]", lo=0.0, hi=100.0)
     min_room_area: float = param(1.0, "Seedless free regions at least this large become rooms [m^2]", lo=0.0, hi=100.0)
     min_component_area: float = param(
@@ -75,6 +78,7 @@ class RoomSegmenterNode(Node):
             SegmentationOptions(
                 erosion_levels=c.erosion_levels,
                 max_room_area=c.max_room_area,
+                max_grown_area=c.max_grown_area,
                 min_seed_area=c.min_seed_area,
                 min_room_area=c.min_room_area,
                 min_component_area=c.min_component_area,

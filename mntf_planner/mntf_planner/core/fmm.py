@@ -16,7 +16,7 @@ import numpy as np
 import numpy.typing as npt
 import skfmm
 
-from mntf_planner.core.clearance import ClearanceMap, path_is_safe, polyline_length
+from mntf_planner.core.clearance import ClearanceMap, path_is_safe, polyline_length, segments_safe
 from mntf_planner.errors import NoValidPath
 
 _NEIGHBOURS = np.array([(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)])
@@ -95,23 +95,28 @@ def extract_path(cmap: ClearanceMap, fld: GeodesicField, start_cell: tuple[int, 
 
 
 def shortcut(cmap: ClearanceMap, points: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
-    """Greedy line-of-sight smoothing: keep only the vertices needed to stay safe."""
+    """Greedy line-of-sight smoothing: keep only the vertices needed to stay safe.
+
+    From each kept vertex the candidates i+1, i+2, i+4, ... are checked in one vectorised call,
+    then the gap after the farthest visible one is bisected (visibility is not strictly monotone
+    along the path, so this is a heuristic; safety is still exact: every kept straight segment
+    passed the checker)."""
     pts = np.asarray(points, dtype=float)
     if len(pts) <= 2:
         return pts
     out = [pts[0]]
     i, n = 0, len(pts)
     while i < n - 1:
-        # Exponential then binary search for the farthest visible vertex (visibility is not
-        # strictly monotone along the path, so this is a heuristic; safety is still exact).
-        step, j_ok = 1, i + 1
-        while i + step < n and path_is_safe(cmap, pts[[i, i + step]]):
-            j_ok = i + step
-            step *= 2
-        lo, hi = j_ok, min(i + step, n - 1)
+        cand = i + (1 << np.arange(int(np.log2(n - 1 - i)) + 1))
+        cand = np.append(cand[cand < n - 1], n - 1)
+        ok = segments_safe(cmap, np.repeat(pts[i][None], len(cand), axis=0), pts[cand])
+        # The first candidate that fails ends the doubling, as a sequential search would.
+        first_bad = int(np.argmin(ok)) if not ok.all() else len(cand)
+        lo = int(cand[first_bad - 1]) if first_bad > 0 else i + 1
+        hi = int(cand[first_bad]) - 1 if first_bad < len(cand) else lo
         while lo < hi:
             mid = (lo + hi + 1) // 2
-            if path_is_safe(cmap, pts[[i, mid]]):
+            if segments_safe(cmap, pts[i][None], pts[mid][None])[0]:
                 lo = mid
             else:
                 hi = mid - 1

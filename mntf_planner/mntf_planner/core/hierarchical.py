@@ -74,8 +74,11 @@ class SubnetField:
 
 @dataclass(frozen=True)
 class RoadmapOptions:
-    rollout_step: float = 0.10  # [m] rollout step for planning queries
-    meet_distance: float = 0.15  # [m] the two halves meet within this
+    # Twice the trainer's evaluation step: rollouts run in rooms whose paths are checked and
+    # smoothed afterwards, and a query's cost is its steps (0.10 m: 3.7 ms median on ipa_lab_c,
+    # 0.20 m: 2.8 ms, same success and fallbacks, paths 0.3 % longer).
+    rollout_step: float = 0.20  # [m] rollout step for planning queries
+    meet_distance: float = 0.30  # [m] the two halves meet within this
     max_steps: int = 400  # [1] per half
     snap_distance: float = 1.0  # [m] a point on no room label takes the nearest room within this
     room_margin: int = 3  # [cells] FMM fallback domain: the room dilated by this (doorways lie on the edge)
