@@ -5,6 +5,7 @@ trainer:
     time_budget: 20.0       # [s] per network after its last change (training thread's CPU time on cpu), times its area scale
     area_reference: 50.0    # [m^2] budget scale = clip(area / area_reference, 1, max_scale)
     max_scale: 6.0
+    retrain_fraction: 0.02  # [1] map changes up to this share of a domain's free cells keep its training
     slice_seconds: 1.0      # [s]
     batch_pairs: 256
     width: 64

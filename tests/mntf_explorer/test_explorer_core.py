@@ -6,7 +6,13 @@ import numpy as np
 
 from mntf_common.core.grid import OCCUPIED, UNKNOWN, GridMap
 from mntf_explorer.core.explorer import ExplorerOptions, ViewMemory
-from mntf_explorer.core.frontiers import FrontierOptions, cluster_frontiers, frontier_mask, reachable_mask
+from mntf_explorer.core.frontiers import (
+    FrontierOptions,
+    cluster_frontiers,
+    escape_point,
+    frontier_mask,
+    reachable_mask,
+)
 from mntf_planner.core.clearance import ClearanceMap
 
 
@@ -132,3 +138,21 @@ def test_backtracking_rule() -> None:
     assert mem.failed(v2, robot=(1.1, 1.0), now=22.0).kind == "abandon"
     assert mem.update([((5.3, 5.0), 22)], robot=(1.0, 1.0)) == []  # stays abandoned
     assert mem.reachable(10) and not mem.reachable(10**6) and not mem.reachable(0)
+
+
+def test_a_robot_too_close_for_the_margin_escapes_to_where_it_fits() -> None:
+    # A pillar 0.33 m from the robot: plans keep 0.40 m, so the robot first steps away from
+    # it, straight, to the nearest cell where 0.40 m fits (never through the pillar).
+    data = np.zeros((80, 80), np.int8)
+    data[0, :] = data[-1, :] = data[:, 0] = data[:, -1] = OCCUPIED
+    data[38:42, 30:34] = OCCUPIED  # pillar, x in [1.5, 1.7] m, y in [1.9, 2.1] m
+    grid = GridMap(data, 0.05, 0.0, 0.0)
+    cmap = ClearanceMap(grid, 0.35)
+    robot = (2.025, 2.025)
+    assert 0.30 <= float(cmap.clearance_at(np.array([robot]))[0]) < 0.40
+    esc = escape_point(cmap, robot, 0.40, 0.30, 0.3)
+    assert esc is not None
+    assert float(cmap.clearance_at(np.array([esc]))[0]) >= 0.40
+    assert esc[0] > robot[0] and np.hypot(esc[0] - robot[0], esc[1] - robot[1]) <= 0.3
+    assert escape_point(cmap, robot, 0.40, 0.30, 0.02) is None  # too far to step
+    assert escape_point(cmap, robot, 1.5, 0.30, 0.3) is None  # fits nowhere near

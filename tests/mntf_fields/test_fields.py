@@ -117,6 +117,41 @@ def test_trainer_finishes_confirmed_networks_one_at_a_time() -> None:
     assert order[2][0] == 3 and order[2][1] != TRAINED  # unconfirmed: trained, never finished
 
 
+@pytest.mark.parametrize(
+    ("changed_cells", "keeps"),
+    [(3, True), (60, False)],  # of 39 x 38 = 1482 free cells: 0.2 % and 4 % (limit 2 %)
+)
+def test_small_map_changes_keep_a_finished_network(changed_cells: int, keeps: bool) -> None:
+    # Online the map changes inside a confirmed room whenever a scan sees into it; a finished
+    # network keeps its state then, unless the change is large.
+    from mntf_fields.core.trainer import TRAINED, TRAINING, SubnetTrainer
+
+    g = room(80, 40)
+    labels = np.zeros(g.data.shape, np.int32)
+    labels[1:-1, 1:40], labels[1:-1, 40:-1] = 1, 2
+    cfg = FieldConfig(
+        sampling=SamplingConfig(pool_pairs=2000),
+        train=TrainConfig(iterations=30, time_budget=600.0, batch_pairs=32, validate_pairs=0),
+    )
+    trainer = SubnetTrainer(cfg, slice_seconds=600.0)
+    rooms = {1: (1, True), 2: (2, True)}
+    trainer.update(g, labels, rooms, {})
+    net = trainer.step()
+    assert net is not None and net.id in (1, 2) and net.status == TRAINED
+    done = net.id
+    data = g.data.copy()
+    cols = 10 if done == 1 else 50
+    data[5, cols : cols + changed_cells // 2] = OCCUPIED  # a chair seen at last
+    data[20, cols : cols + changed_cells - changed_cells // 2] = -1  # cells gone undecided
+    trainer.update(GridMap(data, g.resolution, g.origin_x, g.origin_y), labels, rooms, {})
+    net = trainer.nets[done]
+    assert (net.status == TRAINED) == keeps
+    assert (net.since_change > 0) == keeps
+    if not keeps:
+        assert net.status == TRAINING
+    assert (net.domain.grid.data == data).all()  # the domain follows the map either way
+
+
 def test_sampling_mix() -> None:
     g = room()
     dom = build_domain(g, g.data == 0, SpeedConfig())

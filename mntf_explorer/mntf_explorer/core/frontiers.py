@@ -64,6 +64,40 @@ def reachable_mask(
     return np.asarray((lab == lab[r, c]) & cmap.safe, dtype=bool)
 
 
+def escape_point(
+    cmap: ClearanceMap, robot: tuple[float, float], radius: float, body_radius: float, reach: float
+) -> tuple[float, float] | None:
+    """[m] the nearest cell centre within ``reach`` [m] where a disc of ``radius`` fits and the
+    straight way to it from ``robot`` is safe for a disc of ``body_radius``, or None. A robot that has come closer to an obstacle than the planning margin (a pillar mapped
+    a cell off) plans from there, with the margin, instead of planning with none: a path at
+    the bare radius leaves no room for the map's or the follower's errors (ipa_office_d: one
+    collision)."""
+    g = cmap.grid
+    r, c = (int(v) for v in g.world_to_cell(*robot))
+    k = int(np.ceil(reach / g.resolution))
+    r0, r1 = max(r - k, 0), min(r + k + 1, g.rows)
+    c0, c1 = max(c - k, 0), min(c + k + 1, g.cols)
+    if r0 >= r1 or c0 >= c1:
+        return None
+    rr, cc = np.nonzero(cmap.fits(radius)[r0:r1, c0:c1])
+    if not len(rr):
+        return None
+    xs, ys = g.cell_to_world(rr + r0, cc + c0)
+    pts = np.column_stack([xs, ys]).astype(np.float64)
+    d = np.hypot(pts[:, 0] - robot[0], pts[:, 1] - robot[1])
+    keep = d <= reach
+    pts, d = pts[keep], d[keep]
+    body = cmap.fits(body_radius)
+    t = np.linspace(0.0, 1.0, int(np.ceil(reach / (0.25 * g.resolution))) + 2)
+    a = np.array(robot, dtype=np.float64)
+    for i in np.argsort(d):  # nearest first
+        line = a + (pts[i] - a) * t[:, None]
+        lr, lc = g.world_to_cell(line[:, 0], line[:, 1])
+        if bool(g.in_bounds(lr, lc).all()) and bool(body[lr, lc].all()):
+            return float(pts[i, 0]), float(pts[i, 1])
+    return None
+
+
 def frontier_mask(grid: GridMap, min_unknown_width: float = 0.0) -> npt.NDArray[np.bool_]:
     """Free cells 4-adjacent to unknown space at least ``min_unknown_width`` [m] across."""
     near_unknown = ndimage.binary_dilation(open_unknown(grid, min_unknown_width), _CROSS)

@@ -37,7 +37,7 @@ from mntf_common.qos import LATCHED, RELIABLE, SENSOR, SERVICE
 from mntf_explorer.conversions import exploration_markers
 from mntf_explorer.core.explorer import ExplorerOptions, View, ViewMemory
 from mntf_explorer.core.follower import FollowerOptions, PathFollower
-from mntf_explorer.core.frontiers import FrontierOptions, cluster_frontiers, reachable_mask
+from mntf_explorer.core.frontiers import FrontierOptions, cluster_frontiers, escape_point, reachable_mask
 from mntf_msgs.msg import ExplorationStatus, RoomArray
 from mntf_msgs.srv import PlanPath
 from mntf_planner.core.clearance import ClearanceMap, path_is_safe
@@ -81,6 +81,9 @@ class ExplorerNodeConfig:
         0.10, "Within this of the followed path the monitor needs only the body radius [m]", lo=0.0, hi=1.0
     )
     monitor_margin: float = param(0.05, "Clearance beyond the body radius the monitor keeps [m]", lo=0.0, hi=1.0)
+    escape_reach: float = param(
+        0.3, "A robot too close to an obstacle for a plan's margin plans from a point this near [m]", lo=0.0, hi=2.0
+    )
     finish_patience: float = param(15.0, "No reachable frontier for this long ends exploration [s]", lo=0.0, hi=3600.0)
     stuck_time: float = param(6.0, "Following without 5 cm of progress this long means stuck [s]", lo=0.5, hi=600.0)
     frame_id: str = param("map", "Frame of the map and of the plans")
@@ -333,8 +336,22 @@ class ExplorerNode(Node):
         # doorway that noisy jamb cells narrowed below the margin (the monitor lets the body
         # pass within ``path_corridor`` of its path).
         c = self.config
+        with self._lock:
+            cmap = self._cmap
         for radius in (c.robot_radius + c.plan_margin, c.robot_radius + c.monitor_margin, c.robot_radius):
-            resp = self._call(pose[:2], goal, radius)
+            start: tuple[float, float] = (pose[0], pose[1])
+            escape = None
+            if cmap is not None and radius > c.robot_radius and float(cmap.clearance_at(np.array([start]))[0]) < radius:
+                # Closer to an obstacle than this radius allows: plan from the nearest point
+                # where it fits, reached straight, rather than with a smaller radius.
+                escape = escape_point(cmap, start, radius, c.robot_radius, c.escape_reach)
+            resp = self._call(escape or start, goal, radius)
+            if resp is not None and escape is not None and resp.error_code == PlanPath.Response.NONE:
+                first = PoseStamped()
+                first.header = resp.path.header
+                first.pose.position.x, first.pose.position.y = float(start[0]), float(start[1])
+                first.pose.orientation.w = 1.0
+                resp.path.poses.insert(0, first)
             if resp is None or resp.error_code not in _MARGIN_RETRY or self.config.plan_margin <= 0:
                 return resp
         return resp

@@ -7,7 +7,8 @@ confirmed room's cells changed on the map) is marked for training and continues 
 current weights. ``step`` trains one subnetwork for one slice (confirmed ones first, nearest to done first); a network is finished
 when all its rooms are confirmed and it has trained ``iterations`` steps (or ``time_budget``
 seconds of training time, :func:`~mntf_fields.core.training.training_clock`) since its domain
-last changed.
+last changed. A change of the map inside an unchanged domain of at most
+``TrainConfig.retrain_fraction`` of its free cells keeps the progress (the domain is rebuilt).
 """
 
 from __future__ import annotations
@@ -40,6 +41,9 @@ class Subnet:
     time_since_change: float = 0.0  # [s] on the training clock
     status: int = WAITING
     message: str = ""
+    mask_key: str = ""  # digest of the domain's cells (world-anchored)
+    # World-anchored keys of its free cells when training last (re)started.
+    free_cells: npt.NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, np.int64))
     entries: npt.NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 2)))
 
 
@@ -101,12 +105,23 @@ class SubnetTrainer:
             net.entries = np.array(entries.get(nid, []), dtype=np.float64).reshape(-1, 2)
             if sig != net.signature:
                 net.signature = sig
+                mask_key, free_cells = _cell_keys(grid, mask)
+                changed = np.setxor1d(free_cells, net.free_cells, assume_unique=True).size
+                minor = (
+                    net.domain is not None
+                    and mask_key == net.mask_key
+                    and changed <= self.cfg.train.retrain_fraction * max(len(net.free_cells), 1)
+                )
+                if not minor:  # the baseline stays, so that small changes cannot add up unseen
+                    net.mask_key, net.free_cells = mask_key, free_cells
                 try:
                     if transform is None:
                         transform = obstacle_transform(grid)
                     net.domain = build_domain(grid, mask, self.cfg.speed, net.entries, transform=transform)
                 except EmptyDomain as exc:
                     net.domain, net.status, net.message = None, FAILED, str(exc)
+                    continue
+                if minor:
                     continue
                 net.since_change, net.time_since_change = 0, 0.0
                 net.status = TRAINING if net.state is not None else WAITING
@@ -169,3 +184,14 @@ class SubnetTrainer:
                 length = float(np.hypot(*np.diff(p, axis=0).T).sum()) if ro.met[i] else float(np.hypot(*(a[i] - b[i])))
                 out.append(EdgeEstimate(q.a, q.b, q.room, nid, float(t[i]) / nominal_speed, length))
         return out
+
+
+def _cell_keys(grid: GridMap, mask: npt.NDArray[np.bool_]) -> tuple[str, npt.NDArray[np.int64]]:
+    """Digest of ``mask``'s cells and the sorted keys of its free cells, both in world-anchored
+    cell coordinates (the map's origin moves as it grows)."""
+    off_r = int(round(grid.origin_y / grid.resolution))
+    off_c = int(round(grid.origin_x / grid.resolution))
+    r, c = np.nonzero(mask)
+    keys = (r.astype(np.int64) + off_r) * (1 << 32) + (c.astype(np.int64) + off_c)
+    free = np.sort(keys[grid.data[r, c] == 0])
+    return hashlib.sha1(np.sort(keys).tobytes()).hexdigest(), free

@@ -56,6 +56,12 @@ class TrainerConfig:
         50.0, "A network's budget grows with its area beyond this (0: no scaling) [m^2]", lo=0.0, hi=100_000.0
     )
     max_scale: float = param(6.0, "Largest budget scale for a large network", lo=1.0, hi=1000.0)
+    retrain_fraction: float = param(
+        0.02,
+        "Map changes of at most this share of an unchanged domain's free cells keep its training [1]",
+        lo=0.0,
+        hi=1.0,
+    )
     slice_seconds: float = param(1.0, "Training time given to one network at a time [s]", lo=0.05, hi=600.0)
     batch_pairs: int = param(256, "Pairs per optimiser step", lo=16, hi=65536)
     width: int = param(64, "Hidden width of the encoder", lo=8, hi=4096)
@@ -84,6 +90,7 @@ class TrainerNode(Node):
                 device=c.device,
                 area_reference=c.area_reference,
                 max_scale=c.max_scale,
+                retrain_fraction=c.retrain_fraction,
             ),
             seed=c.seed,
         )
