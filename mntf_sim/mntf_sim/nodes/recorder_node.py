@@ -104,6 +104,10 @@ def main(args: list[str] | None = None) -> None:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        # A second signal (a supervisor escalating to SIGTERM on a loaded machine) must not
+        # interrupt the close: the bag would stay under its temporary name without its index.
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
         node.close()
         node.destroy_node()
         rclpy.try_shutdown()
