@@ -2,7 +2,10 @@
 
 Wiring only (the algorithm is mntf_mapping.core.occupancy): each cloud is decoded, checked,
 paired with the odometry pose at its stamp (interpolated) and integrated; the map is published
-latched (reliable, transient local, depth 1) every ``publish_period``. The map frame is the
+latched (reliable, transient local, depth 1) every ``publish_period`` in which it changed (a
+robot standing still keeps integrating sweeps, but the same map again would cost every
+subscriber a 1-2 MB message to decode: after exploring ipa_office_d that took the trainer's
+CPU). The map frame is the
 odometry frame at start-up (``map -> odom`` is the identity). Bad input (NaN/inf points, wrong
 or missing fields, empty clouds, another frame, odometry that jumps or runs backwards) is
 logged (throttled) and skipped; nothing already mapped is lost.
@@ -84,6 +87,7 @@ class OccupancyMapperNode(Node):
         self.create_subscription(Odometry, "odom", self._on_odom, SENSOR)
         self.create_subscription(PointCloud2, "lidar_points", self._on_cloud, SENSOR)
         self._dirty = False
+        self._last: tuple[float, float, bytes] | None = None  # origin and cells last published
         self.integrated = 0
         self.create_timer(c.publish_period, self._publish)
         self.get_logger().info("mapping: waiting for lidar_points and odom")
@@ -162,7 +166,12 @@ class OccupancyMapperNode(Node):
         if not self._dirty:
             return
         self._dirty = False
-        self._pub.publish(grid_to_msg(self.mapper.grid(), self.get_clock().now().to_msg(), self.config.map_frame))
+        grid = self.mapper.grid()
+        key = (grid.origin_x, grid.origin_y, grid.data.shape[1].to_bytes(4, "little") + grid.data.tobytes())
+        if key == self._last:
+            return
+        self._last = key
+        self._pub.publish(grid_to_msg(grid, self.get_clock().now().to_msg(), self.config.map_frame))
 
 
 def main(args: list[str] | None = None) -> None:
