@@ -147,9 +147,11 @@ def test_small_map_changes_keep_a_finished_network(changed_cells: int, keeps: bo
     net = trainer.nets[done]
     assert (net.status == TRAINED) == keeps
     assert (net.since_change > 0) == keeps
-    if not keeps:
-        assert net.status == TRAINING
-    assert (net.domain.grid.data == data).all()  # the domain follows the map either way
+    assert net.domain is not None
+    if keeps:  # finished: nothing trains on it again, it keeps the domain it finished on
+        assert (net.domain.grid.data == g.data).all()
+    else:
+        assert net.status == TRAINING and (net.domain.grid.data == data).all()
 
 
 def test_sampling_mix() -> None:

@@ -8,7 +8,8 @@ current weights. ``step`` trains one subnetwork for one slice (confirmed ones fi
 when all its rooms are confirmed and it has trained ``iterations`` steps (or ``time_budget``
 seconds of training time, :func:`~mntf_fields.core.training.training_clock`) since its domain
 last changed. A change of the map inside an unchanged domain of at most
-``TrainConfig.retrain_fraction`` of its free cells keeps the progress (the domain is rebuilt).
+``TrainConfig.retrain_fraction`` of its free cells keeps the progress (the domain follows the map
+while the network trains; a finished one keeps the domain it finished on).
 """
 
 from __future__ import annotations
@@ -114,6 +115,8 @@ class SubnetTrainer:
                 )
                 if not minor:  # the baseline stays, so that small changes cannot add up unseen
                     net.mask_key, net.free_cells = mask_key, free_cells
+                elif self.finished(net):
+                    continue  # nothing trains on it again: keep the domain it finished on
                 try:
                     if transform is None:
                         transform = obstacle_transform(grid)
