@@ -108,3 +108,9 @@ def open_unknown(grid: GridMap, min_width: float) -> npt.NDArray[np.bool_]:
     padded = np.pad(unknown.astype(np.uint8), k, constant_values=1)
     opened = cv2.morphologyEx(padded, cv2.MORPH_OPEN, disk)[k:-k, k:-k]
     return np.asarray(opened, dtype=bool)
+
+
+def anchor_offset(grid: GridMap) -> tuple[int, int]:
+    """World-anchored index of the grid's cell (0, 0): map-frame origin at cell (0, 0), so that
+    a cell keeps its index while a growing map's origin moves."""
+    return int(round(grid.origin_y / grid.resolution)), int(round(grid.origin_x / grid.resolution))

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import numpy.typing as npt
 
-from mntf_common.core.grid import GridMap
+from mntf_common.core.grid import GridMap, anchor_offset
 from mntf_fields.core.config import FieldConfig
 from mntf_fields.core.domain import Domain, ObstacleTransform, build_domain, obstacle_transform
 from mntf_fields.core.rollout import predict_time, rollout
@@ -192,8 +192,7 @@ class SubnetTrainer:
 def _cell_keys(grid: GridMap, mask: npt.NDArray[np.bool_]) -> tuple[str, npt.NDArray[np.int64]]:
     """Digest of ``mask``'s cells and the sorted keys of its free cells, both in world-anchored
     cell coordinates (the map's origin moves as it grows)."""
-    off_r = int(round(grid.origin_y / grid.resolution))
-    off_c = int(round(grid.origin_x / grid.resolution))
+    off_r, off_c = anchor_offset(grid)
     r, c = np.nonzero(mask)
     keys = (r.astype(np.int64) + off_r) * (1 << 32) + (c.astype(np.int64) + off_c)
     free = np.sort(keys[grid.data[r, c] == 0])

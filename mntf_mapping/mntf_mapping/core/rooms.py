@@ -34,7 +34,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy import ndimage
 
-from mntf_common.core.grid import GridMap, open_unknown
+from mntf_common.core.grid import GridMap, anchor_offset, open_unknown
 
 _EIGHT = np.ones((3, 3), dtype=bool)
 
@@ -89,11 +89,6 @@ class Segmentation:
             if room.part_of and room.part_of != room.id:
                 out[out == room.id] = room.part_of
         return out
-
-
-def anchor_offset(grid: GridMap) -> tuple[int, int]:
-    """World-anchored index of the grid's cell (0, 0): map-frame origin at cell (0, 0)."""
-    return int(round(grid.origin_y / grid.resolution)), int(round(grid.origin_x / grid.resolution))
 
 
 def free_mask(grid: GridMap, opts: SegmentationOptions) -> npt.NDArray[np.bool_]:
