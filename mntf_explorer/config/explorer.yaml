@@ -5,7 +5,7 @@ explorer:
     monitor_horizon: 0.8        # [s]
     path_corridor: 0.10         # [m] near the followed path the monitor needs only the radius
     monitor_margin: 0.05        # [m] one map cell: a door jamb's end cell is often not mapped yet
-    escape_reach: 0.3           # [m] too close for a margin: plan from the nearest point this near where it fits
+    escape_reach: 0.3           # [m] start or goal too close for a margin: move to the nearest point this near where it fits
     finish_patience: 15.0       # [s] no reachable frontier this long ends exploration
     stuck_time: 6.0             # [s]
     frame_id: map

@@ -82,7 +82,10 @@ class ExplorerNodeConfig:
     )
     monitor_margin: float = param(0.05, "Clearance beyond the body radius the monitor keeps [m]", lo=0.0, hi=1.0)
     escape_reach: float = param(
-        0.3, "A robot too close to an obstacle for a plan's margin plans from a point this near [m]", lo=0.0, hi=2.0
+        0.3,
+        "A start or goal too close to an obstacle for a plan's margin moves to a point this near [m]",
+        lo=0.0,
+        hi=2.0,
     )
     finish_patience: float = param(15.0, "No reachable frontier for this long ends exploration [s]", lo=0.0, hi=3600.0)
     stuck_time: float = param(6.0, "Following without 5 cm of progress this long means stuck [s]", lo=0.5, hi=600.0)
@@ -345,7 +348,13 @@ class ExplorerNode(Node):
                 # Closer to an obstacle than this radius allows: plan from the nearest point
                 # where it fits, reached straight, rather than with a smaller radius.
                 escape = escape_point(cmap, start, radius, c.robot_radius, c.escape_reach)
-            resp = self._call(escape or start, goal, radius)
+            end = goal
+            if cmap is not None and radius > c.robot_radius and float(cmap.clearance_at(np.array([goal]))[0]) < radius:
+                # A view chosen on an older map can hug a wall: aim at the nearest point near
+                # it where the margin fits instead of taking the bare-radius plan (office_d:
+                # most collisions were such plans passing wall ends at the body's limit).
+                end = escape_point(cmap, goal, radius, c.robot_radius, c.escape_reach) or goal
+            resp = self._call(escape or start, end, radius)
             if resp is not None and escape is not None and resp.error_code == PlanPath.Response.NONE:
                 first = PoseStamped()
                 first.header = resp.path.header
