@@ -19,6 +19,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 import numpy.typing as npt
+from scipy import ndimage
 
 from mntf_common.core.grid import GridMap, anchor_offset
 from mntf_fields.core.config import FieldConfig
@@ -89,14 +90,18 @@ class SubnetTrainer:
             if nid not in members:
                 del self.nets[nid]  # its rooms merged away while unconfirmed
         transform: ObstacleTransform | None = None  # computed once, only if some domain changed
+        # Each subnetwork is looked at inside its rooms' bounding box only: with 37 networks on
+        # ipa_office_d, whole-map masks cost the trainer about as much per map as a slice.
+        boxes = ndimage.find_objects(np.maximum(labels, 0))
         for nid, rids in members.items():
-            mask = np.isin(labels, rids)
+            box = _union_box([boxes[r - 1] for r in rids if 0 < r <= len(boxes) and boxes[r - 1] is not None])
+            sub_mask = np.isin(labels[box], rids)
             confirmed = all(rooms[r][1] for r in rids)
             # The domain changes when its cells or the map inside it change.
-            r, c = np.nonzero(mask)
-            sub = grid.data[r.min() : r.max() + 1, c.min() : c.max() + 1] if len(r) else grid.data[:0, :0]
             sig = hashlib.sha1(
-                np.packbits(mask).tobytes() + sub.tobytes() + repr((grid.origin_x, grid.origin_y)).encode()
+                np.packbits(sub_mask).tobytes()
+                + grid.data[box].tobytes()
+                + repr((box, grid.origin_x, grid.origin_y)).encode()
             ).hexdigest()
             net = self.nets.get(nid)
             if net is None:
@@ -106,7 +111,9 @@ class SubnetTrainer:
             net.entries = np.array(entries.get(nid, []), dtype=np.float64).reshape(-1, 2)
             if sig != net.signature:
                 net.signature = sig
-                mask_key, free_cells = _cell_keys(grid, mask)
+                mask = np.zeros(labels.shape, dtype=bool)
+                mask[box] = sub_mask
+                mask_key, free_cells = _cell_keys(grid, sub_mask, box)
                 changed = np.setxor1d(free_cells, net.free_cells, assume_unique=True).size
                 minor = (
                     net.domain is not None
@@ -189,11 +196,25 @@ class SubnetTrainer:
         return out
 
 
-def _cell_keys(grid: GridMap, mask: npt.NDArray[np.bool_]) -> tuple[str, npt.NDArray[np.int64]]:
-    """Digest of ``mask``'s cells and the sorted keys of its free cells, both in world-anchored
-    cell coordinates (the map's origin moves as it grows)."""
+_Box = tuple[slice, slice]
+
+
+def _union_box(boxes: list[_Box]) -> _Box:
+    """The smallest (rows, cols) slice pair holding every box (an empty one for none)."""
+    if not boxes:
+        return slice(0, 0), slice(0, 0)
+    return (
+        slice(min(b[0].start for b in boxes), max(b[0].stop for b in boxes)),
+        slice(min(b[1].start for b in boxes), max(b[1].stop for b in boxes)),
+    )
+
+
+def _cell_keys(grid: GridMap, sub_mask: npt.NDArray[np.bool_], box: _Box) -> tuple[str, npt.NDArray[np.int64]]:
+    """Digest of the cells of ``sub_mask`` (the domain inside ``box``) and the sorted keys of its
+    free cells, both in world-anchored cell coordinates (the map's origin moves as it grows)."""
     off_r, off_c = anchor_offset(grid)
-    r, c = np.nonzero(mask)
+    r, c = np.nonzero(sub_mask)
+    r, c = r + box[0].start, c + box[1].start
     keys = (r.astype(np.int64) + off_r) * (1 << 32) + (c.astype(np.int64) + off_c)
     free = np.sort(keys[grid.data[r, c] == 0])
     return hashlib.sha1(np.sort(keys).tobytes()).hexdigest(), free
