@@ -5,7 +5,7 @@ planner:
     timeout: 5.0            # [s]
     smooth: true
     frame_id: map
-    worker_threads: 4
+    worker_threads: 1
     bundle: ""              # map bundle directory; empty: follow the live map, rooms and trainer
     mode: mntf              # mntf | fmm
     require_graph: false

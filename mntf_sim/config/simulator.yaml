@@ -7,6 +7,7 @@ simulator:
     start_yaw: 0.0
     real_time_factor: 1.0
     publish_clock: false
+    clock_rate: 20.0
     physics_rate: 50.0
     azimuth_step_deg: 0.18
     lidar_rate: 10.0

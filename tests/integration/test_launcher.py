@@ -43,6 +43,37 @@ def test_ctrl_c_stops_every_node(tmp_path: Path) -> None:
     assert ps.returncode == 1  # no planner left behind
 
 
+def test_nodes_on_sim_time_stop_at_the_first_ctrl_c(launch_stack, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    """The simulator waits for cmd_vel that never comes and the recorder's clock stops with the
+    simulator: both used to sleep through SIGINT until the supervisor's SIGTERM (10 s), and a
+    recorder killed that way leaves its bag unclosed."""
+    world = shared_world("ipa_Freiburg52_scan")
+    bag = tmp_path / "bag"
+    launch = launch_stack(
+        ("simulator", "recorder"),
+        world=str(world),
+        use_sim_time=True,
+        overrides={
+            "simulator": {"use_sim_time": "false", "publish_clock": "true", "real_time_factor": "2.0"},
+            "recorder": {"output": str(bag), "topics": "['/odom','/clock']"},
+        },
+    )
+    deadline = time.monotonic() + 30
+    while not (tmp_path / "bag.recording").exists():
+        assert time.monotonic() < deadline, "the recorder did not start"
+        time.sleep(0.2)
+    time.sleep(2.0)
+    procs = launch.supervisor._procs
+    t0 = time.monotonic()
+    for p in procs.values():
+        os.killpg(p.popen.pid, signal.SIGINT)
+    codes = {name: p.popen.wait(timeout=30) for name, p in procs.items()}
+    took = time.monotonic() - t0
+    assert codes == {"simulator": 0, "recorder": 0}
+    assert took < 5.0, f"stopping took {took:.1f} s"
+    assert (bag / "metadata.yaml").exists()
+
+
 def test_a_dying_node_stops_the_run_and_is_named(tmp_path: Path) -> None:
     world = shared_world("ipa_Freiburg52_scan")
     # A parameter of the wrong type makes the planner refuse to start.

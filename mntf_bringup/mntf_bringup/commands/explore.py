@@ -206,7 +206,7 @@ def run_exploration(args: argparse.Namespace, world_yaml: str) -> dict[str, Any]
     launch = Launch(opts)
     os.environ.update({k: launch.env[k] for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID")})
     import rclpy
-    from nav_msgs.msg import OccupancyGrid, Odometry
+    from nav_msgs.msg import OccupancyGrid
 
     from mntf_common.conversions import grid_from_msg
     from mntf_common.qos import LATCHED, RELIABLE, SERVICE
@@ -242,10 +242,13 @@ def run_exploration(args: argparse.Namespace, world_yaml: str) -> dict[str, Any]
                     }
                 )
 
-            def on_truth(msg: Odometry) -> None:
+            def on_sim(msg: SimStatus) -> None:
+                # The status (one per LiDAR sweep) carries the true pose: the 50 Hz ground-truth
+                # odometry would wake this process five times as often for the same trajectory.
+                m.sim = msg
                 t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
                 if not m.trajectory or t - m.trajectory[-1][0] >= 0.5:
-                    m.trajectory.append((t, msg.pose.pose.position.x, msg.pose.pose.position.y))
+                    m.trajectory.append((t, msg.ground_truth.position.x, msg.ground_truth.position.y))
 
             def on_map(msg: OccupancyGrid) -> None:
                 m.last_map = msg
@@ -256,10 +259,9 @@ def run_exploration(args: argparse.Namespace, world_yaml: str) -> dict[str, Any]
 
             node.create_subscription(ExplorationStatus, "/mntf/exploration_status", on_status, RELIABLE)
             node.create_subscription(SubnetworkStatusArray, "/mntf/subnetwork_status", on_nets, RELIABLE)
-            node.create_subscription(SimStatus, "/sim/status", lambda s: setattr(m, "sim", s), RELIABLE)
+            node.create_subscription(SimStatus, "/sim/status", on_sim, RELIABLE)
             node.create_subscription(RoomArray, "/mntf/rooms", lambda s: setattr(m, "rooms", s), LATCHED)
             node.create_subscription(OccupancyGrid, "/map", on_map, LATCHED)
-            node.create_subscription(Odometry, "/sim/ground_truth", on_truth, RELIABLE)
             last_say = [0.0]
 
             def spin_until(end: float, done) -> bool:  # type: ignore[no-untyped-def]

@@ -27,6 +27,7 @@ from mntf_common.conversions import grid_from_msg
 from mntf_common.errors import GridError
 from mntf_common.params import declare_config, param
 from mntf_common.qos import LATCHED, RELIABLE
+from mntf_common.spinning import spin
 from mntf_fields.conversions import subnetwork_markers
 from mntf_fields.core.checkpoint import save_checkpoint
 from mntf_fields.core.config import FieldConfig, ModelConfig, SpeedConfig, TrainConfig
@@ -258,7 +259,7 @@ def main(args: list[str] | None = None) -> None:
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = TrainerNode()
     try:
-        rclpy.spin(node)
+        spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -22,6 +22,7 @@ from mntf_common.core.world import load_world
 from mntf_common.errors import WorldError
 from mntf_common.params import declare_config, param
 from mntf_common.qos import LATCHED
+from mntf_common.spinning import spin
 
 
 @dataclass(frozen=True)
@@ -72,7 +73,7 @@ def main(args: list[str] | None = None) -> None:
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = MapPublisherNode()
     try:
-        rclpy.spin(node)
+        spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

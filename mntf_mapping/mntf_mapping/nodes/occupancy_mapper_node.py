@@ -29,6 +29,7 @@ from mntf_common.conversions import cloud_from_msg, grid_to_msg, yaw_from_quater
 from mntf_common.errors import MessageError
 from mntf_common.params import declare_config, param
 from mntf_common.qos import LATCHED, SENSOR
+from mntf_common.spinning import spin
 from mntf_mapping.core.occupancy import Extrinsics, OccupancyMapper, OccupancyOptions, Pose2D, interpolate_pose
 
 
@@ -180,7 +181,7 @@ def main(args: list[str] | None = None) -> None:
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = OccupancyMapperNode()
     try:
-        rclpy.spin(node)
+        spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -23,6 +23,7 @@ from mntf_common.conversions import grid_from_msg, map_digest
 from mntf_common.errors import GridError
 from mntf_common.params import declare_config, param
 from mntf_common.qos import LATCHED, RELIABLE
+from mntf_common.spinning import spin
 from mntf_mapping.conversions import graph_msg, labels_msg, markers_msg, rooms_msg
 from mntf_mapping.core.graph import GraphOptions
 from mntf_mapping.core.pipeline import RoomGraphBuilder
@@ -167,7 +168,7 @@ def main(args: list[str] | None = None) -> None:
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = RoomSegmenterNode()
     try:
-        rclpy.spin(node)
+        spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -36,6 +36,7 @@ from mntf_common.conversions import grid_digest, grid_from_msg, map_digest, path
 from mntf_common.errors import GridError
 from mntf_common.params import declare_config, param
 from mntf_common.qos import LATCHED, RELIABLE, SERVICE
+from mntf_common.spinning import spin
 from mntf_msgs.msg import NavGraph, RoomArray, RoomLabels, SubnetworkStatusArray
 from mntf_msgs.srv import LoadMap, PlanPath, SaveMap
 from mntf_planner.conversions import layout_from_msgs, request_xy
@@ -56,7 +57,9 @@ class PlannerNodeConfig:
     timeout: float = param(5.0, "Default per-request planning time limit [s]", lo=0.01, hi=600.0)
     smooth: bool = param(True, "Shortcut paths where the clearance check allows")
     frame_id: str = param("map", "Frame the planner plans in; requests in other frames are refused")
-    worker_threads: int = param(4, "Threads serving requests concurrently", lo=1, hi=64)
+    worker_threads: int = param(
+        1, "Threads serving requests (more than 1: concurrently, with rclpy's MultiThreadedExecutor)", lo=1, hi=64
+    )
     bundle: str = param("", "Map bundle directory loaded at start (empty: follow the live map, rooms and trainer)")
     mode: str = param("mntf", "mntf: hierarchical neural planning where networks exist; fmm: whole-grid FMM only")
     require_graph: bool = param(False, "Answer EMPTY_GRAPH while no rooms are known instead of planning on the grid")
@@ -377,14 +380,17 @@ def main(args: list[str] | None = None) -> None:
     # executor (which rclpy reports as an RCLError during a clean stop).
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = PlannerNode()
-    executor = MultiThreadedExecutor(num_threads=node.config.worker_threads)
-    executor.add_node(node)
+    # rclpy's MultiThreadedExecutor spends much of a core in its own dispatch loop (rclpy#1452),
+    # and plans hold the GIL most of the time: one thread unless asked for more.
+    n = node.config.worker_threads
+    executor = MultiThreadedExecutor(num_threads=n) if n > 1 else None
     try:
-        executor.spin()
+        spin(node, executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        executor.shutdown()
+        if executor is not None:
+            executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
 

@@ -17,6 +17,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from mntf_common.params import declare_config, param
+from mntf_common.spinning import spin
 from mntf_sim.core.bag import BagWriter, typestore_with
 from mntf_sim.errors import BagError
 from mntf_sim.ros_types import installed_msg_dirs, message_class, qos_to_rosbags, subscription_qos
@@ -100,7 +101,7 @@ def main(args: list[str] | None = None) -> None:
         rclpy.try_shutdown()
         raise SystemExit(2) from None
     try:
-        rclpy.spin(node)
+        spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -28,6 +28,7 @@ from mntf_common.core.world import load_world
 from mntf_common.errors import MntfError
 from mntf_common.params import declare_config, param
 from mntf_common.qos import LATCHED, RELIABLE, SENSOR
+from mntf_common.spinning import spin
 from mntf_msgs.msg import SimStatus
 from mntf_sim.conversions import cloud_to_msg, odometry_msg, stamp_from_seconds, transform_msg
 from mntf_sim.core.heights import load_heights
@@ -50,6 +51,9 @@ class SimulatorConfig:
     start_yaw: float = param(0.0, "Start heading [rad]", lo=-math.pi, hi=math.pi)
     real_time_factor: float = param(1.0, "Simulated seconds per wall second; 0 = as fast as possible", lo=0.0, hi=100.0)
     publish_clock: bool = param(False, "Publish /clock (set use_sim_time on every other node)")
+    clock_rate: float = param(
+        20.0, "/clock messages per simulated second, at most one per body step [Hz]", lo=1.0, hi=500.0
+    )
     physics_rate: float = param(50.0, "Body steps and odometry messages per simulated second [Hz]", lo=10.0, hi=500.0)
     azimuth_step_deg: float = param(0.18, "LiDAR azimuth step [deg]; 0.18 = the real sensor", lo=0.05, hi=30.0)
     lidar_rate: float = param(10.0, "LiDAR sweeps per second [Hz]", lo=1.0, hi=20.0)
@@ -175,6 +179,11 @@ class SimulatorNode(Node):
         sim0 = sim.time
         rate_mark = (wall0, sim0)
         seen = sim.body.collisions
+        # Every node on sim time wakes for each /clock message, and rclpy's Python executors
+        # spend about a millisecond per wake: at one per 50 Hz body step and RTF 2 that was the
+        # largest CPU cost of the idle planner and explorer. gazebo_ros publishes 10 Hz.
+        clock_period = 1.0 / c.clock_rate
+        next_clock = -math.inf
         while not self._stop.is_set() and rclpy.ok(context=self.context):
             with self._lock:
                 sweep_due = sim.step()
@@ -191,8 +200,9 @@ class SimulatorNode(Node):
                 )
             stamp = stamp_from_seconds(now)
             try:
-                if self._clock_pub is not None:
+                if self._clock_pub is not None and now >= next_clock - 1e-9:
                     self._clock_pub.publish(Clock(clock=stamp))
+                    next_clock = next_clock + clock_period if next_clock + clock_period > now else now + clock_period
                 self._odom_pub.publish(odometry_msg(odom, stamp, c.odom_frame, c.base_frame))
                 self._truth_pub.publish(odometry_msg(state, stamp, c.map_frame, c.base_frame))
                 if self._tf_pub is not None:
@@ -249,7 +259,7 @@ def main(args: list[str] | None = None) -> None:
         rclpy.try_shutdown()
         raise SystemExit(1) from None
     try:
-        rclpy.spin(node)
+        spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
