@@ -13,6 +13,7 @@ explorer:
     dbscan_min_samples: 6
     min_cluster_cells: 15       # [cells] 0.75 m of frontier (explore_lite's min_frontier_size: 0.5 m)
     view_search: 1.5            # [m]
+    approach_views: true        # no view within view_search anywhere: the reachable cell nearest each frontier
     min_unknown_width: 0.4      # [m] thinner unknown space (wall insides, wall holes) is no frontier
     match_distance: 1.0         # [m]
     max_path_points: 3000       # step budget: longer plans count as unreachable

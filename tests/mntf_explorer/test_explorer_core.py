@@ -45,8 +45,40 @@ def test_views_only_where_the_robot_can_drive() -> None:
     g2 = GridMap(data, grid.resolution, 0.0, 0.0)
     cmap = ClearanceMap(g2, 0.3)
     reach = reachable_mask(cmap, (1.0, 1.0))
+    clusters, _ = cluster_frontiers(g2, reach, FrontierOptions(approach=False))
+    assert clusters and all(c.view is None for c in clusters)
+    # Approached instead: the reachable cell nearest the frontier, on the robot's side.
     clusters, _ = cluster_frontiers(g2, reach, FrontierOptions())
-    assert all(c.view is None for c in clusters)
+    views = np.array([c.view for c in clusters])
+    assert len(views) and bool(reach[grid.world_to_cell(views[:, 0], views[:, 1])].all())
+    assert (views[:, 0] > 1.6).all() and (views[:, 0] < 2.0).all()  # next to the wall at x 2.0 m
+
+
+def test_a_frontier_beyond_a_sparse_scan_is_approached() -> None:
+    # A 20 m room seen from its middle with 1 deg rays (kth_50052751): beyond a few metres
+    # unknown stripes lie between the rays, so the reachable area is a disc far short of the
+    # room's one open side, and no frontier had a view: exploration ended at 5 %.
+    res, n = 0.05, 400
+    data = np.full((n, n), UNKNOWN, np.int8)
+    cy = cx = n // 2
+    for a in np.radians(np.arange(0.0, 360.0, 1.0)):
+        r = np.arange(0.0, 9.5, res / 2)
+        rr = (cy + r * np.sin(a) / res).astype(int)
+        cc = (cx + r * np.cos(a) / res).astype(int)
+        data[rr, cc] = 0
+    data[:, 5] = OCCUPIED  # walls; the top side (row 395) stays open
+    data[:, n - 6] = OCCUPIED
+    data[5, :] = OCCUPIED
+    grid = GridMap(data, res, 0.0, 0.0)
+    cmap = ClearanceMap(grid, 0.3)
+    robot = (cx * res, cy * res)
+    reach = reachable_mask(cmap, robot)
+    clusters, _ = cluster_frontiers(grid, reach, FrontierOptions(approach=False))
+    assert clusters and all(c.view is None for c in clusters)
+    clusters, _ = cluster_frontiers(grid, reach, FrontierOptions())
+    views = np.array([c.view for c in clusters])
+    assert len(views) and bool(reach[grid.world_to_cell(views[:, 0], views[:, 1])].all())
+    assert float(np.hypot(views[:, 0] - robot[0], views[:, 1] - robot[1]).max()) > 1.5  # towards the frontier
 
 
 def test_a_doorway_narrowed_below_the_margin_does_not_wall_the_robot_in() -> None:

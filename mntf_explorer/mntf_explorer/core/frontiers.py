@@ -12,6 +12,11 @@ the view must be plannable), searched within ``view_search`` of the mean. A clus
 has no such cell near (a long thin wedge of rays seen through a doorway: its mean lies metres
 beyond the door, where the robot does not fit) gets the reachable cell nearest to any of its
 cells instead, again within ``view_search``: the doorway, from which the rest can be seen.
+When no cluster has a view that near (``approach``), each gets the reachable cell nearest its
+mean, however far: in a large room a sparse scan (1 deg azimuth steps are 17 cm apart at 10 m)
+leaves unknown stripes between the rays, so the reachable area ends metres short of the real
+frontier; driving towards it fills the stripes (kth_50052751: exploration had ended at 5 %
+with "remaining frontiers unreachable").
 """
 
 from __future__ import annotations
@@ -37,6 +42,7 @@ class FrontierOptions:
     min_cluster_cells: int = 15  # [1] clusters with fewer cells are ignored (0.75 m; a sensor hole is not worth a trip)
     view_search: float = 1.5  # [m] a view is searched this far from the cluster mean (else from its nearest cell)
     min_unknown_width: float = 0.4  # [m] unknown space thinner than this makes no frontier (wall insides, wall holes)
+    approach: bool = True  # no view within view_search anywhere: use the nearest reachable cell, however far
 
 
 @dataclass(frozen=True)
@@ -118,11 +124,10 @@ def cluster_frontiers(
     safe_rc = np.argwhere(safe)
     safe_xy = np.column_stack(grid.cell_to_world(safe_rc[:, 0], safe_rc[:, 1])) if len(safe_rc) else np.zeros((0, 2))
     tree: cKDTree | None = None
-    out = []
-    for k in sorted(set(labels.tolist()) - {-1}):
-        pts = xy[labels == k]
-        if len(pts) < opts.min_cluster_cells:
-            continue
+    groups = [xy[labels == k] for k in sorted(set(labels.tolist()) - {-1})]
+    groups = [pts for pts in groups if len(pts) >= opts.min_cluster_cells]
+    views: list[tuple[float, float] | None] = []
+    for pts in groups:
         centre = pts.mean(axis=0)
         view = None
         if len(safe_xy):
@@ -136,5 +141,13 @@ def cluster_frontiers(
                 j = int(np.argmin(dist))
                 if np.isfinite(dist[j]):
                     view = (float(safe_xy[idx[j], 0]), float(safe_xy[idx[j], 1]))
-        out.append(FrontierCluster((float(centre[0]), float(centre[1])), view, len(pts)))
+        views.append(view)
+    if opts.approach and len(safe_xy) and groups and all(v is None for v in views):
+        for n, pts in enumerate(groups):
+            i = int(np.argmin(np.hypot(*(safe_xy - pts.mean(axis=0)).T)))
+            views[n] = (float(safe_xy[i, 0]), float(safe_xy[i, 1]))
+    out = [
+        FrontierCluster((float(pts.mean(axis=0)[0]), float(pts.mean(axis=0)[1])), view, len(pts))
+        for pts, view in zip(groups, views, strict=True)
+    ]
     return out, len(rc)

@@ -105,6 +105,9 @@ class ExplorerNodeConfig:
         lo=0.1,
         hi=20.0,
     )
+    approach_views: bool = param(
+        True, "No view within view_search anywhere: go to the reachable cell nearest each frontier, however far"
+    )
     min_unknown_width: float = param(
         0.4,
         "Unknown space thinner than this makes no frontier (the insides of thick walls, unhit cells of thin ones) [m]",
@@ -142,7 +145,12 @@ class ExplorerNode(Node):
         self.config = declare_config(self, ExplorerNodeConfig)
         c = self.config
         self._front = FrontierOptions(
-            c.dbscan_eps, c.dbscan_min_samples, c.min_cluster_cells, c.view_search, c.min_unknown_width
+            c.dbscan_eps,
+            c.dbscan_min_samples,
+            c.min_cluster_cells,
+            c.view_search,
+            c.min_unknown_width,
+            c.approach_views,
         )
         self._memory = ViewMemory(
             ExplorerOptions(
@@ -438,7 +446,9 @@ class ExplorerNode(Node):
             # answered (14 % of the time on ipa_office_d).
             if target is None or self._backtracking:
                 return
-            clusters, _ = cluster_frontiers(grid, cmap.safe, self._front)
+            # The same reachable cells as the choice below: with cmap.safe an approach view
+            # (frontiers.py) looked explored at once, and was chosen again every decision.
+            clusters, _ = cluster_frontiers(grid, reachable_mask(cmap, robot, self.config.robot_radius), self._front)
             if any(math.hypot(c.view[0] - target.xy[0], c.view[1] - target.xy[1]) <= 1.5 for c in clusters if c.view):
                 return
             self._message = "view explored"
