@@ -48,18 +48,29 @@ class PlanClient:
         req.timeout = float(timeout)
         return req
 
-    def call(self, request: PlanPath.Request, timeout: float = 30.0) -> PlanPath.Response:
-        """Call and wait (spinning ``node``'s default context) for the response."""
+    def call(self, request: PlanPath.Request, timeout: float = 30.0, resend_after: float = 5.0) -> PlanPath.Response:
+        """Call and wait (spinning ``node``'s default context) for the response.
+
+        A request still unanswered after ``resend_after`` [s] (at least twice the request's
+        own timeout) is sent again: right after discovery Fast DDS can drop the response
+        ("failed to send response (timeout): client will not receive response", the server's
+        writer not yet matched to this client's reader), and plan requests are idempotent.
+        """
         import rclpy
 
+        resend = max(resend_after, 2.0 * float(request.timeout))
         future = self._client.call_async(request)
-        deadline = time.monotonic() + timeout
+        sent = time.monotonic()
+        deadline = sent + timeout
         while not future.done():
-            remaining = deadline - time.monotonic()
-            if remaining <= 0:
+            now = time.monotonic()
+            if now >= deadline:
                 self._client.remove_pending_request(future)
                 raise TimeoutError(f"{self.service} did not answer within {timeout:.1f} s")
-            rclpy.spin_until_future_complete(self._node, future, timeout_sec=min(remaining, 0.5))
+            if now - sent >= resend:
+                self._client.remove_pending_request(future)
+                future, sent = self._client.call_async(request), now
+            rclpy.spin_until_future_complete(self._node, future, timeout_sec=min(deadline - now, 0.5))
         result = future.result()
         assert result is not None
         return result
