@@ -5,8 +5,9 @@ in the main thread (rclpy's own handler shuts the context down under the executo
 reports as an error during a clean stop). Python runs that handler only when the main thread
 returns from C, and ``Executor.spin`` waits without a timeout: a node that receives nothing (the
 simulator with no ``cmd_vel``, any node on sim time once the clock stopped) did not notice the
-signal until the supervisor escalated to SIGTERM or SIGKILL. On ipa_office_d the recorder was
-killed that way before it could close its bag. Waiting at most ``wake_period`` fixes both.
+signal until the supervisor escalated to SIGTERM or SIGKILL (the simulator always did; a
+recorder killed before it closes leaves its bag unindexed). Waiting at most ``wake_period``
+fixes both.
 """
 
 from __future__ import annotations

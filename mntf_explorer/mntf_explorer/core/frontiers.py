@@ -126,9 +126,9 @@ def cluster_frontiers(
     tree: cKDTree | None = None
     groups = [xy[labels == k] for k in sorted(set(labels.tolist()) - {-1})]
     groups = [pts for pts in groups if len(pts) >= opts.min_cluster_cells]
+    centres = [pts.mean(axis=0) for pts in groups]
     views: list[tuple[float, float] | None] = []
-    for pts in groups:
-        centre = pts.mean(axis=0)
+    for pts, centre in zip(groups, centres, strict=True):
         view = None
         if len(safe_xy):
             d = np.hypot(*(safe_xy - centre).T)
@@ -143,11 +143,11 @@ def cluster_frontiers(
                     view = (float(safe_xy[idx[j], 0]), float(safe_xy[idx[j], 1]))
         views.append(view)
     if opts.approach and len(safe_xy) and groups and all(v is None for v in views):
-        for n, pts in enumerate(groups):
-            i = int(np.argmin(np.hypot(*(safe_xy - pts.mean(axis=0)).T)))
+        for n, centre in enumerate(centres):
+            i = int(np.argmin(np.hypot(*(safe_xy - centre).T)))
             views[n] = (float(safe_xy[i, 0]), float(safe_xy[i, 1]))
     out = [
-        FrontierCluster((float(pts.mean(axis=0)[0]), float(pts.mean(axis=0)[1])), view, len(pts))
-        for pts, view in zip(groups, views, strict=True)
+        FrontierCluster((float(centre[0]), float(centre[1])), view, len(pts))
+        for pts, centre, view in zip(groups, centres, views, strict=True)
     ]
     return out, len(rc)

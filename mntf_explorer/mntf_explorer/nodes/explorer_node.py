@@ -38,7 +38,13 @@ from mntf_common.spinning import spin
 from mntf_explorer.conversions import exploration_markers
 from mntf_explorer.core.explorer import ExplorerOptions, View, ViewMemory
 from mntf_explorer.core.follower import FollowerOptions, PathFollower
-from mntf_explorer.core.frontiers import FrontierOptions, cluster_frontiers, escape_point, reachable_mask
+from mntf_explorer.core.frontiers import (
+    FrontierCluster,
+    FrontierOptions,
+    cluster_frontiers,
+    escape_point,
+    reachable_mask,
+)
 from mntf_msgs.msg import ExplorationStatus, RoomArray
 from mntf_msgs.srv import PlanPath
 from mntf_planner.core.clearance import ClearanceMap, path_is_safe
@@ -350,20 +356,20 @@ class ExplorerNode(Node):
         c = self.config
         with self._lock:
             cmap = self._cmap
+        start: tuple[float, float] = (pose[0], pose[1])
+
+        def moved(p: tuple[float, float], radius: float) -> tuple[float, float] | None:
+            # Closer to an obstacle than this radius allows (a robot that cut a corner, a view
+            # chosen on an older map hugging a wall): the nearest point within escape_reach
+            # where it fits, rather than a plan with a smaller radius (office_d: bare-radius
+            # plans passing wall ends gave most collisions).
+            if cmap is None or radius <= c.robot_radius or float(cmap.clearance_at(np.array([p]))[0]) >= radius:
+                return None
+            return escape_point(cmap, p, radius, c.robot_radius, c.escape_reach)
+
         for radius in (c.robot_radius + c.plan_margin, c.robot_radius + c.monitor_margin, c.robot_radius):
-            start: tuple[float, float] = (pose[0], pose[1])
-            escape = None
-            if cmap is not None and radius > c.robot_radius and float(cmap.clearance_at(np.array([start]))[0]) < radius:
-                # Closer to an obstacle than this radius allows: plan from the nearest point
-                # where it fits, reached straight, rather than with a smaller radius.
-                escape = escape_point(cmap, start, radius, c.robot_radius, c.escape_reach)
-            end = goal
-            if cmap is not None and radius > c.robot_radius and float(cmap.clearance_at(np.array([goal]))[0]) < radius:
-                # A view chosen on an older map can hug a wall: aim at the nearest point near
-                # it where the margin fits instead of taking the bare-radius plan (office_d:
-                # most collisions were such plans passing wall ends at the body's limit).
-                end = escape_point(cmap, goal, radius, c.robot_radius, c.escape_reach) or goal
-            resp = self._call(escape or start, end, radius)
+            escape = moved(start, radius)
+            resp = self._call(escape or start, moved(goal, radius) or goal, radius)
             if resp is not None and escape is not None and resp.error_code == PlanPath.Response.NONE:
                 first = PoseStamped()
                 first.header = resp.path.header
@@ -413,6 +419,7 @@ class ExplorerNode(Node):
         if grid is None or cmap is None or pose is None or not self._plan.service_is_ready():
             return
         robot = (pose[0], pose[1])
+        front: tuple[list[FrontierCluster], int] | None = None
         if following and path is not None:
             now = time.monotonic()
             if self._moved_at is None or math.hypot(robot[0] - self._moved_at[0], robot[1] - self._moved_at[1]) > 0.05:
@@ -448,8 +455,8 @@ class ExplorerNode(Node):
                 return
             # The same reachable cells as the choice below: with cmap.safe an approach view
             # (frontiers.py) looked explored at once, and was chosen again every decision.
-            clusters, _ = cluster_frontiers(grid, reachable_mask(cmap, robot, self.config.robot_radius), self._front)
-            if any(math.hypot(c.view[0] - target.xy[0], c.view[1] - target.xy[1]) <= 1.5 for c in clusters if c.view):
+            front = cluster_frontiers(grid, reachable_mask(cmap, robot, self.config.robot_radius), self._front)
+            if any(math.hypot(c.view[0] - target.xy[0], c.view[1] - target.xy[1]) <= 1.5 for c in front[0] if c.view):
                 return
             self._message = "view explored"
             self._target = target = None
@@ -481,7 +488,9 @@ class ExplorerNode(Node):
                     self._follower = PathFollower(self._path, self._recover)
                 self._message = f"recovering: moving {math.hypot(escape[0] - robot[0], escape[1] - robot[1]):.2f} m out of the safety margin"
                 return
-        clusters, n_cells = cluster_frontiers(grid, reachable_mask(cmap, robot, self.config.robot_radius), self._front)
+        if front is None:  # not already clustered above, from the same pose and map
+            front = cluster_frontiers(grid, reachable_mask(cmap, robot, self.config.robot_radius), self._front)
+        clusters, n_cells = front
         self._frontier_cells = n_cells
         self._centres = [c.centre for c in clusters]
         live = self._memory.update([(c.view, c.cells) for c in clusters if c.view is not None], robot)

@@ -111,8 +111,6 @@ class SubnetTrainer:
             net.entries = np.array(entries.get(nid, []), dtype=np.float64).reshape(-1, 2)
             if sig != net.signature:
                 net.signature = sig
-                mask = np.zeros(labels.shape, dtype=bool)
-                mask[box] = sub_mask
                 mask_key, free_cells = _cell_keys(grid, sub_mask, box)
                 changed = np.setxor1d(free_cells, net.free_cells, assume_unique=True).size
                 minor = (
@@ -127,6 +125,8 @@ class SubnetTrainer:
                 try:
                     if transform is None:
                         transform = obstacle_transform(grid)
+                    mask = np.zeros(labels.shape, dtype=bool)
+                    mask[box] = sub_mask
                     net.domain = build_domain(grid, mask, self.cfg.speed, net.entries, transform=transform)
                 except EmptyDomain as exc:
                     net.domain, net.status, net.message = None, FAILED, str(exc)
