@@ -8,7 +8,11 @@ valid answer, and neural only: no segment fell back to FMM), the single-network 
 success on the same pairs, training time per map frame (FT), mapping time (MT, simulated and
 wall) and distance. Arguments after ``--`` go to every ``mntf explore``.
 
-    python benchmarks/table1.py --out /tmp/table1 [WORLD.yaml ...] [--collect] [-- --time-limit 2400]
+``--replan`` explores nothing: it plans the same random pairs again with the current planner
+on each run's saved bundle (the networks as that run trained them) and prints the planning
+columns next to the ones the run recorded, to measure a planner change without exploring again.
+
+    python benchmarks/table1.py --out /tmp/table1 [WORLD.yaml ...] [--collect | --replan] [-- --time-limit 2400]
 """
 
 from __future__ import annotations
@@ -51,11 +55,14 @@ def main() -> int:
     ap.add_argument("worlds", nargs="*", help="map_server world YAMLs (default: the four shared worlds)")
     ap.add_argument("--out", required=True, help="one folder per world under this")
     ap.add_argument("--collect", action="store_true", help="only read the existing results")
+    ap.add_argument("--replan", action="store_true", help="plan the pairs again on the saved bundles")
     args = ap.parse_args(argv)
     worlds = args.worlds or [
         str(Path(__file__).resolve().parents[2] / "shared" / "worlds" / f"{n}.yaml") for n in DEFAULT
     ]
     out = Path(args.out)
+    if args.replan:
+        return replan(out, worlds)
     rows = []
     for w in worlds:
         d = out / Path(w).stem
@@ -74,6 +81,31 @@ def main() -> int:
     print(table)
     out.mkdir(parents=True, exist_ok=True)
     (out / "table1.md").write_text(table + "\n")
+    return 0
+
+
+def replan(out: Path, worlds: list[str]) -> int:
+    from mntf_bringup.commands.explore import modular_success
+
+    lines = [
+        "| world | pairs | success (any), run | success (any), now | success (neural), run | success (neural), now |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for w in worlds:
+        d = out / Path(w).stem
+        f = d / "metrics.json"
+        if not f.exists() or not (d / "bundle").exists():
+            print(f"[table1] {Path(w).stem}: no metrics.json or bundle in {d}", flush=True)
+            continue
+        m = json.loads(f.read_text())
+        now = modular_success(d / "bundle", int(m["pairs"]), int(m.get("seed", 0)))
+        lines.append(
+            f"| {m['world']} | {now['pairs']} | {100 * m['success_rate']:.1f} % | {100 * now['success_rate']:.1f} % "
+            f"| {100 * m['neural_success_rate']:.1f} % | {100 * now['neural_success_rate']:.1f} % |"
+        )
+    table = "\n".join(lines)
+    print(table)
+    (out / "replan.md").write_text(table + "\n")
     return 0
 
 

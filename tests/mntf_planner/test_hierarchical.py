@@ -22,7 +22,7 @@ from mntf_mapping.core.pipeline import RoomGraphBuilder
 from mntf_mapping.core.rooms import SegmentationOptions
 from mntf_planner.core.astar import plan_astar
 from mntf_planner.core.bundle import BundleContent, load_bundle, save_bundle
-from mntf_planner.core.clearance import ClearanceMap, path_is_safe, segments_safe
+from mntf_planner.core.clearance import ClearanceMap, path_is_safe, polyline_length, segments_safe
 from mntf_planner.core.fmm import plan_fmm
 from mntf_planner.core.hierarchical import DoorNode, RoadmapOptions, RoomLayout, align_labels, plan_hierarchical
 from mntf_planner.core.models import load_fields, planner_from_bundle
@@ -96,14 +96,46 @@ def test_rollouts_enter_rooms_at_anchors(freiburg) -> None:  # type: ignore[no-u
             r, c = grid.world_to_cell(*a)
             assert rm.layout.labels[r, c] == room
             assert cmap.clearance_at(a[None])[0] >= cmap.robot_radius + o.anchor_clearance - 1e-9
-            assert np.hypot(*(a - door)) <= o.anchor_reach
-            assert segments_safe(cmap, door[None], a[None])[0]
+            stub = rm.stub(i, room)
+            assert np.array_equal(stub[0], door) and np.array_equal(stub[-1], a)
+            assert path_is_safe(cmap, stub)
+            if len(stub) == 2:
+                assert np.hypot(*(a - door)) <= o.anchor_reach
+            else:  # a wall corner in the way: a grid path
+                assert polyline_length(stub) <= o.anchor_path_reach + 2 * grid.resolution
     assert covered >= 0.8 * sum(len(v) for v in rm.room_doors.values())
     # Precomputed segments still run exactly from entry point to entry point.
     for (i, j), seg in rm.edge.items():
         di, dj = rm.layout.doors[i], rm.layout.doors[j]
         assert np.allclose(seg.points[0], (di.x, di.y)) and np.allclose(seg.points[-1], (dj.x, dj.y))
         assert path_is_safe(cmap, seg.points)
+
+
+def test_an_entry_point_behind_a_wall_corner_reaches_its_anchor_by_a_grid_path() -> None:
+    # A room (left) with a narrow doorway in its right wall; the entry point was moved off the
+    # doorway into the corridor beside it, where the wall's end hides the room's inside.
+    data = np.zeros((60, 100), np.int8)
+    data[0, :] = data[-1, :] = data[:, 0] = data[:, -1] = OCCUPIED
+    data[:, 50] = OCCUPIED
+    data[25:38, 50] = 0  # doorway: 0.65 m
+    grid = GridMap(data, 0.05, 0.0, 0.0)
+    labels = np.zeros(data.shape, np.int32)
+    labels[1:-1, 1:50] = 1
+    labels[1:-1, 51:-1] = 2
+    door = DoorNode(0, *(float(v) for v in grid.cell_to_world(42, 58)), rooms=(1, 2))
+    layout = RoomLayout(labels, (door,), {1: -1, 2: -1})
+    cmap = ClearanceMap(grid, 0.30)
+    assert cmap.safe[42, 58] and not segments_safe(cmap, np.array([[door.x, door.y]]), np.array([[1.9, door.y]]))[0]
+    planner = Planner(PlannerOptions())
+    rm = planner.set_roadmap(grid, layout, [])
+    stub = rm.stub(0, 1)
+    assert len(stub) > 2 and path_is_safe(cmap, stub)
+    r, c = grid.world_to_cell(*stub[-1])
+    assert labels[r, c] == 1 and cmap.edt[r, c] >= 0.30 + rm.options.anchor_clearance
+    assert polyline_length(stub) <= rm.options.anchor_path_reach + 2 * grid.resolution
+    # Straight stubs only: no anchor for that entry point in the room.
+    rm_straight = Planner(PlannerOptions(roadmap=RoadmapOptions(anchor_path_reach=0.0))).set_roadmap(grid, layout, [])
+    assert (0, 1) not in rm_straight.anchors and len(rm_straight.stub(0, 1)) == 1
 
 
 def test_failed_rollouts_fall_back_and_are_reported(freiburg) -> None:  # type: ignore[no-untyped-def]
@@ -214,3 +246,13 @@ def test_astar_is_a_shortest_8_connected_path() -> None:
     geo = plan_fmm(cmap, (0.5, 1.5), (2.5, 1.5), smooth=False).geodesic
     # 8-connected paths are at most 8 % longer than the Euclidean geodesic.
     assert geo - 0.05 <= length <= 1.09 * geo
+
+
+def test_table1_planning_columns_on_a_saved_bundle(freiburg) -> None:  # type: ignore[no-untyped-def]
+    from mntf_bringup.commands.explore import modular_success
+
+    _, bundle = freiburg
+    m = modular_success(bundle, 30, 0)
+    assert m["pairs"] == 30 and m["success_rate"] == 1.0
+    assert 0.8 <= m["neural_success_rate"] <= m["success_rate"]
+    assert m["plan_time_median_s"] is not None and m["plan_time_median_s"] < 1.0

@@ -330,12 +330,47 @@ def run_exploration(args: argparse.Namespace, world_yaml: str) -> dict[str, Any]
         "subnetworks_trained": sum(1 for x in nets if x.state == 2),
         "rtf": args.rtf,
         "azimuth_step_deg": args.azimuth_step,
+        "seed": args.seed,
     }
     metrics.update(evaluate_bundle(out / "bundle", args, total_train))
     metrics["wall_s"] = time.monotonic() - t_start
     (out / "timeline.json").write_text(json.dumps({"timeline": m.timeline, "trajectory": m.trajectory}))
     (out / "metrics.json").write_text(json.dumps(metrics, indent=1))
     return metrics
+
+
+def modular_success(bundle: Path, pairs: int, seed: int) -> dict[str, Any]:
+    """Table I's planning columns for the bundle: success on ``pairs`` random free pairs (any
+    valid answer, and neural only: no segment fell back to FMM), median planning time."""
+    from mntf_bringup.commands.bench import sample_pairs
+    from mntf_planner.core.clearance import ClearanceMap, path_is_safe
+    from mntf_planner.core.models import planner_from_bundle
+    from mntf_planner.core.planner import PlannerOptions
+    from mntf_planner.errors import PlanningError
+
+    planner, b = planner_from_bundle(bundle, PlannerOptions())
+    cmap = ClearanceMap(b.grid, 0.30)
+    xy = sample_pairs(cmap, pairs, seed, 1.0)
+    ok = neural = 0
+    times = []
+    for a, g in xy:
+        t0 = time.perf_counter()
+        try:
+            o = planner.plan(tuple(a), tuple(g))
+        except PlanningError:
+            continue
+        finally:
+            times.append(time.perf_counter() - t0)
+        if path_is_safe(cmap, o.points):
+            ok += 1
+            neural += o.planner == "mntf" and not o.fallback_segments
+    n = len(xy)
+    return {
+        "pairs": n,
+        "success_rate": ok / n if n else 0.0,
+        "neural_success_rate": neural / n if n else 0.0,
+        "plan_time_median_s": float(np.median(times)) if times else None,
+    }
 
 
 def evaluate_bundle(bundle: Path, args: argparse.Namespace, modular_train_s: float) -> dict[str, Any]:
@@ -347,28 +382,13 @@ def evaluate_bundle(bundle: Path, args: argparse.Namespace, modular_train_s: flo
     from mntf_fields.core.training import new_state, train
 
     from mntf_bringup.commands.bench import sample_pairs
+    from mntf_planner.core.bundle import load_bundle
     from mntf_planner.core.clearance import ClearanceMap, path_is_safe, segments_safe
-    from mntf_planner.core.models import planner_from_bundle
-    from mntf_planner.core.planner import PlannerOptions
-    from mntf_planner.errors import PlanningError
 
-    planner, b = planner_from_bundle(bundle, PlannerOptions())
-    grid = b.grid
+    modular = modular_success(bundle, args.pairs, args.seed)
+    grid = load_bundle(bundle).grid
     cmap = ClearanceMap(grid, 0.30)
     pairs = sample_pairs(cmap, args.pairs, args.seed, 1.0)
-    ok = neural = 0
-    times = []
-    for a, g in pairs:
-        t0 = time.perf_counter()
-        try:
-            o = planner.plan(tuple(a), tuple(g))
-        except PlanningError:
-            continue
-        finally:
-            times.append(time.perf_counter() - t0)
-        if path_is_safe(cmap, o.points):
-            ok += 1
-            neural += o.planner == "mntf" and not o.fallback_segments
     n = len(pairs)
     # The non-modular comparison: one network over the whole explored map.
     budget = args.single_budget or min(max(modular_train_s, 20.0), 600.0)
@@ -392,10 +412,7 @@ def evaluate_bundle(bundle: Path, args: argparse.Namespace, modular_train_s: flo
             p[0], p[-1] = pairs[i, 0], pairs[i, 1]
             single_ok += bool(path_is_safe(cmap, p))
     return {
-        "pairs": n,
-        "success_rate": ok / n if n else 0.0,
-        "neural_success_rate": neural / n if n else 0.0,
-        "plan_time_median_s": float(np.median(times)) if times else None,
+        **modular,
         "single_network": {
             "success_rate": single_ok / n if n else 0.0,
             "train_s": single_train,

@@ -7,8 +7,10 @@ Paper Sec. IV.D. A query (start, goal) is answered in five steps:
 2. connect the start to every entry point of its room, and every entry point of the goal's
    room to the goal, with travel times predicted by that room's network (one batched call);
    rollouts and predictions use each entry point's *anchor*, the nearest point of the room
-   with some clearance to spare, joined to the entry point by a straight stub (the doorway
-   is the edge of the network's domain, where its gradient is least reliable);
+   with some clearance to spare, joined to the entry point by a stub (the doorway is the
+   edge of the network's domain, where its gradient is least reliable, and an entry point
+   moved off a narrow doorway may lie outside the room altogether): a straight one where it
+   is safe, else the shortest grid path (FMM) of at most ``anchor_path_reach``;
 3. shortest route over the navigation graph: entry-to-entry costs are precomputed all-pairs
    (Dijkstra, scipy), so a query only adds its two connections, ``min_ij cs_i + D_ij + cg_j``;
 4. the path: the first and last segments are rolled out along the arrival-time gradients of
@@ -40,7 +42,7 @@ from scipy.sparse.csgraph import dijkstra
 
 from mntf_common.core.grid import GridMap
 from mntf_planner.core.clearance import ClearanceMap, path_is_safe, polyline_length, push_out, segments_safe
-from mntf_planner.core.fmm import plan_fmm, shortcut
+from mntf_planner.core.fmm import extract_path, geodesic_field, plan_fmm, shortcut
 from mntf_planner.errors import NoRouteInGraph, NoValidPath
 
 Point = npt.NDArray[np.float64]  # [m] (2,)
@@ -94,7 +96,16 @@ class RoadmapOptions:
     # the learnt gradient is least reliable (on ipa_office_d most door-to-door rollouts from
     # the entry points themselves never met).
     anchor_clearance: float = 0.25  # [m]
-    anchor_reach: float = 1.5  # [m] farthest an anchor may lie from its entry point
+    anchor_reach: float = 1.5  # [m] farthest an anchor joined by a straight stub may lie from its entry point
+    # Where a wall corner blocks the straight stub (an entry point snapped into the corridor
+    # beside a narrow doorway), the anchor is the nearest one by grid path, up to this long.
+    # Without it the rollout started outside the network's domain: 12 of 200 Table I pairs
+    # on ipa_office_d fell back to FMM in such a room.
+    anchor_path_reach: float = 2.5  # [m] 0: straight stubs only
+    # An entry point that already has the clearance was its own anchor, on the domain's edge:
+    # on kth_50052751 nine door-to-door rollouts in its large halls stalled there (5 of 200
+    # Table I pairs fell back); 0.3 m inside, none of those did.
+    anchor_depth: float = 0.3  # [m] least distance of an anchor from the room's edge
 
     def rollout_config(self) -> RolloutConfig:
         return RolloutConfig(step=self.rollout_step, max_steps=self.max_steps, meet_distance=self.meet_distance)
@@ -147,6 +158,8 @@ class Roadmap:
     # computes the same read-only mask twice.
     domains: dict[int, npt.NDArray[np.bool_]] = field(default_factory=dict)
     anchors: dict[tuple[int, int], npt.NDArray[np.float64]] = field(default_factory=dict)  # (door, room) -> [m]
+    # (door, room) -> [m] (N, 2) polyline from the entry point to its anchor, for every anchor.
+    stubs: dict[tuple[int, int], npt.NDArray[np.float64]] = field(default_factory=dict)
 
     @property
     def subnetworks(self) -> int:
@@ -165,6 +178,11 @@ class Roadmap:
         """[m] where rollouts in ``room`` start or end for entry point ``door``."""
         a = self.anchors.get((door, room))
         return a if a is not None else _door_xy(self, door)
+
+    def stub(self, door: int, room: int) -> npt.NDArray[np.float64]:
+        """[m] (N, 2) from entry point ``door`` to :meth:`inner` (one point: no anchor)."""
+        s = self.stubs.get((door, room))
+        return s if s is not None else _door_xy(self, door)[None]
 
     def net_of(self, room: int) -> int:
         """Index in the bank of the room's trained network, or -1."""
@@ -229,15 +247,15 @@ def build_roadmap(
         snap_r=snap_r,
         snap_c=snap_c,
         snap_d=snap_d,
-        anchors=_anchors(grid, cmap, layout, room_doors, options),
     )
+    stubs = _stubs(grid, cmap, layout, room_doors, options)
+    rm = replace(rm, stubs=stubs, anchors={k: v[-1] for k, v in stubs.items()})
     # Entry-to-entry segments: all neural pairs in one batch, then checks and fallbacks.
     pairs: list[tuple[int, int, int]] = []  # (room, i, j)
     for room, idx in sorted(rm.room_doors.items()):
         for ia in range(len(idx)):
             for ib in range(ia + 1, len(idx)):
                 pairs.append((room, idx[ia], idx[ib]))
-    xy = np.array([[d.x, d.y] for d in layout.doors], dtype=np.float64).reshape(-1, 2)
     neural = [(k, p) for k, p in enumerate(pairs) if rm.net_of(p[0]) >= 0]
     rolled: dict[int, tuple[npt.NDArray[np.float64], float, bool]] = {}
     if neural and bank is not None:
@@ -256,7 +274,7 @@ def build_roadmap(
     n_doors = len(layout.doors)
     best: dict[tuple[int, int], tuple[float, Segment]] = {}
     for k, (room, i, j) in enumerate(pairs):
-        seg, cost = _segment(rm, cmap, room, xy[i], xy[j], rolled.get(k), rm.inner(i, room), rm.inner(j, room))
+        seg, cost = _segment(rm, cmap, room, rm.stub(i, room), rm.stub(j, room)[::-1], rolled.get(k))
         if seg is None:
             continue
         key = (i, j)
@@ -275,45 +293,70 @@ def build_roadmap(
     )
 
 
-def _anchors(
+def _stubs(
     grid: GridMap, cmap: ClearanceMap, layout: RoomLayout, room_doors: dict[int, list[int]], options: RoadmapOptions
 ) -> dict[tuple[int, int], npt.NDArray[np.float64]]:
-    """Anchor of every (entry point, room): see ``RoadmapOptions.anchor_clearance``."""
+    """Stub of every (entry point, room) that has an anchor (see ``RoadmapOptions.anchor_clearance``):
+    straight to the nearest anchor cell when that is safe, else the grid path to the anchor
+    cell nearest along safe cells."""
     out: dict[tuple[int, int], npt.NDArray[np.float64]] = {}
     res = grid.resolution
     need = cmap.robot_radius + options.anchor_clearance + 0.5 * res  # on the centre-to-centre EDT
-    reach = int(math.ceil(options.anchor_reach / res))
+    reach = int(math.ceil(max(options.anchor_reach, options.anchor_path_reach) / res))
     for room, idx in room_doors.items():
         for i in idx:
             d = layout.doors[i]
+            door = np.array([d.x, d.y], dtype=np.float64)
             r, c = (int(v) for v in grid.world_to_cell(d.x, d.y))
             r0, r1 = max(r - reach, 0), min(r + reach + 1, grid.rows)
             c0, c1 = max(c - reach, 0), min(c + reach + 1, grid.cols)
             if r0 >= r1 or c0 >= c1:
                 continue
-            ok = (layout.labels[r0:r1, c0:c1] == room) & (cmap.edt[r0:r1, c0:c1] >= need)
+            inside = layout.labels[r0:r1, c0:c1] == room
+            ok = inside & (cmap.edt[r0:r1, c0:c1] >= need)
+            if options.anchor_depth > 0.0:
+                ok &= ndimage.distance_transform_edt(inside) * res >= options.anchor_depth
             rr, cc = np.nonzero(ok)
             if not len(rr):
                 continue
-            k = int(np.argmin((rr + r0 - r) ** 2 + (cc + c0 - c) ** 2))
+            d2 = (rr + r0 - r) ** 2 + (cc + c0 - c) ** 2
+            k = int(np.argmin(d2))
             x, y = grid.cell_to_world(rr[k] + r0, cc[k] + c0)
             p = np.array([float(x), float(y)])
-            door = np.array([d.x, d.y], dtype=np.float64)
             if math.hypot(*(p - door)) <= options.anchor_reach and bool(segments_safe(cmap, door[None], p[None])[0]):
-                out[(i, room)] = p
+                out[(i, room)] = np.vstack([door, p])
+                continue
+            if options.anchor_path_reach <= 0.0 or not grid.in_bounds(r, c) or not cmap.safe[r, c]:
+                continue
+            window = np.zeros(grid.data.shape, dtype=bool)
+            window[r0:r1, c0:c1] = True
+            try:
+                fld = geodesic_field(cmap, (r, c), window)
+            except NoValidPath:
+                continue
+            geo = fld.distance[rr + r0, cc + c0]
+            k = int(np.argmin(geo))
+            if not geo[k] <= options.anchor_path_reach:
+                continue
+            cells = extract_path(cmap, fld, (int(rr[k] + r0), int(cc[k] + c0)))[::-1]
+            xs, ys = grid.cell_to_world(cells[:, 0], cells[:, 1])
+            pts = np.column_stack([xs, ys]).astype(np.float64)
+            pts[0] = door
+            if path_is_safe(cmap, pts):
+                out[(i, room)] = shortcut(cmap, pts) if options.smooth else pts
     return out
 
 
 def _with_stubs(
-    a: npt.NDArray[np.float64], path: npt.NDArray[np.float64], b: npt.NDArray[np.float64]
+    head: npt.NDArray[np.float64], path: npt.NDArray[np.float64], tail: npt.NDArray[np.float64]
 ) -> npt.NDArray[np.float64]:
-    """``path`` (anchor to anchor) with the straight stubs from and to the entry points."""
-    parts = [path]
-    if not np.allclose(path[0], a):
-        parts.insert(0, a[None])
-    if not np.allclose(path[-1], b):
-        parts.append(b[None])
-    return np.vstack(parts) if len(parts) > 1 else path
+    """``path`` (from ``head``'s last point to ``tail``'s first) with the stubs before and after."""
+    parts = [head[:-1], path, tail[1:]]
+    if not np.allclose(path[0], head[-1]):
+        parts[0] = head
+    if not np.allclose(path[-1], tail[0]):
+        parts[2] = tail
+    return np.vstack(parts)
 
 
 def _snap_doors(grid: GridMap, cmap: ClearanceMap, layout: RoomLayout, limit: float) -> RoomLayout:
@@ -339,22 +382,21 @@ def _segment(
     rm: Roadmap,
     cmap: ClearanceMap,
     room: int,
-    a: npt.NDArray[np.float64],
-    b: npt.NDArray[np.float64],
+    head: npt.NDArray[np.float64],
+    tail: npt.NDArray[np.float64],
     rolled: tuple[npt.NDArray[np.float64], float, bool] | None,
-    ia: npt.NDArray[np.float64],
-    ib: npt.NDArray[np.float64],
 ) -> tuple[Segment | None, float]:
-    """A checked segment a -> b inside ``room`` and its cost [m at unit speed]; ``rolled`` is
-    the rollout between their anchors ``ia`` and ``ib``."""
+    """A checked segment from ``head[0]`` to ``tail[-1]`` inside ``room`` and its cost [m at
+    unit speed]; ``rolled`` is the rollout from ``head[-1]`` to ``tail[0]`` (their anchors)."""
+    a, b = head[0], tail[-1]
     if rolled is not None:
         path, t, met = rolled
         if met:
             path = path.copy()
-            path[0], path[-1] = ia, ib
-            pts = _finish(rm, cmap, _with_stubs(a, path, b), a, b)
+            path[0], path[-1] = head[-1], tail[0]
+            pts = _finish(rm, cmap, _with_stubs(head, path, tail), a, b)
             if pts is not None:
-                stubs = math.hypot(*(ia - a)) + math.hypot(*(ib - b))
+                stubs = polyline_length(head) + polyline_length(tail)
                 cost = max(t + stubs, polyline_length(pts))
                 return Segment(pts, room, neural=True, fallback=False, cost=cost), cost
     pts_g = _grid_segment(rm, cmap, room, a, b)
@@ -409,7 +451,7 @@ def plan_hierarchical(
     s = np.array(start, dtype=np.float64)
     g = np.array(goal, dtype=np.float64)
     if rs == rg:
-        seg = _query_segments(rm, cmap, [(rs, s, g, s, g)])[0]
+        seg = _query_segments(rm, cmap, [(rs, s[None], g[None])])[0]
         if seg is not None:
             return HierarchicalPlan(seg.points, (seg,), (rs,), polyline_length(seg.points))
         # The room alone does not connect them (e.g. a narrow passage): try the graph route.
@@ -436,9 +478,9 @@ def plan_hierarchical(
             continue
         want = []
         if i not in firsts:
-            want.append((rs, s, _door_xy(rm, i), s, rm.inner(i, rs)))
+            want.append((rs, s[None], rm.stub(i, rs)[::-1]))
         if j not in lasts:
-            want.append((rg, _door_xy(rm, j), g, rm.inner(j, rg), g))
+            want.append((rg, rm.stub(j, rg), g[None]))
         if want:
             got = _query_segments(rm, cmap, want)
             k = 0
@@ -501,24 +543,26 @@ def _connection_costs(
     if k < 0 or rm.bank is None:
         return np.asarray(np.hypot(*(doors - p).T), dtype=np.float64).reshape(-1)
     inner = np.array([rm.inner(i, room) for i in idx]).reshape(-1, 2)
+    stubs = np.array([polyline_length(rm.stub(i, room)) for i in idx], dtype=np.float64)
     nets = np.full(len(idx), k, dtype=np.int64)
     t = rm.bank.predict_time(np.repeat(p[None], len(idx), axis=0), inner, nets)
-    return np.asarray(t + np.hypot(*(doors - inner).T), dtype=np.float64).reshape(-1)
+    return np.asarray(t + stubs, dtype=np.float64).reshape(-1)
 
 
 def _query_segments(
-    rm: Roadmap, cmap: ClearanceMap, wanted: list[tuple[int, Point, Point, Point, Point]]
+    rm: Roadmap, cmap: ClearanceMap, wanted: list[tuple[int, npt.NDArray[np.float64], npt.NDArray[np.float64]]]
 ) -> list[Segment | None]:
     """Roll out the query's own segments together; check each; FMM in the room where one fails.
 
-    ``wanted``: (room, a, b, rollout start, rollout end); the rollout ends are the anchors of
-    entry points and the query's own points otherwise."""
+    ``wanted``: (room, head, tail); the segment runs from ``head[0]`` to ``tail[-1]``, the
+    rollout from ``head[-1]`` to ``tail[0]``: an entry point's stub to its anchor, or the
+    query's own point alone."""
     out: list[Segment | None] = [None] * len(wanted)
     neural = [k for k, w in enumerate(wanted) if rm.net_of(w[0]) >= 0]
     if neural and rm.bank is not None:
         nets = np.array([rm.net_of(wanted[k][0]) for k in neural], dtype=np.int64)
-        a = np.array([wanted[k][3] for k in neural])
-        b = np.array([wanted[k][4] for k in neural])
+        a = np.array([wanted[k][1][-1] for k in neural])
+        b = np.array([wanted[k][2][0] for k in neural])
         see = (lambda p, q: segments_safe(cmap, p, q)) if rm.options.visibility_meet else None
         ro = rm.bank.rollout(a, b, nets, rm.options.rollout_config(), see, rm.options.visibility_every)
         for n, k in enumerate(neural):
@@ -526,13 +570,13 @@ def _query_segments(
                 continue
             path = ro.paths[n].copy()
             path[0], path[-1] = a[n], b[n]
-            wa, wb = wanted[k][1], wanted[k][2]
-            pts = _finish(rm, cmap, _with_stubs(wa, path, wb), wa, wb)
+            head, tail = wanted[k][1], wanted[k][2]
+            pts = _finish(rm, cmap, _with_stubs(head, path, tail), head[0], tail[-1])
             if pts is not None:
                 out[k] = Segment(pts, wanted[k][0], neural=True, fallback=False)
-    for k, (room, a_k, b_k, _, _) in enumerate(wanted):
+    for k, (room, head_k, tail_k) in enumerate(wanted):
         if out[k] is None:
-            pts_g = _grid_segment(rm, cmap, room, a_k, b_k)
+            pts_g = _grid_segment(rm, cmap, room, head_k[0], tail_k[-1])
             if pts_g is not None:
                 out[k] = Segment(pts_g, room, neural=False, fallback=k in neural)
     return out
