@@ -138,6 +138,37 @@ def test_an_entry_point_behind_a_wall_corner_reaches_its_anchor_by_a_grid_path()
     assert (0, 1) not in rm_straight.anchors and len(rm_straight.stub(0, 1)) == 1
 
 
+def test_a_strip_too_thin_for_the_robot_is_no_way_into_its_room() -> None:
+    # Room 2 is a hall (top) and a 1 m passage (left) down beside room 1 (bottom right);
+    # segmentation also gave it the 0.3 m strip under the hall's wall, along room 1's top.
+    # The contact between room 1 and that strip is not a doorway: the robot fits on no cell
+    # of the strip. The real one is the passage's side.
+    data = np.zeros((60, 100), np.int8)
+    data[0, :] = data[-1, :] = data[:, 0] = data[:, -1] = OCCUPIED
+    data[30, 21:] = OCCUPIED
+    grid = GridMap(data, 0.05, 0.0, 0.0)
+    labels = np.zeros(data.shape, np.int32)
+    labels[1:-1, 1:-1] = 2
+    labels[1:24, 21:-1] = 1  # the strip: rows 24-29 of room 2
+    strip = DoorNode(0, *(float(v) for v in grid.cell_to_world(23, 60)), rooms=(1, 2))
+    side = DoorNode(1, *(float(v) for v in grid.cell_to_world(12, 21)), rooms=(1, 2))
+    hall = DoorNode(2, *(float(v) for v in grid.cell_to_world(45, 90)), rooms=(2, 3))
+    labels[40:-1, 80:-1] = 3
+    layout = RoomLayout(labels, (strip, side, hall), {1: -1, 2: -1, 3: -1})
+    cmap = ClearanceMap(grid, 0.30)
+    r, c = grid.world_to_cell(strip.x, strip.y)
+    assert cmap.safe[r, c] and not cmap.safe[24:30, 21:-1].any()
+    rm = Planner(PlannerOptions()).set_roadmap(grid, layout, [])
+    assert rm.room_doors[1] == (0, 1) and rm.room_doors[2] == (1, 2) and rm.room_doors[3] == (2,)
+    # From room 1 beside the strip into the hall: through the passage, not the strip.
+    hp = plan_hierarchical(rm, cmap, (strip.x, strip.y - 0.3), (4.0, 2.5))
+    assert path_is_safe(cmap, hp.points) and hp.room_sequence == (1, 2, 3)
+    assert hp.points[:, 0].min() < 21 * grid.resolution
+    # Without the rule the strip's entry point is a way into room 2.
+    rm_all = Planner(PlannerOptions(roadmap=RoadmapOptions(entry_reach=0.0))).set_roadmap(grid, layout, [])
+    assert rm_all.room_doors[2] == (0, 1, 2)
+
+
 def test_failed_rollouts_fall_back_and_are_reported(freiburg) -> None:  # type: ignore[no-untyped-def]
     grid, bundle = freiburg
     b = load_bundle(bundle)

@@ -13,6 +13,7 @@ Paper Sec. IV.D. A query (start, goal) is answered in five steps:
    is safe, else the shortest grid path (FMM) of at most ``anchor_path_reach``;
 3. shortest route over the navigation graph: entry-to-entry costs are precomputed all-pairs
    (Dijkstra, scipy), so a query only adds its two connections, ``min_ij cs_i + D_ij + cg_j``;
+   an entry point joins only the rooms the robot can step into from it (``entry_reach``);
 4. the path: the first and last segments are rolled out along the arrival-time gradients of
    their networks, batched together (:class:`~mntf_fields.core.cache.FieldBank`), the two
    halves of a rollout joining as soon as a straight free segment connects them; segments
@@ -106,6 +107,12 @@ class RoadmapOptions:
     # on kth_50052751 nine door-to-door rollouts in its large halls stalled there (5 of 200
     # Table I pairs fell back); 0.3 m inside, none of those did.
     anchor_depth: float = 0.3  # [m] least distance of an anchor from the room's edge
+    # A room is entered at an entry point only where a cell of the room that the robot fits on
+    # lies this close to it, through cells it fits on. Segmentation can leave a room a strip
+    # along a wall too thin for the robot, touching the next room over its whole length: the
+    # "doorway" there leads nowhere (on ipa_office_d all 5 of 200 Table I pairs that fell
+    # back went through one such strip, rolled out from the entry point into the wall).
+    entry_reach: float = 1.0  # [m] 0: every entry point enters both of its rooms
 
     def rollout_config(self) -> RolloutConfig:
         return RolloutConfig(step=self.rollout_step, max_steps=self.max_steps, meet_distance=self.meet_distance)
@@ -224,10 +231,7 @@ def build_roadmap(
     bank = FieldBank([f.cache for f in fields]) if fields else None
     bank_index = {f.id: i for i, f in enumerate(fields)}
     door_index = {d.id: i for i, d in enumerate(layout.doors)}
-    room_doors: dict[int, list[int]] = {}
-    for i, d in enumerate(layout.doors):
-        for r in d.rooms:
-            room_doors.setdefault(r, []).append(i)
+    room_doors = _entries(grid, cmap, layout, options.entry_reach)
     empty = layout.labels == 0
     if empty.any() and not empty.all():
         snap_d, (snap_r, snap_c) = ndimage.distance_transform_edt(empty, return_indices=True)
@@ -291,6 +295,26 @@ def build_roadmap(
     return replace(
         rm, dist=np.asarray(dist), pred=np.asarray(pred, dtype=np.int32), edge={k: v[1] for k, v in best.items()}
     )
+
+
+def _entries(grid: GridMap, cmap: ClearanceMap, layout: RoomLayout, reach_m: float) -> dict[int, list[int]]:
+    """room -> indices of the entry points it is entered at (see ``RoadmapOptions.entry_reach``).
+
+    An entry point where the robot does not fit keeps both rooms: nothing better is known there."""
+    out: dict[int, list[int]] = {}
+    reach = int(math.ceil(reach_m / grid.resolution))
+    for i, d in enumerate(layout.doors):
+        r, c = (int(v) for v in grid.world_to_cell(d.x, d.y))
+        near: set[int] | None = None  # rooms of the safe cells connected to the entry point
+        if reach > 0 and grid.in_bounds(r, c) and cmap.safe[r, c]:
+            r0, r1 = max(r - reach, 0), min(r + reach + 1, grid.rows)
+            c0, c1 = max(c - reach, 0), min(c + reach + 1, grid.cols)
+            comp, _ = ndimage.label(cmap.safe[r0:r1, c0:c1], structure=_SQUARE)
+            near = {int(v) for v in np.unique(layout.labels[r0:r1, c0:c1][comp == comp[r - r0, c - c0]])}
+        for room in d.rooms:
+            if near is None or room in near:
+                out.setdefault(room, []).append(i)
+    return out
 
 
 def _stubs(
