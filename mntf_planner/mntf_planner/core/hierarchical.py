@@ -108,7 +108,8 @@ class RoadmapOptions:
     # Table I pairs fell back); 0.3 m inside, none of those did.
     anchor_depth: float = 0.3  # [m] least distance of an anchor from the room's edge
     # A room is entered at an entry point only where a cell of the room that the robot fits on
-    # lies this close to it, through cells it fits on. Segmentation can leave a room a strip
+    # is connected to it through such cells inside the square of this half-side around it
+    # (connectivity in a window, not a path length). Segmentation can leave a room a strip
     # along a wall too thin for the robot, touching the next room over its whole length: the
     # "doorway" there leads nowhere (on ipa_office_d all 5 of 200 Table I pairs that fell
     # back went through one such strip, rolled out from the entry point into the wall).
