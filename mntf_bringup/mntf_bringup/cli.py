@@ -1,8 +1,9 @@
 """``mntf``: the umbrella command of the stack.
 
 Each subcommand lives in :mod:`mntf_bringup.commands` with ``add_parser(subparsers)`` and
-``run(args) -> int``. Errors the product raises on purpose (:class:`MntfError`) end the
-command with one line naming the problem and exit code 2, never a traceback.
+``run(args) -> int``. A usage error (argparse) exits 2; a failure the product raises on
+purpose (:class:`MntfError`) or an operating-system error (a file that cannot be written) ends
+the command with one line naming the problem and exit code 1, never a traceback.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ import sys
 from collections.abc import Sequence
 
 from mntf_bringup.commands import bags, bench, bundle, demo, explore, fields_bench, launch, segment, world
+from mntf_bringup.errors import UsageError
 from mntf_common.errors import MntfError
 
 COMMANDS = (launch, bags, segment, fields_bench, bundle, bench, explore, world, demo)
@@ -34,9 +36,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.func(args))
-    except MntfError as exc:
+    except UsageError as exc:
         print(f"mntf {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except MntfError as exc:
+        print(f"mntf {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+    except OSError as exc:
+        where = f" ({exc.filename})" if exc.filename else ""
+        print(f"mntf {args.command}: error: {exc.strerror or exc}{where}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         return 130
 

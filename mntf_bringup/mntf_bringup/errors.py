@@ -11,3 +11,7 @@ class StackError(MntfError):
 
 class NodeDied(MntfError):
     """A supervised node process exited without being asked to."""
+
+
+class UsageError(StackError):
+    """The command line itself is wrong (unknown node, malformed override): exit code 2."""

@@ -15,7 +15,7 @@ from mntf_bringup import paths
 from mntf_bringup.core.ros_env import ros_environment
 from mntf_bringup.core.stack import NodeLaunch, load_stack, node_command, resolve_selection
 from mntf_bringup.core.supervisor import Supervisor
-from mntf_bringup.errors import StackError
+from mntf_bringup.errors import StackError, UsageError
 
 
 @dataclass(frozen=True)
@@ -43,7 +43,7 @@ def parse_assignments(items: Sequence[str], what: str) -> dict[str, dict[str, st
         head, sep, value = item.partition(":=")
         node, dot, key = head.partition(".")
         if not sep or not dot or not node or not key:
-            raise StackError(f"{what} '{item}' must look like NODE.NAME:=VALUE")
+            raise UsageError(f"{what} '{item}' must look like NODE.NAME:=VALUE")
         out.setdefault(node, {})[key] = value
     return out
 
@@ -55,7 +55,7 @@ def parse_remaps(items: Sequence[str]) -> tuple[tuple[str, str, str], ...]:
         head, sep, dst = item.partition(":=")
         node, colon, src = head.partition(":")
         if not sep or not colon or not node or not src or not dst:
-            raise StackError(f"remap '{item}' must look like NODE:FROM:=TO")
+            raise UsageError(f"remap '{item}' must look like NODE:FROM:=TO")
         out.append((node, src, dst))
     return tuple(out)
 
@@ -66,7 +66,7 @@ def build_launches(opts: LaunchOptions) -> list[NodeLaunch]:
     names = {n.name for n in selected}
     for node in list(opts.overrides) + [r[0] for r in opts.remaps]:
         if node not in names:
-            raise StackError(f"override or remap for '{node}', which is not being launched")
+            raise UsageError(f"override or remap for '{node}', which is not being launched")
     args = {
         "world": str(Path(opts.world).resolve()) if opts.world else "",
         "bundle": str(Path(opts.bundle).resolve()) if opts.bundle else "",

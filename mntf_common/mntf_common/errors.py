@@ -24,3 +24,7 @@ class ConfigError(MntfError):
 
 class MessageError(MntfError):
     """A received message is malformed (missing fields, inconsistent sizes, ...)."""
+
+
+class PathError(MntfError):
+    """A path named by a message, request or manifest leaves the directory it belongs to."""

@@ -13,3 +13,5 @@ planner:
     rollout_step: 0.20      # [m]
     rebuild_period: 2.0     # [s]
     device: cpu
+    model_dir: ""           # the trainer's checkpoint directory; live checkpoints only from there
+    save_root: ""           # save_map only inside this directory; empty: anywhere

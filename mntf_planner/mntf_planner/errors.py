@@ -76,3 +76,7 @@ class InvalidBundle(BundleError):
 
 class IncompatibleModel(BundleError):
     pass
+
+
+class RefusedPath(BundleError):
+    """A save path that would replace something this product did not write, or the served bundle."""

@@ -33,8 +33,8 @@ def test_bad_world_is_one_clear_line(tmp_path: Path) -> None:
         text=True,
         timeout=60,
     )
-    assert r.returncode == 2
-    assert "resolution must be a positive" in r.stderr and "Traceback" not in r.stderr
+    assert r.returncode == 1
+    assert "resolution must be" in r.stderr and "Traceback" not in r.stderr
 
 
 def test_world_generate_and_fields_bench(tmp_path: Path) -> None:

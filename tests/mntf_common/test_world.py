@@ -95,7 +95,10 @@ def test_save_and_load_round_trip(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("meta", "problem"),
     [
-        ({"resolution": -0.05}, "resolution must be a positive"),
+        ({"resolution": -0.05}, "resolution must be 0.0001 to 100 m per cell"),
+        ({"resolution": 1e300}, "resolution must be 0.0001 to 100 m per cell"),
+        ({"origin": "100"}, "origin must be a list"),
+        ({"image": ["a.png"]}, "image a file name"),
         ({"resolution": "abc"}, "malformed numeric field"),
         ({"origin": [0, 0]}, "origin must be three finite numbers"),
         ({"origin": [0, 0, 1.0]}, "yaw"),

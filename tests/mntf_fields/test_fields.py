@@ -185,7 +185,7 @@ def test_training_reduces_loss_and_rollouts_reach_the_goal(tmp_path: Path) -> No
     t = predict_time(state.model, dom, starts[:1], goals[:1])
     assert t[0] > 3.0  # the straight distance is 3 m; around the wall is longer and slower
     # Checkpoints: atomic round trip, and a clear refusal for another model config.
-    path = save_checkpoint(tmp_path / "net.pt", state.model, cfg, {"subnetwork": 1})
+    path = save_checkpoint(tmp_path / "net.safetensors", state.model, cfg, {"subnetwork": 1})
     model, cfg2, extra = load_checkpoint(path, expected=cfg)
     assert cfg2 == cfg and extra == {"subnetwork": 1}
     with torch.no_grad():
@@ -193,7 +193,7 @@ def test_training_reduces_loss_and_rollouts_reach_the_goal(tmp_path: Path) -> No
         assert torch.allclose(model(q, q + 0.1), state.model(q, q + 0.1))
     with pytest.raises(CheckpointError, match="expected"):
         load_checkpoint(path, expected=replace(cfg, model=ModelConfig(width=32)))
-    (tmp_path / "bad.pt").write_bytes(b"junk")
+    (tmp_path / "bad.safetensors").write_bytes(b"junk")
     with pytest.raises(CheckpointError, match="unreadable"):
-        load_checkpoint(tmp_path / "bad.pt")
+        load_checkpoint(tmp_path / "bad.safetensors")
     assert not list(tmp_path.glob("*.tmp"))

@@ -49,7 +49,7 @@ def freiburg(tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-untyp
         st = new_state(replace(cfg, seed=nid))
         train(st, dom, cfg)
         extra = {"subnetwork": nid, "rooms": rooms, "centre": list(dom.centre), "extent": dom.extent}
-        cks[nid] = save_checkpoint(tmp / f"subnetwork_{nid:03d}.pt", st.model, cfg, extra)
+        cks[nid] = save_checkpoint(tmp / f"subnetwork_{nid:03d}.safetensors", st.model, cfg, extra)
     doors = tuple(DoorNode(d.id, d.x, d.y, d.rooms) for d in rg.doors)
     content = BundleContent(grid, labels, doors, dict(rg.subnetworks), (), cks, {"world": "freiburg"})
     path = save_bundle(tmp_path_factory.mktemp("b") / "bundle", content)
@@ -211,7 +211,7 @@ def test_bundle_round_trip_and_atomic_replace(freiburg, tmp_path: Path) -> None:
     assert np.array_equal(again.labels, b.labels) and np.array_equal(again.grid.data, b.grid.data)
     assert sorted(again.checkpoints) == sorted(b.checkpoints) and again.doors == b.doors
     # A failing write leaves the existing bundle untouched and no temporary folder behind.
-    broken = replace(b, checkpoints={1: tmp_path / "missing.pt"})
+    broken = replace(b, checkpoints={1: tmp_path / "missing.safetensors"})
     with pytest.raises(OSError):
         save_bundle(dest, broken)
     assert load_bundle(dest).checkpoints.keys() == b.checkpoints.keys()
@@ -239,9 +239,12 @@ def test_bad_bundles_are_refused_with_their_error(tmp_path: Path, freiburg) -> N
         load_bundle(bad)
     shutil.copytree(bundle, tmp_path / "bad2")
     next((tmp_path / "bad2" / "subnetworks").iterdir()).write_bytes(b"not a checkpoint")
-    b2 = load_bundle(tmp_path / "bad2")
+    with pytest.raises(InvalidBundle, match="SHA-256"):
+        load_bundle(tmp_path / "bad2")
+    # A checkpoint the manifest vouches for but that is not one is still refused by name.
+    b = load_bundle(bundle)
     with pytest.raises(BundleError):
-        load_fields(b2.checkpoints, b2.grid, b2.labels, 0.1)
+        load_fields({1: tmp_path / "bad2" / "manifest.json"}, b.grid, b.labels, 0.1)
 
 
 def test_align_labels_shifts_by_the_origin_offset() -> None:

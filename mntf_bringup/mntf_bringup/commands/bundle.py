@@ -105,12 +105,13 @@ def build_bundle(
     from mntf_mapping.core.graph import GraphOptions
     from mntf_mapping.core.pipeline import RoomGraphBuilder
     from mntf_mapping.core.rooms import SegmentationOptions
-    from mntf_planner.core.bundle import BundleContent, save_bundle
+    from mntf_planner.core.bundle import BundleContent, check_save_path, save_bundle
     from mntf_planner.core.clearance import ClearanceMap
     from mntf_planner.core.hierarchical import DoorNode, RoadmapOptions, RoomLayout, build_roadmap, roadmap_edges
     from mntf_planner.core.models import load_field
 
     t_start = time.perf_counter()
+    check_save_path(out)  # before minutes of training, not after
     world = load_world(world_yaml)
     grid = world.grid
     rg = RoomGraphBuilder(SegmentationOptions(), GraphOptions()).update(grid)
@@ -140,7 +141,7 @@ def build_bundle(
                     "resolution": grid.resolution,
                     "origin": (grid.origin_x, grid.origin_y),
                     "config": cfg.to_dict(),
-                    "path": str(Path(tmp) / f"subnetwork_{nid:03d}.pt"),
+                    "path": str(Path(tmp) / f"subnetwork_{nid:03d}.safetensors"),
                 }
             )
         bar = tqdm(total=len(job_list), desc=f"{world.name}: training", unit="net", disable=not progress)

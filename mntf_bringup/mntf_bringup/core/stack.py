@@ -16,7 +16,7 @@ from typing import Any
 
 import yaml
 
-from mntf_bringup.errors import StackError
+from mntf_bringup.errors import StackError, UsageError
 
 
 @dataclass(frozen=True)
@@ -73,7 +73,7 @@ def resolve_selection(stack: Stack, names: list[str]) -> list[StackNode]:
             wanted.add(n)
         else:
             known = ", ".join(sorted(set(stack.nodes) | set(stack.presets)))
-            raise StackError(f"unknown node or preset '{n}' (known: {known})")
+            raise UsageError(f"unknown node or preset '{n}' (known: {known})")
     return [node for name, node in stack.nodes.items() if name in wanted]
 
 
@@ -108,7 +108,7 @@ def node_command(
     """The argv that starts ``node`` as its own process with its YAML, remaps and overrides."""
     for req in node.requires:
         if not args.get(req):
-            raise StackError(f"node '{node.name}' needs --{req}")
+            raise UsageError(f"node '{node.name}' needs --{req}")
     ns = _join_ns(launch_namespace, node.namespace)
     argv = [executable, "--ros-args", "-r", f"__node:={node.name}", "-r", f"__ns:={ns}"]
     if params_file:

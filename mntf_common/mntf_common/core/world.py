@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import math
 import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -26,6 +25,7 @@ import numpy as np
 import numpy.typing as npt
 import yaml
 
+from mntf_common.core.files import atomic_write_bytes
 from mntf_common.core.grid import FREE, OCCUPIED, UNKNOWN, GridMap
 from mntf_common.errors import WorldError
 
@@ -52,8 +52,16 @@ def _fail(path: Path, problem: str) -> WorldError:
     return WorldError(f"{path}: {problem}")
 
 
-def read_meta(yaml_path: str | os.PathLike[str]) -> WorldMeta:
-    """Parse and validate a map_server YAML file."""
+# Cell sizes a world may have [m]: anything else is a unit mistake, and 1e300 m overflows
+# every coordinate computed from it.
+RESOLUTION_RANGE = (1e-4, 100.0)
+
+
+def read_meta(yaml_path: str | os.PathLike[str], confine: bool = False) -> WorldMeta:
+    """Parse and validate a map_server YAML file.
+
+    ``confine``: the image must lie in the YAML's directory (a world inside a bundle, or any
+    world from an untrusted source); map_server itself allows any path."""
     path = Path(yaml_path)
     try:
         raw = yaml.safe_load(path.read_text(encoding="utf-8"))
@@ -68,6 +76,10 @@ def read_meta(yaml_path: str | os.PathLike[str]) -> WorldMeta:
     for key in ("image", "resolution", "origin"):
         if key not in raw:
             raise _fail(path, f"world YAML lacks the required key '{key}'")
+    if not isinstance(raw["origin"], (list, tuple)):
+        raise _fail(path, f"origin must be a list [x, y, yaw], got {raw['origin']!r}")
+    if isinstance(raw["resolution"], bool) or not isinstance(raw["image"], str):
+        raise _fail(path, "resolution must be a number and image a file name")
     try:
         resolution = float(raw["resolution"])
         origin_list = [float(v) for v in raw["origin"]]
@@ -76,8 +88,11 @@ def read_meta(yaml_path: str | os.PathLike[str]) -> WorldMeta:
         free = float(raw.get("free_thresh", 0.196))
     except (TypeError, ValueError) as exc:
         raise _fail(path, f"malformed numeric field ({exc})") from None
-    if not math.isfinite(resolution) or resolution <= 0.0:
-        raise _fail(path, f"resolution must be a positive number of metres, got {raw['resolution']}")
+    if not math.isfinite(resolution) or not RESOLUTION_RANGE[0] <= resolution <= RESOLUTION_RANGE[1]:
+        raise _fail(
+            path,
+            f"resolution must be {RESOLUTION_RANGE[0]:g} to {RESOLUTION_RANGE[1]:g} m per cell, got {raw['resolution']}",
+        )
     if len(origin_list) != 3 or not all(math.isfinite(v) for v in origin_list):
         raise _fail(path, f"origin must be three finite numbers [x, y, yaw], got {raw['origin']}")
     if abs(origin_list[2]) > 1e-9:
@@ -90,6 +105,8 @@ def read_meta(yaml_path: str | os.PathLike[str]) -> WorldMeta:
     image = Path(str(raw["image"]))
     if not image.is_absolute():
         image = path.parent / image
+    if confine and image.resolve().parent != path.parent.resolve():
+        raise _fail(path, f"image {raw['image']!r} lies outside the world's directory")
     return WorldMeta(
         image=image,
         resolution=resolution,
@@ -146,9 +163,11 @@ class World:
     yaml_path: Path
 
 
-def load_world(yaml_path: str | os.PathLike[str]) -> World:
-    """Load a map_server world; raises :class:`WorldError` naming the file and the problem."""
-    meta = read_meta(yaml_path)
+def load_world(yaml_path: str | os.PathLike[str], confine: bool = False) -> World:
+    """Load a map_server world; raises :class:`WorldError` naming the file and the problem.
+
+    ``confine`` as in :func:`read_meta`."""
+    meta = read_meta(yaml_path, confine)
     img = _read_image(meta.image, cv2.IMREAD_UNCHANGED)
     if img.size == 0 or min(img.shape[:2]) < 1:
         raise _fail(meta.image, "map image is empty")
@@ -182,22 +201,6 @@ def grid_to_image(data: npt.NDArray[np.int8]) -> npt.NDArray[np.uint8]:
     return np.flipud(img).copy()
 
 
-def _atomic_write_bytes(path: Path, payload: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(payload)
-            f.flush()
-            os.fsync(f.fileno())
-        os.chmod(tmp, 0o644)  # mkstemp creates 0600; worlds are meant to be shared
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 def _encode_png(img: npt.NDArray[Any], path: Path) -> bytes:
     ok, buf = cv2.imencode(".png", img)
     if not ok:
@@ -213,7 +216,7 @@ def save_world(
     """Write ``grid`` as a trinary map_server world (and optional 16-bit labels), atomically."""
     ypath = Path(yaml_path)
     image_path = ypath.with_suffix(".png")
-    _atomic_write_bytes(image_path, _encode_png(grid_to_image(grid.data), image_path))
+    atomic_write_bytes(image_path, _encode_png(grid_to_image(grid.data), image_path))
     if labels is not None:
         save_labels(labels, labels_path_for(ypath))
     meta = {
@@ -225,7 +228,7 @@ def save_world(
         "occupied_thresh": 0.65,
         "free_thresh": 0.196,  # map_saver: 205 (p = 0.196078) reads back unknown, 254 free
     }
-    _atomic_write_bytes(ypath, yaml.safe_dump(meta, sort_keys=False).encode("utf-8"))
+    atomic_write_bytes(ypath, yaml.safe_dump(meta, sort_keys=False).encode("utf-8"))
     return ypath
 
 
@@ -235,5 +238,5 @@ def save_labels(labels: npt.NDArray[np.integer[Any]], path: str | os.PathLike[st
     if labels.size and (labels.min() < 0 or labels.max() > 65535):
         raise WorldError(f"{p}: room labels must lie in 0..65535")
     img = np.flipud(labels.astype(np.uint16))
-    _atomic_write_bytes(p, _encode_png(img, p))
+    atomic_write_bytes(p, _encode_png(img, p))
     return p

@@ -1,5 +1,11 @@
 """Checkpoints: weights + the run's config + the domain's normalisation, written atomically.
 
+Format 2 is a safetensors file: the network's tensors, and in its string metadata the format
+number, the training config and the extra entries (subnetwork id, rooms, ``centre``,
+``extent``, iterations, ...) as JSON. Neither part can carry code, so a checkpoint from a
+message, a service request or a downloaded bundle is safe to open; the pickled format 1
+(``.pt``, read with ``torch.load``) is refused by name, never unpickled.
+
 A checkpoint written with one configuration refuses to load into a model of another (the
 shapes would not match, or worse, silently would): the saved config must equal the expected.
 """
@@ -8,57 +14,104 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
+from safetensors import SafetensorError, safe_open
+from safetensors.torch import save_file
 
+from mntf_common.core.files import atomic_write
 from mntf_fields.core.config import FieldConfig
 from mntf_fields.core.model import TimeField
 from mntf_fields.errors import CheckpointError
 
-FORMAT = 1
+FORMAT = 2
+SUFFIX = ".safetensors"
+# Largest checkpoint read: a subnetwork's network is about 0.5 MB; anything far larger is not one.
+MAX_BYTES = 64 * 1024 * 1024
+
+
+def _plain(value: Any) -> Any:
+    """JSON for numpy scalars and arrays in ``extra``."""
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    raise TypeError(f"{type(value).__name__} is not JSON-serialisable")
 
 
 def save_checkpoint(path: str | os.PathLike[str], model: TimeField, cfg: FieldConfig, extra: dict[str, Any]) -> Path:
+    """Write ``model`` with ``cfg`` and ``extra`` (JSON-serialisable) to ``path``, atomically."""
+    tensors = {k: v.detach().to("cpu").contiguous() for k, v in model.state_dict().items()}
+    meta = {
+        "mntf_format": str(FORMAT),
+        "config": json.dumps(cfg.to_dict()),
+        "extra": json.dumps(extra, default=_plain),
+    }
+    return atomic_write(path, lambda tmp: save_file(tensors, tmp, metadata=meta))
+
+
+def read_checkpoint(path: str | os.PathLike[str]) -> tuple[dict[str, torch.Tensor], FieldConfig, dict[str, Any]]:
+    """The tensors, config and extra entries of a checkpoint file; CheckpointError otherwise."""
     p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    payload = {"format": FORMAT, "config": cfg.to_dict(), "state_dict": model.state_dict(), "extra": extra}
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
-    os.close(fd)
     try:
-        torch.save(payload, tmp)
-        os.replace(tmp, p)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return p
+        size = p.stat().st_size
+    except FileNotFoundError:
+        raise CheckpointError(f"{p}: checkpoint not found") from None
+    except OSError as exc:
+        raise CheckpointError(f"{p}: unreadable checkpoint ({exc.strerror})") from None
+    if not p.is_file():
+        raise CheckpointError(f"{p}: not a regular file")
+    if size > MAX_BYTES:
+        raise CheckpointError(f"{p}: {size} bytes, more than any field checkpoint ({MAX_BYTES})")
+    with open(p, "rb") as f:
+        head = f.read(2)
+    if head[:2] == b"PK" or head[:1] == b"\x80":
+        raise CheckpointError(
+            f"{p}: a pickled (torch.save) checkpoint; mntf reads only safetensors checkpoints "
+            "(format 2): rebuild the bundle with this version"
+        )
+    try:
+        with safe_open(str(p), framework="pt", device="cpu") as f:
+            meta = f.metadata() or {}
+            tensors = {k: f.get_tensor(k) for k in f.keys()}
+    except (SafetensorError, OSError, ValueError, RuntimeError) as exc:
+        raise CheckpointError(f"{p}: unreadable checkpoint ({type(exc).__name__}: {exc})") from None
+    if meta.get("mntf_format") != str(FORMAT):
+        raise CheckpointError(f"{p}: not an mntf field checkpoint (format {meta.get('mntf_format')!r})")
+    try:
+        cfg = FieldConfig.from_dict(json.loads(meta["config"]))
+        extra = json.loads(meta.get("extra", "{}"))
+    except (KeyError, TypeError, ValueError) as exc:
+        raise CheckpointError(f"{p}: malformed checkpoint metadata ({type(exc).__name__}: {exc})") from None
+    if not isinstance(extra, dict):
+        raise CheckpointError(f"{p}: malformed checkpoint metadata (extra is not an object)")
+    m = cfg.model
+    sizes = (m.fourier_features, m.width, m.blocks, m.latent_groups, m.group_size)
+    # The model is built from this config before the weights are checked against it: sizes
+    # that a 64 MB file cannot hold would only exhaust memory.
+    if not all(isinstance(v, int) and 0 < v <= 4096 for v in sizes):
+        raise CheckpointError(f"{p}: implausible model config {json.dumps(cfg.to_dict()['model'])}")
+    return tensors, cfg, extra
 
 
 def load_checkpoint(
     path: str | os.PathLike[str], expected: FieldConfig | None = None, device: str = "cpu"
 ) -> tuple[TimeField, FieldConfig, dict[str, Any]]:
+    """A checkpoint as a model on ``device``; CheckpointError naming the file and the problem."""
     p = Path(path)
-    try:
-        payload = torch.load(p, map_location=device, weights_only=False)
-    except FileNotFoundError:
-        raise CheckpointError(f"{p}: checkpoint not found") from None
-    except Exception as exc:  # noqa: BLE001 - torch raises many types for a corrupt file
-        raise CheckpointError(f"{p}: unreadable checkpoint ({type(exc).__name__}: {exc})") from None
-    if not isinstance(payload, dict) or payload.get("format") != FORMAT:
-        raise CheckpointError(
-            f"{p}: not an mntf field checkpoint (format {payload.get('format') if isinstance(payload, dict) else '?'})"
-        )
-    cfg = FieldConfig.from_dict(payload["config"])
+    tensors, cfg, extra = read_checkpoint(p)
     if expected is not None and cfg.model != expected.model:
         raise CheckpointError(
             f"{p}: written with model config {json.dumps(cfg.to_dict()['model'])}, expected {json.dumps(expected.to_dict()['model'])}"
         )
-    model = TimeField(cfg.model, cfg.seed)
     try:
-        model.load_state_dict(payload["state_dict"])
-    except RuntimeError as exc:
+        model = TimeField(cfg.model, cfg.seed)
+        model.load_state_dict(tensors)
+    except (RuntimeError, ValueError, TypeError) as exc:
         raise CheckpointError(f"{p}: weights do not fit the saved config ({exc})") from None
-    return model.to(device), cfg, payload.get("extra", {})
+    if not all(bool(torch.isfinite(t).all()) for t in tensors.values() if t.is_floating_point()):
+        raise CheckpointError(f"{p}: weights hold NaN or infinite values")
+    return model.to(device), cfg, extra

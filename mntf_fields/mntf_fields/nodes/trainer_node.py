@@ -29,6 +29,7 @@ from mntf_common.params import declare_config, param
 from mntf_common.qos import LATCHED, RELIABLE
 from mntf_common.spinning import spin
 from mntf_fields.conversions import subnetwork_markers
+from mntf_fields.core.checkpoint import SUFFIX as CHECKPOINT_SUFFIX
 from mntf_fields.core.checkpoint import save_checkpoint
 from mntf_fields.core.config import FieldConfig, ModelConfig, SpeedConfig, TrainConfig
 from mntf_fields.core.trainer import EdgeQuery, SubnetTrainer
@@ -182,7 +183,7 @@ class TrainerNode(Node):
     def _checkpoint(self, net) -> None:  # type: ignore[no-untyped-def]
         if not self.config.model_dir or net.state is None or net.domain is None:
             return
-        path = Path(self.config.model_dir) / f"subnetwork_{net.id:03d}.pt"
+        path = Path(self.config.model_dir).resolve() / f"subnetwork_{net.id:03d}{CHECKPOINT_SUFFIX}"
         extra = {
             "subnetwork": net.id,
             "rooms": list(net.rooms),

@@ -33,7 +33,8 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from mntf_common.conversions import grid_digest, grid_from_msg, map_digest, path_to_msg
-from mntf_common.errors import GridError
+from mntf_common.core.files import inside
+from mntf_common.errors import GridError, PathError
 from mntf_common.params import declare_config, param
 from mntf_common.qos import LATCHED, RELIABLE, SERVICE
 from mntf_common.spinning import spin
@@ -45,7 +46,7 @@ from mntf_planner.core.codes import PlanErrorCode
 from mntf_planner.core.hierarchical import RoadmapOptions, SubnetField, roadmap_edges
 from mntf_planner.core.models import load_field, load_fields
 from mntf_planner.core.planner import Planner, PlannerOptions, PlanOutcome
-from mntf_planner.errors import BundleError, BundleNotFound, IncompatibleModel, PlanningError
+from mntf_planner.errors import BundleError, BundleNotFound, IncompatibleModel, PlanningError, RefusedPath
 
 _TRAINED = 2  # SubnetworkStatus.STATE_TRAINED
 
@@ -67,6 +68,12 @@ class PlannerNodeConfig:
     rollout_step: float = param(0.20, "Gradient rollout step of planning queries [m]", lo=0.01, hi=0.5)
     rebuild_period: float = param(2.0, "Least time between roadmap rebuilds from live inputs [s]", lo=0.1, hi=600.0)
     device: str = param("cpu", "Torch device used to evaluate networks into caches (cpu or cuda)")
+    model_dir: str = param(
+        "",
+        "Directory the trainer writes checkpoints to; live subnetwork_status may name checkpoints only "
+        "inside it (empty: live checkpoints are never loaded)",
+    )
+    save_root: str = param("", "save_map writes bundles only inside this directory (empty: anywhere)")
 
 
 NODE_CONFIG = PlannerNodeConfig
@@ -115,6 +122,7 @@ class PlannerNode(Node):
         self._fresh = threading.Event()
         self._stop = threading.Event()
         self._bundle_mode = False
+        self._bundle_path: Path | None = None  # the bundle being served, never saved over
         self._checkpoints: dict[int, Path] = {}  # of the roadmap being served
         self._field_cache: dict[tuple[str, int, tuple[int, ...]], SubnetField] = {}
         self._map_group = MutuallyExclusiveCallbackGroup()
@@ -221,12 +229,16 @@ class PlannerNode(Node):
             if s.state != _TRAINED or not s.checkpoint:
                 continue
             try:
-                f = self._field(Path(s.checkpoint), grid, layout.labels)
+                path = self._live_checkpoint(s.checkpoint)
+                f = self._field(path, grid, layout.labels)
+            except PathError as exc:
+                self.get_logger().error(f"subnetwork {s.id} refused: {exc}", throttle_duration_sec=10.0)
+                continue
             except (IncompatibleModel, OSError, ValueError) as exc:
                 self.get_logger().warn(f"subnetwork {s.id} not used: {exc}", throttle_duration_sec=10.0)
                 continue
             fields.append(f)
-            checkpoints[f.id] = Path(s.checkpoint)
+            checkpoints[f.id] = path
         if self._bundle_mode:
             return  # a bundle was loaded meanwhile: it wins
         rm = self._planner.set_roadmap(grid, layout, fields)
@@ -236,6 +248,13 @@ class PlannerNode(Node):
             f"{rm.subnetworks} trained subnetworks",
             throttle_duration_sec=30.0,
         )
+
+    def _live_checkpoint(self, name: str) -> Path:
+        """A checkpoint named by a subnetwork_status message, only inside ``model_dir``: any
+        participant of the domain can publish that topic."""
+        if not self.config.model_dir:
+            raise PathError(f"{name}: the planner's model_dir is not set, live checkpoints are not loaded")
+        return inside(self.config.model_dir, name)
 
     def _field(self, path: Path, grid, labels) -> SubnetField:  # type: ignore[no-untyped-def]
         st = path.stat()
@@ -255,6 +274,7 @@ class PlannerNode(Node):
         self._bundle_mode = True
         self._planner.set_roadmap(b.grid, b.layout, fields)
         self._checkpoints = dict(b.checkpoints)
+        self._bundle_path = Path(path).expanduser().resolve()
         return len(set(b.room_subnet)), len(fields)
 
     # -- services ----------------------------------------------------------------------------
@@ -358,8 +378,13 @@ class PlannerNode(Node):
             checkpoints={k: v for k, v in checkpoints.items() if k in rm.bank_index},
             info={"robot_radius": self.config.robot_radius, "source": "planner save_map", "host": os.uname().nodename},
         )
+        protected = (self._bundle_path,) if self._bundle_path is not None else ()
         try:
-            out = save_bundle(path, content)
+            out = save_bundle(path, content, protected, self.config.save_root or None)
+        except RefusedPath as exc:
+            response.error_code, response.error_msg = SaveMap.Response.REFUSED, str(exc)
+            self.get_logger().error(f"save_map refused: {exc}")
+            return response
         except (BundleError, OSError) as exc:
             response.error_code, response.error_msg = SaveMap.Response.IO_ERROR, str(exc)
             self.get_logger().error(f"save_map failed: {exc}")
