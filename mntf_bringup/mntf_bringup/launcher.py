@@ -15,7 +15,7 @@ from mntf_bringup import paths
 from mntf_bringup.core.ros_env import ros_environment
 from mntf_bringup.core.stack import NodeLaunch, load_stack, node_command, resolve_selection
 from mntf_bringup.core.supervisor import Supervisor
-from mntf_bringup.errors import StackError, UsageError
+from mntf_bringup.errors import UsageError
 
 
 @dataclass(frozen=True)

@@ -105,7 +105,7 @@ def test_checkpoints_with_bad_metadata_name_the_problem(tmp_path: Path, mutate, 
     good = save_checkpoint(tmp_path / "good.safetensors", model, cfg, {})
     with safe_open(str(good), framework="pt") as f:
         meta = dict(f.metadata())
-        tensors = {k: f.get_tensor(k) for k in f.keys()}
+        tensors = {k: f.get_tensor(k) for k in f.keys()}  # noqa: SIM118 - safe_open is not a mapping
     mutate(meta)
     save_file(tensors, str(tmp_path / "bad.safetensors"), metadata=meta)
     with pytest.raises(CheckpointError, match=problem):
@@ -121,7 +121,7 @@ def test_nan_weights_and_wrong_shapes_are_refused(tmp_path: Path) -> None:
 
     with safe_open(str(good), framework="pt") as f:
         meta = dict(f.metadata())
-        tensors = {k: f.get_tensor(k) for k in f.keys()}
+        tensors = {k: f.get_tensor(k) for k in f.keys()}  # noqa: SIM118 - safe_open is not a mapping
     name = next(k for k, v in tensors.items() if v.is_floating_point() and v.numel() > 1)
     nan = dict(tensors)
     nan[name] = torch.full_like(tensors[name], float("nan"))

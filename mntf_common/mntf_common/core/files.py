@@ -22,10 +22,7 @@ def inside(root: str | os.PathLike[str], name: str | os.PathLike[str]) -> Path:
     """``root / name`` resolved; PathError when it lies outside ``root`` (after symlinks)."""
     base = Path(root).expanduser().resolve()
     raw = Path(name)
-    if raw.is_absolute():
-        target = raw.resolve()
-    else:
-        target = (base / raw).resolve()
+    target = raw.resolve() if raw.is_absolute() else (base / raw).resolve()
     if target != base and base not in target.parents:
         raise PathError(f"{name}: outside {base}")
     return target

@@ -39,7 +39,7 @@ from mntf_common.core.grid import GridMap
 from mntf_common.core.world import load_labels, load_world, save_labels, save_world
 from mntf_common.errors import PathError, WorldError
 from mntf_planner.core.hierarchical import DoorNode, RoomLayout
-from mntf_planner.errors import BundleError, BundleNotFound, InvalidBundle, RefusedPath
+from mntf_planner.errors import BundleNotFound, InvalidBundle, RefusedPath
 
 FORMAT = 2
 MANIFEST = "manifest.json"
