@@ -7,9 +7,12 @@ them under a :class:`~mntf_bringup.core.supervisor.Supervisor`.
 
 from __future__ import annotations
 
+import importlib
+import typing
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from mntf_bringup import paths
 from mntf_bringup.core.ros_env import ros_environment
@@ -60,6 +63,16 @@ def parse_remaps(items: Sequence[str]) -> tuple[tuple[str, str, str], ...]:
     return tuple(out)
 
 
+def parameter_types(package: str, name: str) -> dict[str, Any] | None:
+    """The node's parameter names and Python types (its NODE_CONFIG), or None if it has none."""
+    try:
+        module = importlib.import_module(f"{package}.nodes.{name}_node")
+    except ImportError:
+        return None
+    cls = getattr(module, "NODE_CONFIG", None)
+    return typing.get_type_hints(cls) if cls is not None else None
+
+
 def build_launches(opts: LaunchOptions) -> list[NodeLaunch]:
     stack = load_stack(opts.stack_file or paths.stack_file())
     selected = resolve_selection(stack, list(opts.nodes))
@@ -85,6 +98,7 @@ def build_launches(opts: LaunchOptions) -> list[NodeLaunch]:
                 opts.namespace,
                 overrides=opts.overrides.get(node.name, {}),
                 extra_remaps=tuple((s, d) for n, s, d in opts.remaps if n == node.name),
+                hints=parameter_types(node.package, node.name),
             )
         )
     return launches

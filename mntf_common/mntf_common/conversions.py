@@ -113,27 +113,44 @@ def path_from_msg(msg: Path) -> np.ndarray:
 
 
 def cloud_from_msg(msg: PointCloud2, required: tuple[str, ...] = ("x", "y", "z")) -> np.ndarray:
-    """Decode any little-endian PointCloud2 into a structured array with its own field layout."""
+    """Decode any little-endian PointCloud2 into a structured array with its own field layout.
+
+    Every inconsistency a sender can put in the header (fields past ``point_step``, duplicate
+    names, sizes the data does not hold) is a MessageError naming it, never a numpy error."""
     if msg.is_bigendian:
-        raise MessageError("big-endian point clouds are not supported")
-    names = {f.name: f for f in msg.fields}
+        raise MessageError("big-endian point clouds are not supported", "big_endian")
+    names = [f.name for f in msg.fields]
+    dupes = sorted({n for n in names if names.count(n) > 1})
+    if dupes:
+        raise MessageError(f"point cloud has duplicate fields {dupes}", "fields")
     missing = [n for n in required if n not in names]
     if missing:
-        raise MessageError(f"point cloud lacks the fields {missing} (has {sorted(names)})")
-    n = int(msg.width) * int(msg.height)
-    if msg.point_step <= 0 or len(msg.data) < n * msg.point_step:
-        raise MessageError(f"point cloud data holds {len(msg.data)} bytes, {n} points of {msg.point_step} need more")
+        raise MessageError(f"point cloud lacks the fields {missing} (has {sorted(names)})", "fields")
     unknown = [f.name for f in msg.fields if f.datatype not in _NUMPY_TYPES]
     if unknown:
-        raise MessageError(f"point cloud fields {unknown} have unknown datatypes")
-    dtype = np.dtype(
-        {
-            "names": [f.name for f in msg.fields],
-            "formats": [_NUMPY_TYPES[f.datatype] for f in msg.fields],
-            "offsets": [f.offset for f in msg.fields],
-            "itemsize": msg.point_step,
-        }
-    )
+        raise MessageError(f"point cloud fields {unknown} have unknown datatypes", "fields")
+    step = int(msg.point_step)
+    if step <= 0:
+        raise MessageError(f"point cloud point_step is {step}", "point_step")
+    formats = []
+    for f in msg.fields:
+        count = max(int(f.count), 1)
+        size = np.dtype(_NUMPY_TYPES[f.datatype]).itemsize * count
+        if f.offset + size > step:
+            raise MessageError(
+                f"point cloud field '{f.name}' (offset {f.offset}, {size} bytes) lies past point_step {step}",
+                "point_step",
+            )
+        formats.append(_NUMPY_TYPES[f.datatype] if count == 1 else (_NUMPY_TYPES[f.datatype], (count,)))
+    n = int(msg.width) * int(msg.height)
+    if len(msg.data) < n * step:
+        raise MessageError(f"point cloud data holds {len(msg.data)} bytes, {n} points of {step} need more", "size")
+    try:
+        dtype = np.dtype(
+            {"names": names, "formats": formats, "offsets": [int(f.offset) for f in msg.fields], "itemsize": step}
+        )
+    except (TypeError, ValueError) as exc:
+        raise MessageError(f"point cloud field layout is not usable ({exc})", "fields") from None
     raw = msg.data
     buf = raw.tobytes() if isinstance(raw, array.array) else bytes(raw)
     return np.frombuffer(buf, dtype=dtype, count=n)

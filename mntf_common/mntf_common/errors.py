@@ -23,7 +23,13 @@ class ConfigError(MntfError):
 
 
 class MessageError(MntfError):
-    """A received message is malformed (missing fields, inconsistent sizes, ...)."""
+    """A received message is malformed (missing fields, inconsistent sizes, ...).
+
+    ``cause`` is a short key for what is wrong (counted and throttled per key)."""
+
+    def __init__(self, message: str, cause: str = "malformed") -> None:
+        super().__init__(message)
+        self.cause = cause
 
 
 class PathError(MntfError):

@@ -18,3 +18,7 @@ occupancy_mapper:
     publish_period: 0.5     # [s]
     max_odom_gap: 0.5       # [s]
     max_odom_speed: 5.0     # [m/s]
+    max_odom_jump: 0.5      # [m] beyond max_odom_speed x dt, whatever the stamps
+    max_range: 120.0        # [m] PandarXT-16
+    max_map_size: 2000.0    # [m] largest side of the map
+    diagnostics_period: 1.0 # [s]

@@ -7,3 +7,7 @@ from mntf_common.errors import MntfError
 
 class MappingError(MntfError):
     """A sensor message or map cannot be used; the message is skipped, nothing is lost."""
+
+
+class MapTooLarge(MappingError):
+    """A sweep would grow the grid beyond its size limit; the sweep is skipped."""

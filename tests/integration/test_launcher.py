@@ -76,8 +76,8 @@ def test_nodes_on_sim_time_stop_at_the_first_ctrl_c(launch_stack, tmp_path: Path
 
 def test_a_dying_node_stops_the_run_and_is_named(tmp_path: Path) -> None:
     world = shared_world("ipa_Freiburg52_scan")
-    # A parameter of the wrong type makes the planner refuse to start.
-    proc = _mntf("launch", "known_map", "--world", str(world), "--param", "planner.robot_radius:=wide")
+    # A parameter outside its declared range makes the planner refuse to start.
+    proc = _mntf("launch", "known_map", "--world", str(world), "--param", "planner.worker_threads:=1000")
     out, _ = proc.communicate(timeout=60)
     assert proc.returncode == 1, out
     assert "node 'planner' exited unexpectedly" in out

@@ -128,7 +128,11 @@ def run_replay(args: argparse.Namespace) -> int:
         from mntf_sim.core.bag import BagReader
 
         with BagReader(args.bag) as reader:
-            state = " (unfinished recording, read up to its last complete chunk)" if reader.recovered else ""
+            state = (
+                f" (unfinished or cut recording: {reader.recovery_reason}; read up to its last complete chunk)"
+                if reader.recovered
+                else ""
+            )
             print(f"{args.bag}{state}")
             for t in reader.topics:
                 print(f"  {t.name:30s} {t.msgtype:40s} {t.count:8d} messages")

@@ -89,6 +89,43 @@ def fill_template(template: str, args: Mapping[str, Any]) -> str:
         raise StackError(f"parameter template '{template}' needs launch argument {exc}") from None
 
 
+def typed_override(node: str, key: str, value: str, hints: Mapping[str, Any]) -> str:
+    """A ``-p key:=value`` value that ROS reads as the declared type of ``key``.
+
+    ROS parses a command-line value as YAML: ``8`` becomes an integer that a float parameter
+    refuses, and ``2024`` an integer that a string parameter refuses, and either stops the
+    node. ``hints`` maps parameter names to their Python types (the node's config dataclass);
+    an unknown name or a value of the wrong kind is a UsageError naming both."""
+    if key == "use_sim_time":
+        hint: Any = bool
+    elif key in hints:
+        hint = hints[key]
+    else:
+        raise UsageError(f"node '{node}' has no parameter '{key}' (known: {', '.join(sorted(hints))})")
+    try:
+        parsed = yaml.safe_load(value) if value.strip() else ""
+    except yaml.YAMLError:
+        parsed = value
+    wrong = UsageError(f"{node}.{key}:={value}: expected {getattr(hint, '__name__', str(hint))}")
+    if hint is str:
+        return "'" + value.replace("'", "''") + "'"
+    if hint is float:
+        if isinstance(parsed, bool) or not isinstance(parsed, (int, float)):
+            raise wrong
+        return repr(float(parsed))
+    if hint is int:
+        if isinstance(parsed, bool) or not isinstance(parsed, int):
+            raise wrong
+        return str(parsed)
+    if hint is bool:
+        if not isinstance(parsed, bool):
+            raise wrong
+        return "true" if parsed else "false"
+    if not isinstance(parsed, list):
+        raise wrong
+    return value  # arrays: YAML lists as given
+
+
 @dataclass(frozen=True)
 class NodeLaunch:
     name: str
@@ -104,8 +141,12 @@ def node_command(
     launch_namespace: str = "",
     overrides: Mapping[str, str] | None = None,
     extra_remaps: tuple[tuple[str, str], ...] = (),
+    hints: Mapping[str, Any] | None = None,
 ) -> NodeLaunch:
-    """The argv that starts ``node`` as its own process with its YAML, remaps and overrides."""
+    """The argv that starts ``node`` as its own process with its YAML, remaps and overrides.
+
+    ``hints``: the node's parameter types; overrides are then checked and typed
+    (:func:`typed_override`)."""
     for req in node.requires:
         if not args.get(req):
             raise UsageError(f"node '{node.name}' needs --{req}")
@@ -118,7 +159,8 @@ def node_command(
         if value != "":
             argv += ["-p", f"{key}:={value}"]
     for key, value in (overrides or {}).items():
-        argv += ["-p", f"{key}:={value}"]
+        typed = typed_override(node.name, key, value, hints) if hints is not None else value
+        argv += ["-p", f"{key}:={typed}"]
     for src, dst in (*node.remaps, *extra_remaps):
         target = _join_ns(launch_namespace, dst) if dst.startswith("/") else dst
         argv += ["-r", f"{src}:={target}"]

@@ -66,18 +66,19 @@ def read_checkpoint(path: str | os.PathLike[str]) -> tuple[dict[str, torch.Tenso
         raise CheckpointError(f"{p}: not a regular file")
     if size > MAX_BYTES:
         raise CheckpointError(f"{p}: {size} bytes, more than any field checkpoint ({MAX_BYTES})")
-    with open(p, "rb") as f:
-        head = f.read(2)
-    if head[:2] == b"PK" or head[:1] == b"\x80":
-        raise CheckpointError(
-            f"{p}: a pickled (torch.save) checkpoint; mntf reads only safetensors checkpoints "
-            "(format 2): rebuild the bundle with this version"
-        )
     try:
         with safe_open(str(p), framework="pt", device="cpu") as f:
             meta = f.metadata() or {}
             tensors = {k: f.get_tensor(k) for k in f.keys()}  # noqa: SIM118 - safe_open is not a mapping
     except (SafetensorError, OSError, ValueError, RuntimeError) as exc:
+        with open(p, "rb") as fh:
+            head = fh.read(2)
+        # torch.save writes a zip ('PK'), older torch and pickle.dump a pickle (protocol byte 0x80).
+        if head == b"PK" or head[:1] == b"\x80":
+            raise CheckpointError(
+                f"{p}: a pickled (torch.save) checkpoint; mntf reads only safetensors checkpoints "
+                "(format 2) and never unpickles: rebuild the bundle with this version"
+            ) from None
         raise CheckpointError(f"{p}: unreadable checkpoint ({type(exc).__name__}: {exc})") from None
     if meta.get("mntf_format") != str(FORMAT):
         raise CheckpointError(f"{p}: not an mntf field checkpoint (format {meta.get('mntf_format')!r})")

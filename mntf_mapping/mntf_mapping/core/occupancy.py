@@ -18,6 +18,11 @@ Per sweep (design notes section 3):
 
 The grid grows in whole chunks as the robot sees beyond it: the origin moves, every mapped cell
 keeps its value. Output cells: -1 never observed (or undecided), 0 free, 100 occupied.
+
+Bounds, so that no sweep can exhaust memory: returns beyond ``max_range`` (the sensor's own
+range) are dropped, and a sweep that would grow either side of the grid beyond ``max_size``
+raises :class:`~mntf_mapping.errors.MapTooLarge` before anything is allocated or changed.
+Points with NaN or infinite coordinates are no-returns (the Hesai driver's convention).
 """
 
 from __future__ import annotations
@@ -29,6 +34,7 @@ import numpy as np
 import numpy.typing as npt
 
 from mntf_common.core.grid import GridMap
+from mntf_mapping.errors import MapTooLarge
 
 
 def logit(p: float) -> float:
@@ -52,6 +58,8 @@ class OccupancyOptions:
     hit_push: float = 0.02  # [m] a return lies on a surface: push it this far behind, into the obstacle's cell
     chunk: float = 5.0  # [m] the grid grows by at least this much
     initial_size: float = 20.0  # [m] side of the first grid, centred on the first pose
+    max_range: float = 120.0  # [m] returns farther than this are dropped (PandarXT-16: 120 m)
+    max_size: float = 2000.0  # [m] largest side of the grid (2000 m: 40,000 cells at 5 cm)
 
 
 @dataclass(frozen=True)
@@ -84,6 +92,16 @@ class OccupancyMapper:
     # --- geometry -------------------------------------------------------------------------
     def _ensure(self, xmin: float, ymin: float, xmax: float, ymax: float) -> None:
         res = self.opts.resolution
+        if self.logodds.size:
+            ox, oy = self.origin
+            h, w = self.logodds.shape
+            xmin, ymin = min(xmin, ox), min(ymin, oy)
+            xmax, ymax = max(xmax, ox + w * res), max(ymax, oy + h * res)
+        if max(xmax - xmin, ymax - ymin) + 2 * self.opts.chunk > self.opts.max_size:
+            raise MapTooLarge(
+                f"the sweep would grow the map to {xmax - xmin:.0f} x {ymax - ymin:.0f} m, "
+                f"beyond max_size {self.opts.max_size:.0f} m"
+            )
         if self.logodds.size == 0:
             half = self.opts.initial_size / 2
             cx, cy = (xmin + xmax) / 2, (ymin + ymax) / 2
@@ -139,7 +157,8 @@ class OccupancyMapper:
         p = xyz.astype(np.float64).reshape(columns, rings, 3)
         valid = np.all(np.isfinite(p), axis=2)
         horiz = np.hypot(p[..., 0], p[..., 1])
-        valid &= np.linalg.norm(p, axis=2) >= o.min_range
+        rng = np.linalg.norm(p, axis=2)
+        valid &= (rng >= o.min_range) & (rng <= o.max_range)
         z = p[..., 2] + ext.z  # height above the floor
         # Azimuth of each column in the map frame: from any valid point, else the column grid.
         col_az = np.arange(columns) * (2 * math.pi / columns)
@@ -156,7 +175,8 @@ class OccupancyMapper:
         # may clear only as far as a real return of the same azimuth reached: a column with no
         # return at all clears nothing, so a robot nose-to-wall never maps through the wall.
         finite = np.all(np.isfinite(p), axis=2)
-        too_close = finite & ~valid  # a return inside min_range: the robot itself; clears nothing
+        # A return inside min_range (the robot itself) or beyond max_range clears nothing.
+        too_close = finite & ~valid
         reach = np.max(np.where(valid, horiz, 0.0), axis=1)
         if (~finite).any():
             elev = np.radians(np.linspace(15.0, -15.0, rings)) if rings > 1 else np.zeros(1)

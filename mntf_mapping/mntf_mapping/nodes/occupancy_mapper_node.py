@@ -6,19 +6,30 @@ latched (reliable, transient local, depth 1) every ``publish_period`` in which i
 robot standing still keeps integrating sweeps, but the same map again would cost every
 subscriber a 1-2 MB message to decode: after exploring ipa_office_d that took the trainer's
 CPU). The map frame is the
-odometry frame at start-up (``map -> odom`` is the identity). Bad input (NaN/inf points, wrong
-or missing fields, empty clouds, another frame, odometry that jumps or runs backwards) is
-logged (throttled) and skipped; nothing already mapped is lost.
+odometry frame at start-up (``map -> odom`` is the identity).
+
+Points with NaN or infinite coordinates are no-returns (the Hesai driver marks a beam without
+echo with NaN): they clear space as the core describes, they are not obstacles. Bad input is
+skipped with a log line naming the problem, throttled per cause, and counted on
+``/diagnostics``: clouds with missing, duplicate or overlapping fields, a ``point_step`` that
+does not hold them, data shorter than the header says, no points, another frame, no odometry
+at their stamp, or a sweep that would grow the map beyond ``max_map_size``; odometry with
+non-finite values, that runs backwards, or that jumps (faster than ``max_odom_speed``, or
+farther than ``max_odom_jump`` beyond that whatever the stamps) restarts the pose history.
+Any other failure in a callback is caught at its edge, logged and counted: no message stops
+the node, and nothing already mapped is lost.
 """
 
 from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import OccupancyGrid, Odometry
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -26,11 +37,13 @@ from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import PointCloud2
 
 from mntf_common.conversions import cloud_from_msg, grid_to_msg, yaw_from_quaternion
+from mntf_common.core.rejections import Rejections
 from mntf_common.errors import MessageError
 from mntf_common.params import declare_config, param
-from mntf_common.qos import LATCHED, SENSOR
+from mntf_common.qos import LATCHED, RELIABLE, SENSOR
 from mntf_common.spinning import spin
 from mntf_mapping.core.occupancy import Extrinsics, OccupancyMapper, OccupancyOptions, Pose2D, interpolate_pose
+from mntf_mapping.errors import MapTooLarge
 
 
 @dataclass(frozen=True)
@@ -57,6 +70,17 @@ class OccupancyMapperConfig:
     max_odom_speed: float = param(
         5.0, "Odometry faster than this is a jump: the pose history restarts [m/s]", lo=0.1, hi=100.0
     )
+    max_odom_jump: float = param(
+        0.5,
+        "Odometry moving farther than max_odom_speed allows plus this is a jump, whatever its stamps [m]",
+        lo=0.0,
+        hi=100.0,
+    )
+    max_range: float = param(120.0, "Returns farther than this are dropped (the sensor's range) [m]", lo=1.0, hi=1000.0)
+    max_map_size: float = param(
+        2000.0, "Largest side of the map; sweeps that would grow it further are skipped [m]", lo=10.0, hi=100_000.0
+    )
+    diagnostics_period: float = param(1.0, "Publish /diagnostics this often [s]", lo=0.1, hi=60.0)
 
 
 NODE_CONFIG = OccupancyMapperConfig
@@ -77,6 +101,8 @@ class OccupancyMapperNode(Node):
                 p_max=c.p_max,
                 max_free_range=c.max_free_range,
                 min_range=c.min_range,
+                max_range=c.max_range,
+                max_size=c.max_map_size,
             )
         )
         self.extrinsics = Extrinsics(c.lidar_x, c.lidar_y, c.lidar_z, c.lidar_yaw)
@@ -85,36 +111,57 @@ class OccupancyMapperNode(Node):
         # that a pose is interpolated, never extrapolated, whatever order DDS delivers in.
         self._pending: deque[PointCloud2] = deque(maxlen=20)
         self._pub = self.create_publisher(OccupancyGrid, "map", LATCHED)
-        self.create_subscription(Odometry, "odom", self._on_odom, SENSOR)
-        self.create_subscription(PointCloud2, "lidar_points", self._on_cloud, SENSOR)
+        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", RELIABLE)
+        self.create_subscription(Odometry, "odom", self._guard("odom", self._on_odom), SENSOR)
+        self.create_subscription(PointCloud2, "lidar_points", self._guard("cloud", self._on_cloud), SENSOR)
         self._dirty = False
         self._last: tuple[float, float, bytes] | None = None  # origin and cells last published
         self.integrated = 0
-        self.create_timer(c.publish_period, self._publish)
+        self.odometry = 0
+        self.rejected = Rejections(self.get_logger().warn)
+        self.create_timer(c.publish_period, self._guard("publish", self._publish))
+        self.create_timer(c.diagnostics_period, self._guard("diagnostics", self._diagnostics))
         self.get_logger().info("mapping: waiting for lidar_points and odom")
 
-    def _skip(self, why: str) -> None:
-        self.get_logger().warn(f"cloud skipped: {why}", throttle_duration_sec=5.0)
+    def _guard(self, what: str, callback: Callable[..., None]) -> Callable[..., None]:
+        """``callback`` with every failure caught, logged per cause and counted: the edge."""
+
+        def run(*args: object) -> None:
+            try:
+                callback(*args)
+            except Exception as exc:  # noqa: BLE001 - no message may stop the mapper
+                self.get_logger().error(
+                    f"{what} callback failed: {type(exc).__name__}: {exc}", throttle_duration_sec=5.0
+                )
+                self.rejected.reject(f"{what}_internal_{type(exc).__name__}", f"{what}: {type(exc).__name__}")
+
+        return run
+
+    def _skip(self, cause: str, why: str) -> None:
+        self.rejected.reject(cause, f"cloud skipped: {why}")
 
     def _on_odom(self, msg: Odometry) -> None:
         t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
         p = msg.pose.pose
         pose = Pose2D(p.position.x, p.position.y, yaw_from_quaternion(p.orientation))
         if not all(math.isfinite(v) for v in (t, pose.x, pose.y, pose.yaw)):
-            self.get_logger().warn("odometry with non-finite values skipped", throttle_duration_sec=5.0)
+            self.rejected.reject("odom_non_finite", "odometry with non-finite values skipped")
             return
+        self.odometry += 1
         if self._poses:
             t_last, last = self._poses[-1]
+            step = math.hypot(pose.x - last.x, pose.y - last.y)
+            allowed = self.config.max_odom_speed * max(t - t_last, 0.0) + self.config.max_odom_jump
             if t < t_last:
-                self.get_logger().warn(
-                    f"odometry went back in time ({t_last:.3f} -> {t:.3f} s): history restarted",
-                    throttle_duration_sec=5.0,
+                self.rejected.reject(
+                    "odom_backwards", f"odometry went back in time ({t_last:.3f} -> {t:.3f} s): history restarted"
                 )
                 self._poses.clear()
-            elif (
-                t > t_last and math.hypot(pose.x - last.x, pose.y - last.y) / (t - t_last) > self.config.max_odom_speed
-            ):
-                self.get_logger().warn("odometry jumped: history restarted", throttle_duration_sec=5.0)
+            elif step > allowed:
+                self.rejected.reject(
+                    "odom_jump",
+                    f"odometry jumped {step:.2f} m in {t - t_last:.3f} s (at most {allowed:.2f} m): history restarted",
+                )
                 self._poses.clear()
         self._poses.append((t, pose))
         self._drain()
@@ -136,20 +183,20 @@ class OccupancyMapperNode(Node):
     def _integrate(self, msg: PointCloud2) -> None:
         c = self.config
         if c.lidar_frame and msg.header.frame_id != c.lidar_frame:
-            self._skip(f"frame '{msg.header.frame_id}' is not the LiDAR's '{c.lidar_frame}'")
+            self._skip("frame", f"frame '{msg.header.frame_id}' is not the LiDAR's '{c.lidar_frame}'")
             return
         try:
             pts = cloud_from_msg(msg)
         except MessageError as exc:
-            self._skip(str(exc))
+            self._skip(exc.cause, str(exc))
             return
         if len(pts) == 0:
-            self._skip("no points")
+            self._skip("empty", "no points")
             return
         t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
         pose = interpolate_pose(list(self._poses), t, c.max_odom_gap)
         if pose is None:
-            self._skip(f"no odometry at the cloud's stamp {t:.3f} s")
+            self._skip("no_odometry", f"no odometry at the cloud's stamp {t:.3f} s")
             return
         xyz = np.column_stack([pts["x"], pts["y"], pts["z"]]).astype(np.float32)
         xyz[~np.all(np.isfinite(xyz), axis=1)] = np.nan  # inf is no better than a no-return
@@ -157,8 +204,11 @@ class OccupancyMapperNode(Node):
         columns = len(pts) // rings if rings and len(pts) % rings == 0 else len(pts)
         try:
             self.mapper.integrate(xyz, columns, pose, self.extrinsics)
+        except MapTooLarge as exc:
+            self._skip("map_size", str(exc))
+            return
         except ValueError as exc:
-            self._skip(str(exc))
+            self._skip("layout", str(exc))
             return
         self._dirty = True
         self.integrated += 1
@@ -173,6 +223,17 @@ class OccupancyMapperNode(Node):
             return
         self._last = key
         self._pub.publish(grid_to_msg(grid, self.get_clock().now().to_msg(), self.config.map_frame))
+
+    def _diagnostics(self) -> None:
+        st = DiagnosticStatus(name=f"{self.get_name()}: inputs", hardware_id=self.get_fully_qualified_name())
+        st.level = DiagnosticStatus.WARN if self.rejected.counts else DiagnosticStatus.OK
+        st.message = f"{self.rejected.total} inputs rejected" if self.rejected.counts else "ok"
+        values = {"clouds_integrated": self.integrated, "odometry_received": self.odometry}
+        values.update({f"rejected_{k}": v for k, v in sorted(self.rejected.counts.items())})
+        st.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+        msg = DiagnosticArray(status=[st])
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self._diag_pub.publish(msg)
 
 
 def main(args: list[str] | None = None) -> None:

@@ -8,14 +8,18 @@ chunk is closed and flushed to disk every ``flush_period`` seconds, so a killed 
 
 Reading takes a rosbag2 directory (metadata.yaml + storage, sqlite3 or MCAP, as written by
 ``ros2 bag record`` or by this module), a bare ``.mcap`` file, or an unfinished recording (an
-MCAP without summary, read record by record up to its last complete chunk). Every failure is a
-:class:`BagError` that names the file and the problem.
+MCAP without summary, read record by record up to its last complete chunk). A directory whose
+metadata.yaml survived but whose MCAP was cut (a full disk, a copy stopped half-way) is read
+the same way, record by record. Every failure is a :class:`BagError` that names the file and
+the problem.
+
+A new recording never deletes anything: an unfinished ``BAG.recording/`` left by a crashed
+recorder (still playable) is renamed aside to ``BAG.recording.stale-<time>/``.
 """
 
 from __future__ import annotations
 
 import os
-import shutil
 import struct
 import time
 from collections.abc import Iterator, Sequence
@@ -73,8 +77,16 @@ class BagWriter:
         if self.final.exists():
             raise BagError(f"{self.final}: already exists; choose another output or remove it")
         self.partial = self.final.with_name(self.final.name + RECORDING_SUFFIX)
-        if self.partial.exists():
-            shutil.rmtree(self.partial)
+        self.moved_aside: Path | None = None  # an earlier unfinished recording, kept
+        if self.partial.exists() or self.partial.is_symlink():
+            stamp = time.strftime("%Y%m%dT%H%M%S")
+            aside = self.partial.with_name(f"{self.partial.name}.stale-{stamp}")
+            n = 1
+            while aside.exists():
+                aside = self.partial.with_name(f"{self.partial.name}.stale-{stamp}-{n}")
+                n += 1
+            os.replace(self.partial, aside)
+            self.moved_aside = aside
         self.partial.parent.mkdir(parents=True, exist_ok=True)
         self._writer = Writer(self.partial, version=9, storage_plugin=StoragePlugin.MCAP)
         if compress:  # zstd chunk compression inside the MCAP: transparent to every MCAP reader
@@ -147,13 +159,20 @@ class BagReader:
         if not self.path.exists():
             raise BagError(f"{self.path}: bag not found")
         self.recovered = False
+        self.recovery_reason = ""  # why the bag is read record by record, if it is
         self._reader: Reader | None = None
         if self.path.is_dir() and (self.path / "metadata.yaml").exists():
             try:
-                self._reader = Reader(self.path)
-                self._reader.open()
+                reader = Reader(self.path)
+                reader.open()
             except Exception as exc:
-                raise BagError(f"{self.path}: cannot read bag ({exc})") from exc
+                if not sorted(self.path.glob("*.mcap")):
+                    raise BagError(f"{self.path}: cannot read bag ({exc})") from exc
+                # The index at the MCAP's end is gone; the chunks before the cut are intact.
+                self.recovery_reason = str(exc) or type(exc).__name__
+            else:
+                self._reader = reader
+        if self._reader is not None:
             self.topics = [
                 TopicInfo(
                     c.topic,
@@ -167,6 +186,7 @@ class BagReader:
         else:
             self._mcap = _mcap_file(self.path)
             self.recovered = True
+            self.recovery_reason = self.recovery_reason or "no metadata.yaml"
             self.topics, self.msgdefs = self._scan_mcap()
 
     def _records(self) -> Iterator[Any]:

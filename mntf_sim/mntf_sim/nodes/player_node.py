@@ -74,7 +74,10 @@ class PlayerNode(Node):
         self.remaps = parse_remaps(c.remap)
         self.reader = BagReader(c.bag)
         if self.reader.recovered:
-            self.get_logger().warn(f"{c.bag}: unfinished recording, playing up to its last complete chunk")
+            self.get_logger().warn(
+                f"{c.bag}: unfinished or cut recording ({self.reader.recovery_reason}), "
+                "playing up to its last complete chunk"
+            )
         wanted = {t if t.startswith("/") else "/" + t for t in c.topics if t}
         self._pubs: dict[str, object] = {}
         for info in self.reader.topics:

@@ -47,6 +47,11 @@ class RecorderNode(Node):
         if not self._wanted and not c.all_topics:
             raise BagError("recorder needs topics or all_topics")
         self.writer = BagWriter(c.output, typestore_with(installed_msg_dirs()), c.flush_period, c.compress)
+        if self.writer.moved_aside is not None:
+            self.get_logger().warn(
+                f"an unfinished recording was at {self.writer.partial}: kept as {self.writer.moved_aside} "
+                "(mntf replay plays it up to its last chunk)"
+            )
         self._subs: dict[str, object] = {}
         self._skipped: set[str] = set()
         self.create_timer(c.discovery_period, self._discover)
