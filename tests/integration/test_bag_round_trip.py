@@ -116,7 +116,7 @@ def test_replay_skips_unknown_types_and_reads_unfinished_bags(tmp_path: Path) ->
     )
     assert out.returncode == 0, out.stdout + out.stderr
     assert "skipping /probe: type alien_msgs/msg/Probe is not available" in out.stdout
-    assert "unfinished recording" in out.stdout
+    assert "unfinished or cut recording" in out.stdout
     assert "published 5 messages" in out.stdout
     bad = subprocess.run(["mntf", "replay", str(tmp_path / "nothing_here")], capture_output=True, text=True, timeout=60)
     assert bad.returncode != 0

@@ -51,6 +51,9 @@ class Supervisor:
     def names(self) -> list[str]:
         return list(self._procs)
 
+    def pid(self, name: str) -> int:
+        return int(self._procs[name].popen.pid)
+
     def log_path(self, name: str) -> Path | None:
         return None if self._log_dir is None else self._log_dir / f"{name}.log"
 
