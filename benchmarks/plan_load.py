@@ -38,10 +38,15 @@ from mntf_bringup.plan_client import PlanClient
 
 n_clients, n_requests, give_up, burst, seed = (int(sys.argv[1]), int(sys.argv[2]), float(sys.argv[3]),
                                                int(sys.argv[4]), int(sys.argv[5]))
+qos_name = sys.argv[6] if len(sys.argv) > 6 else "default"
 pairs = json.loads(sys.stdin.readline())
 rclpy.init()
 node = rclpy.create_node(f"load_client_{seed}")
-clients = [node.create_client(PlanPath, "/mntf/plan_path") for _ in range(n_clients)]
+if qos_name == "default":
+    clients = [node.create_client(PlanPath, "/mntf/plan_path") for _ in range(n_clients)]
+else:
+    from mntf_common.qos import SERVICE
+    clients = [node.create_client(PlanPath, "/mntf/plan_path", qos_profile=SERVICE) for _ in range(n_clients)]
 end = time.monotonic() + 60
 while not all(c.service_is_ready() for c in clients) and time.monotonic() < end:
     rclpy.spin_once(node, timeout_sec=0.05)
@@ -110,7 +115,9 @@ def rss_mb(pid: int) -> float:
     return float("nan")
 
 
-def run_scenario(name: str, pairs: list, processes: int, give_up: float, env: dict, planner_pid: int) -> dict:
+def run_scenario(
+    name: str, pairs: list, processes: int, give_up: float, env: dict, planner_pid: int, client_qos: str
+) -> dict:
     burst = int(name[5:]) if name.startswith("burst") else 0
     if burst:
         n_clients, n_requests, procs = min(100, burst), 0, 1
@@ -121,7 +128,7 @@ def run_scenario(name: str, pairs: list, processes: int, give_up: float, env: di
     children = []
     for i, k in enumerate(per):
         p = subprocess.Popen(
-            [sys.executable, "-c", CLIENT, str(k), str(n_requests), str(give_up), str(burst), str(i)],
+            [sys.executable, "-c", CLIENT, str(k), str(n_requests), str(give_up), str(burst), str(i), client_qos],
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             text=True,
@@ -173,10 +180,19 @@ def run_scenario(name: str, pairs: list, processes: int, give_up: float, env: di
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--world", default="", help="map_server world (default: a generated 8-room building)")
+    ap.add_argument(
+        "--bundle", default="", help="serve this bundle (mntf bundle) instead of planning on the bare world"
+    )
     ap.add_argument("--scenarios", nargs="+", default=["1x20", "16x20", "100x10", "burst2000"])
     ap.add_argument("--processes", type=int, default=10, help="client processes per scenario (at most its clients)")
     ap.add_argument("--give-up", type=float, default=20.0, help="[s] without any answer: the rest is lost")
     ap.add_argument("--param", action="append", default=[], help="planner.KEY:=VALUE for the planner")
+    ap.add_argument(
+        "--client-qos",
+        choices=("default", "mntf"),
+        default="default",
+        help="clients' QoS: rclpy's default for services (depth 10) or mntf_common.qos.SERVICE",
+    )
     ap.add_argument("--out", default="", help="write the rows as JSON here")
     args = ap.parse_args()
 
@@ -184,14 +200,17 @@ def main() -> int:
 
     tmp = Path(tempfile.mkdtemp(prefix="mntf_load_"))
     world = args.world
+    if args.bundle and not world:
+        world = str(Path(args.bundle) / "map.yaml")
     if not world:
         world = str(tmp / "w" / "w.yaml")
         subprocess.run(["mntf", "world", "generate", "--rooms", "8", "--seed", "0", "--out", world], check=True)
     pairs = free_pairs(world, 200, 0)
     domain = random.Random(os.getpid()).randint(1, 101)
     opts = LaunchOptions(
-        nodes=("known_map",),
+        nodes=("planner",) if args.bundle else ("known_map",),
         world=world,
+        bundle=args.bundle,
         domain_id=domain,
         log_dir=str(tmp / "logs"),
         echo=False,
@@ -217,7 +236,7 @@ def main() -> int:
         print(f"world {world}; planner pid {pid}; ROS_DOMAIN_ID={domain} (LOCALHOST)")
         print("scenario   clients procs requests answered lost  p50[ms]  p99[ms]  max[ms]  wall[s]  rss MB")
         for name in args.scenarios:
-            r = run_scenario(name, pairs, args.processes, args.give_up, env, pid)
+            r = run_scenario(name, pairs, args.processes, args.give_up, env, pid, args.client_qos)
             launch.supervisor.check()
             rows.append(r)
             print(

@@ -18,13 +18,23 @@ import time
 from rclpy.node import Node
 
 from mntf_common.conversions import quaternion_from_yaw
+from mntf_common.qos import SERVICE
 from mntf_msgs.srv import PlanPath
 
 
 class PlanClient:
+    """PlanPath client with a response queue deep enough for a busy planner.
+
+    Fast DDS delivers every service response to every client of the service, and a client
+    drops the others' only when it takes them (rmw_fastrtps#559): with rclpy's default depth
+    of 10, a client among more than ~10 busy ones loses its own response when ten others'
+    arrive before its executor runs. :data:`mntf_common.qos.SERVICE` (KEEP_ALL) keeps them.
+    Your own clients of ``plan_path`` should use it too.
+    """
+
     def __init__(self, node: Node, service: str = "/mntf/plan_path") -> None:
         self._node = node
-        self._client = node.create_client(PlanPath, service)
+        self._client = node.create_client(PlanPath, service, qos_profile=SERVICE)
         self.service = service
 
     def wait(self, timeout: float) -> bool:

@@ -27,11 +27,15 @@ RELIABLE = QoSProfile(
 # Sensor streams (LiDAR, odometry): best effort, as drivers publish them.
 SENSOR = qos_profile_sensor_data
 
-# Services: rclpy's default keeps only 10 requests (or responses) queued, so a burst of
-# concurrent clients beyond that loses requests. Keep a deep queue.
+# Services, on the server and on every client: rclpy's default keeps the last 10 requests (or
+# responses). A server's request reader then drops what a burst brings beyond its depth, and
+# since Fast DDS delivers every response to every client's reader (each client discards the
+# others' only when it takes them, rmw_fastrtps#559), a client among more than ~10 busy ones
+# loses its own response under the others'. KEEP_ALL keeps them all (reliable flow control
+# slows the sender instead); depth is unused with KEEP_ALL.
 SERVICE = QoSProfile(
     depth=256,
-    history=HistoryPolicy.KEEP_LAST,
+    history=HistoryPolicy.KEEP_ALL,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
