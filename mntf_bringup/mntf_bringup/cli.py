@@ -13,6 +13,7 @@ import sys
 from collections.abc import Sequence
 
 from mntf_bringup.commands import bags, bench, bundle, demo, explore, fields_bench, launch, segment, world
+from mntf_bringup.core.lifetime import interrupt_on_termination
 from mntf_bringup.errors import UsageError
 from mntf_common.errors import MntfError
 
@@ -34,6 +35,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    interrupt_on_termination()  # SIGTERM (systemd, docker stop) stops the command like Ctrl-C
     try:
         return int(args.func(args))
     except UsageError as exc:

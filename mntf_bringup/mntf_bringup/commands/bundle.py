@@ -12,14 +12,16 @@ from __future__ import annotations
 import argparse
 import multiprocessing as mp
 import os
+import signal
 import tempfile
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from mntf_bringup.core.lifetime import die_with_parent
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -87,6 +89,15 @@ def _train_one(job: dict[str, Any]) -> dict[str, Any]:
     return {"id": job["id"], "train_s": train_s, "iterations": state.iterations, "loss": float(state.loss)}
 
 
+def _train_guarded(job: dict[str, Any]) -> dict[str, Any]:
+    """Worker: :func:`_train_one`, a failure reported as ``{"id", "error"}`` (one unusable
+    room must not sink the bundle)."""
+    try:
+        return _train_one(job)
+    except Exception as exc:  # noqa: BLE001 - reported per subnetwork in the bundle's manifest
+        return {"id": job["id"], "error": f"{type(exc).__name__}: {exc}"}
+
+
 def build_bundle(
     world_yaml: str | os.PathLike[str],
     out: str | os.PathLike[str],
@@ -145,15 +156,17 @@ def build_bundle(
                 }
             )
         bar = tqdm(total=len(job_list), desc=f"{world.name}: training", unit="net", disable=not progress)
-        with ProcessPoolExecutor(max_workers=max(1, jobs), mp_context=mp.get_context("spawn")) as pool:
-            futures = {pool.submit(_train_one, j): j["id"] for j in job_list}
-            for fut in as_completed(futures):
-                nid = futures[fut]
-                try:
-                    r = fut.result()
-                    train_s[nid] = r["train_s"]
-                except Exception as exc:  # noqa: BLE001 - one unusable room must not sink the bundle
-                    failed[nid] = f"{type(exc).__name__}: {exc}"
+        # A Pool, not a ProcessPoolExecutor: leaving the block on an error or Ctrl-C/SIGTERM
+        # terminates the workers at once (an executor waits for the running jobs), and each
+        # worker dies with this process even when it is SIGKILLed.
+        with mp.get_context("spawn").Pool(
+            max(1, jobs), initializer=die_with_parent, initargs=(signal.SIGTERM, os.getpid())
+        ) as pool:
+            for r in pool.imap_unordered(_train_guarded, job_list):
+                if "error" in r:
+                    failed[r["id"]] = r["error"]
+                else:
+                    train_s[r["id"]] = r["train_s"]
                 bar.update(1)
                 bar.set_postfix(failed=len(failed))
         bar.close()

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, TextIO
 
+from mntf_bringup.core.lifetime import child_preexec
 from mntf_bringup.errors import NodeDied
 
 
@@ -72,6 +73,7 @@ class Supervisor:
             stderr=subprocess.STDOUT,
             stdin=subprocess.DEVNULL,
             start_new_session=True,
+            preexec_fn=child_preexec(),  # noqa: PLW1509 - only prctl and getppid run there
         )
         reader = threading.Thread(target=self._pump, args=(name, popen, log), daemon=True)
         self._procs[name] = _Proc(name, popen, reader, log)
