@@ -56,3 +56,28 @@ def test_trainer_trains_every_subnetwork(launch_stack, ros_node, tmp_path: Path)
     predicted = [e for e in graphs[-1].edges if e.cost_source == GraphEdge.COST_PREDICTED]
     assert predicted, "no predicted edge in the navigation graph"
     assert not list(models.glob("*.tmp"))
+    # A crashed trainer, started again on the same model_dir, resumes every finished network
+    # from its checkpoint instead of training from zero and overwriting them.
+    import os
+    import signal
+
+    before = {p.name: (p.stat().st_mtime_ns, p.read_bytes()) for p in models.glob("*.safetensors")}
+    iterations = {s.id: s.iterations for s in last}
+    os.killpg(stack.supervisor.pid("trainer"), signal.SIGKILL)
+    again = launch_stack(
+        ("trainer",), out=str(models), overrides={"trainer": {"iterations": "120", "time_budget": "3.0"}}
+    )
+    statuses.clear()
+    deadline = time.monotonic() + 60
+    resumed = False
+    while time.monotonic() < deadline and not resumed:
+        rclpy.spin_once(ros_node, timeout_sec=0.1)
+        again.supervisor.check()
+        if statuses and len(statuses[-1].subnetworks) == len(last):
+            resumed = all(
+                s.state == SubnetworkStatus.STATE_TRAINED and "resumed" in s.message and s.checkpoint
+                for s in statuses[-1].subnetworks
+            )
+    assert resumed, [(s.id, s.state, s.message) for s in statuses[-1].subnetworks] if statuses else "no status"
+    assert {s.id: s.iterations for s in statuses[-1].subnetworks} == iterations
+    assert {p.name: (p.stat().st_mtime_ns, p.read_bytes()) for p in models.glob("*.safetensors")} == before

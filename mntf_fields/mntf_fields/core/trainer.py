@@ -10,15 +10,22 @@ seconds of training time, :func:`~mntf_fields.core.training.training_clock`) sin
 last changed. A change of the map inside an unchanged domain of at most
 ``TrainConfig.retrain_fraction`` of its free cells keeps the progress (the domain follows the map
 while the network trains; a finished one keeps the domain it finished on).
+
+A restarted trainer resumes from the checkpoints of the run before (:meth:`SubnetTrainer.resume`):
+a subnetwork that comes back with the same rooms and the same domain cells continues with its
+weights and its progress (a finished one stays finished); one whose domain changed starts its
+budget again from those weights instead of from a fresh network.
 """
 
 from __future__ import annotations
 
 import hashlib
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+import torch
 from scipy import ndimage
 
 from mntf_common.core.grid import GridMap, anchor_offset
@@ -74,6 +81,35 @@ class SubnetTrainer:
         self.cfg = cfg
         self.slice_seconds = slice_seconds
         self.nets: dict[int, Subnet] = {}
+        self._offers: dict[int, tuple[dict[str, torch.Tensor], dict[str, Any]]] = {}
+        self.resumed: list[int] = []  # subnetworks resumed as finished, for the caller to announce
+
+    def resume(self, nid: int, weights: dict[str, torch.Tensor], extra: dict[str, Any]) -> None:
+        """Offer the weights and progress (checkpoint ``extra``: rooms, mask_key, since_change,
+        time_since_change, iterations) a previous run saved for subnetwork ``nid``; used when
+        that subnetwork next appears in :meth:`update`."""
+        self._offers[nid] = (weights, extra)
+
+    def _take_offer(self, net: Subnet, mask_key: str) -> None:
+        offer = self._offers.pop(net.id, None)
+        if offer is None or net.state is not None:
+            return
+        weights, extra = offer
+        state = new_state(replace(self.cfg, seed=self.cfg.seed + net.id))
+        try:
+            state.model.load_state_dict(weights)
+        except RuntimeError:
+            return  # written with another model: train afresh
+        state.iterations = int(extra.get("iterations", 0))
+        net.state = state
+        same = extra.get("mask_key") == mask_key and tuple(extra.get("rooms", ())) == net.rooms
+        if same:
+            net.since_change = int(extra.get("since_change", 0))
+            net.time_since_change = float(extra.get("time_since_change", 0.0))
+        net.status = TRAINED if self.finished(net) else TRAINING
+        net.message = "resumed from its checkpoint" if same else "warm start from its checkpoint (domain changed)"
+        if net.status == TRAINED:
+            self.resumed.append(net.id)
 
     def update(
         self,
@@ -136,6 +172,7 @@ class SubnetTrainer:
                 net.since_change, net.time_since_change = 0, 0.0
                 net.status = TRAINING if net.state is not None else WAITING
                 net.message = ""
+                self._take_offer(net, mask_key)
 
     def finished(self, net: Subnet) -> bool:
         t = self.cfg.train

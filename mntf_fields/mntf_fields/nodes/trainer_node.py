@@ -6,7 +6,8 @@ unconfirmed rooms keep training as the map grows; a network is finished once all
 confirmed and its budget is spent; a confirmed room whose cells change is trained again).
 Publishes ``subnetwork_status`` after every slice, ``edge_weights`` (predicted travel times
 between entry points, which become the graph's weights), and writes each finished network's
-checkpoint to ``model_dir`` (temp file + rename). Only talks DDS, so it can run on another
+checkpoint to ``model_dir`` (temp file, fsync, rename); a restarted trainer resumes from the
+checkpoints it finds there. Only talks DDS, so it can run on another
 machine with a GPU (``device: cuda``).
 """
 
@@ -30,9 +31,10 @@ from mntf_common.qos import LATCHED, RELIABLE
 from mntf_common.spinning import spin
 from mntf_fields.conversions import subnetwork_markers
 from mntf_fields.core.checkpoint import SUFFIX as CHECKPOINT_SUFFIX
-from mntf_fields.core.checkpoint import save_checkpoint
+from mntf_fields.core.checkpoint import load_checkpoint, save_checkpoint
 from mntf_fields.core.config import FieldConfig, ModelConfig, SpeedConfig, TrainConfig
 from mntf_fields.core.trainer import EdgeQuery, SubnetTrainer
+from mntf_fields.errors import CheckpointError
 from mntf_msgs.msg import (
     EdgeWeights,
     GraphEdge,
@@ -111,7 +113,9 @@ class TrainerNode(Node):
         self.create_subscription(RoomArray, "rooms", lambda m: self._take("_rooms", m), LATCHED)
         self.create_subscription(RoomLabels, "room_labels", lambda m: self._take("_labels", m), LATCHED)
         self.create_subscription(NavGraph, "nav_graph", lambda m: self._take("_graph", m), LATCHED)
-        self._checkpoints: dict[int, str] = {}
+        self._checkpoints: dict[int, str] = {}  # published: finished networks' checkpoints
+        self._paths: dict[int, str] = {}  # checkpoints found at start, published once resumed
+        self._resume_from_model_dir()
         self._worker = threading.Thread(target=self._run, name="trainer", daemon=True)
         self._worker.start()
         self.get_logger().info(
@@ -122,6 +126,35 @@ class TrainerNode(Node):
         with self._lock:
             setattr(self, attr, msg)
         self._fresh.set()
+
+    def _resume_from_model_dir(self) -> None:
+        """Offer the core every checkpoint a previous run left in ``model_dir`` (a restarted
+        trainer continues instead of training from zero and overwriting them)."""
+        if not self.config.model_dir:
+            return
+        root = Path(self.config.model_dir).resolve()
+        offered = 0
+        for path in sorted(root.glob(f"subnetwork_*{CHECKPOINT_SUFFIX}")):
+            try:
+                model, _cfg, extra = load_checkpoint(path, expected=self.field_config)
+                nid = int(extra["subnetwork"])
+            except (CheckpointError, KeyError, TypeError, ValueError) as exc:
+                self.get_logger().warn(f"checkpoint not resumed: {exc}")
+                continue
+            self.core.resume(nid, model.state_dict(), extra)
+            self._paths[nid] = str(path)
+            offered += 1
+        if offered:
+            self.get_logger().info(f"resuming from {offered} checkpoints in {root}")
+
+    def _announce_resumed(self) -> None:
+        for nid in self.core.resumed:
+            if nid in self._paths:
+                self._checkpoints[nid] = self._paths[nid]
+            self._publish_weights(nid)
+        if self.core.resumed:
+            self.core.resumed.clear()
+            self._publish_status()
 
     def _sync(self) -> None:
         """Hand the latest consistent inputs (same stamp for rooms and labels) to the core."""
@@ -160,6 +193,7 @@ class TrainerNode(Node):
                 self._fresh.clear()
                 try:
                     self._sync()
+                    self._announce_resumed()
                 except Exception as exc:  # noqa: BLE001 - a bad input must not stop training
                     self.get_logger().error(f"inputs skipped: {type(exc).__name__}: {exc}", throttle_duration_sec=5.0)
             try:
@@ -190,6 +224,10 @@ class TrainerNode(Node):
             "centre": list(net.domain.centre),
             "extent": net.domain.extent,
             "iterations": net.state.iterations,
+            # What a restarted trainer needs to resume instead of training again.
+            "mask_key": net.mask_key,
+            "since_change": net.since_change,
+            "time_since_change": net.time_since_change,
         }
         self._checkpoints[net.id] = str(save_checkpoint(path, net.state.model, self.field_config, extra))
 
