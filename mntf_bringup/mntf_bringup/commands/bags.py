@@ -6,6 +6,7 @@ import argparse
 import sys
 import time
 
+from mntf_bringup.commands.argtypes import non_negative, positive
 from mntf_bringup.commands.launch import add_launch_arguments, options_from_args
 from mntf_bringup.launcher import Launch
 
@@ -24,10 +25,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
         "bundled one. It publishes /lidar_points, /odom, /tf, /sim/ground_truth, /sim/status and follows /cmd_vel.",
     )
     s.add_argument("sim_world", nargs="?", default="", metavar="WORLD", help="map_server world YAML")
-    s.add_argument("--rtf", type=float, default=1.0, help="real-time factor (0: as fast as possible; sets --clock)")
+    s.add_argument(
+        "--rtf", type=non_negative, default=1.0, help="real-time factor (0: as fast as possible; sets --clock)"
+    )
     s.add_argument("--clock", action="store_true", help="publish /clock (other nodes need use_sim_time)")
-    s.add_argument("--azimuth-step", type=float, default=0.18, help="[deg] LiDAR azimuth step")
-    s.add_argument("--duration", type=float, default=0.0, help="stop after this many wall seconds (0: Ctrl-C)")
+    s.add_argument("--azimuth-step", type=positive, default=0.18, help="[deg] LiDAR azimuth step")
+    s.add_argument("--duration", type=non_negative, default=0.0, help="stop after this many wall seconds (0: Ctrl-C)")
     add_launch_arguments(s)
     s.set_defaults(func=run_sim)
 
@@ -42,8 +45,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     r.add_argument("topics", nargs="*", metavar="TOPIC", help="topics to record")
     r.add_argument("--all", action="store_true", help="record every topic")
     r.add_argument("--out", required=True, help="bag directory to create")
-    r.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds (0: Ctrl-C)")
-    r.add_argument("--flush-period", type=float, default=1.0, help="[s] flush the open chunk this often")
+    r.add_argument("--duration", type=non_negative, default=0.0, help="stop after this many seconds (0: Ctrl-C)")
+    r.add_argument("--flush-period", type=positive, default=1.0, help="[s] flush the open chunk this often")
     r.add_argument("--compress", action="store_true", help="zstd-compress the MCAP chunks")
     add_launch_arguments(r)
     r.set_defaults(func=run_record)
@@ -56,9 +59,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
         "a .mcap file, or an unfinished OUT.recording/) with the original timing and /clock.",
     )
     p.add_argument("bag", help="bag directory or .mcap file")
-    p.add_argument("--rate", type=float, default=1.0, help="playback speed factor")
+    p.add_argument("--rate", type=positive, default=1.0, help="playback speed factor")
     p.add_argument("--loop", action="store_true", help="start over at the end (Ctrl-C stops)")
-    p.add_argument("--start-offset", type=float, default=0.0, help="[s] skip the bag's beginning")
+    p.add_argument("--start-offset", type=non_negative, default=0.0, help="[s] skip the bag's beginning")
     p.add_argument("--topic-remap", action="append", default=[], metavar="FROM:=TO", help="publish FROM on TO")
     p.add_argument("--topics", nargs="*", default=[], help="only these topics")
     p.add_argument("--no-clock", action="store_true", help="do not publish /clock")

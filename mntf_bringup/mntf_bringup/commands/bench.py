@@ -32,6 +32,8 @@ from typing import Any
 
 import numpy as np
 
+from mntf_bringup.commands.argtypes import non_negative, non_negative_int, positive, positive_int
+
 PLANNERS = ("mntf", "fmm", "astar", "rrtconnect", "lazyprm")
 LABELS = {"mntf": "mNTFields (this)", "fmm": "FMM", "astar": "A*", "rrtconnect": "RRTConnect", "lazyprm": "LazyPRM"}
 
@@ -46,15 +48,19 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("world", help="map_server world YAML")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--bundle", default="", help="map bundle of this world (default: build one into OUT/bundle)")
-    p.add_argument("--pairs", type=int, default=200, help="start-goal pairs")
-    p.add_argument("--seed", type=int, default=0, help="seed of the pairs (and of a bundle built here)")
+    p.add_argument("--pairs", type=positive_int, default=200, help="start-goal pairs")
+    p.add_argument("--seed", type=non_negative_int, default=0, help="seed of the pairs (and of a bundle built here)")
     p.add_argument("--planners", nargs="+", default=list(PLANNERS), choices=PLANNERS, help="planners to run")
-    p.add_argument("--robot-radius", type=float, default=0.30, help="[m] used by every planner and the checker")
-    p.add_argument("--min-distance", type=float, default=1.0, help="[m] least straight-line start-goal distance")
-    p.add_argument("--ompl-timeout", type=float, default=10.0, help="[s] per OMPL query; over it counts as failure")
-    p.add_argument("--time-budget", type=float, default=20.0, help="[s] training per subnetwork, if a bundle is built")
-    p.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1), help="parallel training, if building")
-    p.add_argument("--examples", type=int, default=4, help="pairs drawn in paths.png")
+    p.add_argument("--robot-radius", type=non_negative, default=0.30, help="[m] used by every planner and the checker")
+    p.add_argument("--min-distance", type=non_negative, default=1.0, help="[m] least straight-line start-goal distance")
+    p.add_argument("--ompl-timeout", type=positive, default=10.0, help="[s] per OMPL query; over it counts as failure")
+    p.add_argument(
+        "--time-budget", type=positive, default=20.0, help="[s] training per subnetwork, if a bundle is built"
+    )
+    p.add_argument(
+        "--jobs", type=positive_int, default=min(2, os.cpu_count() or 1), help="parallel training, if building"
+    )
+    p.add_argument("--examples", type=non_negative_int, default=4, help="pairs drawn in paths.png")
     p.set_defaults(func=run)
 
 

@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from mntf_bringup.commands.argtypes import non_negative, non_negative_int, positive_int
 from mntf_bringup.core.lifetime import die_with_parent
 
 
@@ -39,10 +40,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
         default=20.0,
         help="[s] training time per subnetwork, times its area scale (TrainConfig.scale)",
     )
-    p.add_argument("--iterations", type=int, default=3000, help="training steps per subnetwork at most")
-    p.add_argument("--robot-radius", type=float, default=0.30, help="[m]")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1), help="subnetworks trained in parallel")
+    p.add_argument("--iterations", type=positive_int, default=3000, help="training steps per subnetwork at most")
+    p.add_argument("--robot-radius", type=non_negative, default=0.30, help="[m]")
+    p.add_argument("--seed", type=non_negative_int, default=0)
+    p.add_argument(
+        "--jobs", type=positive_int, default=min(2, os.cpu_count() or 1), help="subnetworks trained in parallel"
+    )
     p.add_argument("--device", default="cpu", help="cpu or cuda")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)

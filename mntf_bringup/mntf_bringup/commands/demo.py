@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from mntf_bringup import paths
+from mntf_bringup.commands.argtypes import non_negative_int
 from mntf_bringup.commands.explore import add_explore_arguments, run_exploration
 from mntf_bringup.errors import NodeDied
 from mntf_bringup.launcher import Launch, LaunchOptions
@@ -39,7 +40,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("--world", default="", help="map_server world YAML (default: the bundled world)")
-    p.add_argument("--routes", type=int, default=6, help="example routes planned through the service")
+    p.add_argument("--routes", type=non_negative_int, default=6, help="example routes planned through the service")
     p.add_argument("--keep-running", action="store_true", help="keep serving plans after the report (Ctrl-C stops)")
     add_explore_arguments(p, out_default="mntf_demo")
     p.set_defaults(func=run, pairs=100, train_budget=10.0, time_limit=720.0, train_wait=240.0, single_budget=60.0)

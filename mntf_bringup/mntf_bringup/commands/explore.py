@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from mntf_bringup.commands.argtypes import non_negative, non_negative_int, positive, positive_int
 from mntf_bringup.errors import NodeDied
 from mntf_bringup.launcher import Launch, LaunchOptions
 
@@ -69,11 +70,13 @@ def add_explore_arguments(p: argparse.ArgumentParser, out_default: str | None = 
         p.add_argument("--out", required=True, help="output folder")
     else:
         p.add_argument("--out", default=out_default, help="output folder")
-    p.add_argument("--pairs", type=int, default=200, help="evaluation start-goal pairs")
-    p.add_argument("--seed", type=int, default=0, help="seed of the evaluation pairs and the training")
-    p.add_argument("--rtf", type=float, default=2.0, help="simulated seconds per wall second (0: as fast as possible)")
-    p.add_argument("--azimuth-step", type=float, default=1.0, help="[deg] LiDAR azimuth step (the sensor: 0.18)")
-    p.add_argument("--time-limit", type=float, default=1800.0, help="[s wall] stop exploring after this long")
+    p.add_argument("--pairs", type=positive_int, default=200, help="evaluation start-goal pairs")
+    p.add_argument("--seed", type=non_negative_int, default=0, help="seed of the evaluation pairs and the training")
+    p.add_argument(
+        "--rtf", type=non_negative, default=2.0, help="simulated seconds per wall second (0: as fast as possible)"
+    )
+    p.add_argument("--azimuth-step", type=positive, default=1.0, help="[deg] LiDAR azimuth step (the sensor: 0.18)")
+    p.add_argument("--time-limit", type=positive, default=1800.0, help="[s wall] stop exploring after this long")
     p.add_argument(
         "--train-budget", type=float, default=20.0, help="[s] training per subnetwork once its rooms are confirmed"
     )
@@ -83,7 +86,7 @@ def add_explore_arguments(p: argparse.ArgumentParser, out_default: str | None = 
     p.add_argument(
         "--single-budget", type=float, default=0.0, help="[s] single-network training (0: as long as all modular nets)"
     )
-    p.add_argument("--max-vx", type=float, default=0.5, help="[m/s] explorer speed limit")
+    p.add_argument("--max-vx", type=positive, default=0.5, help="[m/s] explorer speed limit")
     p.add_argument("--record-lidar", action="store_true", help="also record /lidar_points in the bag (large)")
     p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: one picked for this run)")
     p.add_argument("--quiet", action="store_true", help="no live status line")

@@ -18,6 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
+from mntf_bringup.commands.argtypes import non_negative, non_negative_int, positive, positive_int
+
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p = sub.add_parser(
@@ -28,11 +30,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     )
     p.add_argument("world", help="map_server world YAML")
     p.add_argument("--out", required=True, help="output folder (results.json)")
-    p.add_argument("--pairs", type=int, default=200, help="evaluation pairs per subnetwork")
-    p.add_argument("--seed", type=int, default=0, help="seed of training and pairs")
-    p.add_argument("--time-budget", type=float, default=20.0, help="[s] training time per subnetwork")
-    p.add_argument("--max-subnetworks", type=int, default=0, help="score only the first N (0: all)")
-    p.add_argument("--robot-radius", type=float, default=0.30, help="[m]")
+    p.add_argument("--pairs", type=positive_int, default=200, help="evaluation pairs per subnetwork")
+    p.add_argument("--seed", type=non_negative_int, default=0, help="seed of training and pairs")
+    p.add_argument("--time-budget", type=positive, default=20.0, help="[s] training time per subnetwork")
+    p.add_argument("--max-subnetworks", type=non_negative_int, default=0, help="score only the first N (0: all)")
+    p.add_argument("--robot-radius", type=non_negative, default=0.30, help="[m]")
     p.add_argument("--ablation", action="store_true", help="also train the loss ablations")
     p.add_argument("--device", default="cpu", help="cpu or cuda")
     p.set_defaults(func=run)

@@ -6,6 +6,7 @@ import argparse
 import sys
 import time
 
+from mntf_bringup.commands.argtypes import non_negative
 from mntf_bringup.core.ros_env import DISCOVERY_RANGES
 from mntf_bringup.errors import NodeDied
 from mntf_bringup.launcher import Launch, LaunchOptions, parse_assignments, parse_remaps
@@ -22,7 +23,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     )
     p.add_argument("nodes", nargs="+", metavar="NODE", help="node or preset names from stack.yaml")
     add_launch_arguments(p)
-    p.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds (0: run until Ctrl-C)")
+    p.add_argument(
+        "--duration", type=non_negative, default=0.0, help="stop after this many seconds (0: run until Ctrl-C)"
+    )
     p.set_defaults(func=run)
 
 

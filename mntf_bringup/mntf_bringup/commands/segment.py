@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import time
 
+from mntf_bringup.commands.argtypes import positive
 from mntf_common.core.world import load_world, save_labels
 from mntf_mapping.core.graph import GraphOptions
 from mntf_mapping.core.pipeline import RoomGraphBuilder
@@ -23,8 +24,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     )
     p.add_argument("world", help="map_server world YAML")
     p.add_argument("--out", required=True, help="label PNG to write")
-    p.add_argument("--erosion-levels", type=float, nargs="+", default=list(d.erosion_levels), help="[m] erosion radii")
-    p.add_argument("--max-room-area", type=float, default=d.max_room_area, help="[m^2] eroded room area limit")
+    p.add_argument(
+        "--erosion-levels", type=positive, nargs="+", default=list(d.erosion_levels), help="[m] erosion radii"
+    )
+    p.add_argument("--max-room-area", type=positive, default=d.max_room_area, help="[m^2] eroded room area limit")
     p.add_argument(
         "--max-grown-area",
         type=float,

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from mntf_bringup.commands.argtypes import non_negative_int, positive, positive_int
 from mntf_common.core.world import load_world, save_world
 from mntf_sim.core.building import BuildingOptions, generate_building
 from mntf_sim.core.heights import save_heights
@@ -21,10 +22,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     g.add_argument("--out", required=True, help="output YAML path, e.g. worlds/house.yaml")
-    g.add_argument("--rooms", type=int, default=8, help="number of rooms (corridors come on top)")
-    g.add_argument("--seed", type=int, default=0, help="random seed")
-    g.add_argument("--furniture", type=int, nargs=2, default=(0, 2), metavar=("MIN", "MAX"), help="boxes per room")
-    g.add_argument("--wall-height", type=float, default=2.5, help="[m] wall height for the 3-D simulator")
+    g.add_argument("--rooms", type=positive_int, default=8, help="number of rooms (corridors come on top)")
+    g.add_argument("--seed", type=non_negative_int, default=0, help="random seed")
+    g.add_argument(
+        "--furniture", type=non_negative_int, nargs=2, default=(0, 2), metavar=("MIN", "MAX"), help="boxes per room"
+    )
+    g.add_argument("--wall-height", type=positive, default=2.5, help="[m] wall height for the 3-D simulator")
     g.set_defaults(func=run_generate)
     i = wsub.add_parser("info", help="print a world's size and cell counts")
     i.add_argument("world", help="map_server YAML")
