@@ -217,6 +217,46 @@ def test_bundle_plans_errors_concurrency_reload(launch_stack, ros_node, bundle, 
     back, orig = load_bundle(sres.bundle_path), load_bundle(bundle)
     assert sorted(back.checkpoints) == sorted(orig.checkpoints)
     assert np.array_equal(back.labels, orig.labels)
+
+    # Attacks over DDS (docs/reliability.md): a bundle whose checkpoint is a pickle that runs
+    # a command, with a manifest that vouches for it, is refused and the command never runs.
+    import hashlib
+    import json
+    import pickle
+
+    marker = tmp_path / "pwned"
+
+    class Payload:
+        def __reduce__(self):  # type: ignore[no-untyped-def]
+            return (os.system, (f"touch {marker}",))
+
+    evil = tmp_path / "evil"
+    shutil.copytree(bundle, evil)
+    manifest = json.loads((evil / "manifest.json").read_text())
+    victim = evil / manifest["subnetworks"][0]["checkpoint"]
+    victim.write_bytes(pickle.dumps(Payload()))
+    manifest["subnetworks"][0]["sha256"] = hashlib.sha256(victim.read_bytes()).hexdigest()
+    (evil / "manifest.json").write_text(json.dumps(manifest))
+    lreq.bundle_path = str(evil)
+    r = other_call(loader, lreq)
+    assert r.error_code == LoadMap.Response.INCOMPATIBLE_MODEL and "pickled" in r.error_msg, r.error_msg
+    assert not marker.exists()
+    manifest["subnetworks"][0]["checkpoint"] = "../../outside.safetensors"
+    (evil / "manifest.json").write_text(json.dumps(manifest))
+    r = other_call(loader, lreq)
+    assert r.error_code == LoadMap.Response.INVALID_BUNDLE and "outside" in r.error_msg, r.error_msg
+    # save_map never replaces what mntf did not write, nor the bundle being served (copy/).
+    home = tmp_path / "home"
+    home.mkdir()
+    (home / "notes.txt").write_text("mine")
+    for target in (home, copy / "subnetworks", copy):
+        sreq.bundle_path = str(target)
+        r = other_call(saver, sreq, timeout=60)
+        assert r.error_code == SaveMap.Response.REFUSED and not r.success, (target, r.error_msg)
+    assert (home / "notes.txt").read_text() == "mine" and sorted(p.name for p in home.iterdir()) == ["notes.txt"]
+    assert load_bundle(copy).checkpoints.keys() == orig.checkpoints.keys()
+    _check_ok(call(ros_node, client, _request(*pairs[1])), cmap, *pairs[1])
+    launch.supervisor.check()
     ex.shutdown()
     other.destroy_node()
 
