@@ -143,14 +143,18 @@ def test_bad_bags_name_the_file(tmp_path: Path) -> None:
         BagReader(junk)
 
 
-def test_truncated_closed_bag_is_read_up_to_the_cut(tmp_path: Path) -> None:
-    w = BagWriter(tmp_path / "t", typestore_with(), flush_period=0.0)
+def closed_bag(path: Path, n: int = 50) -> Path:
+    """A closed bag of ``n`` odometry messages stamped 1000, 1001, ... ns; returns its MCAP."""
+    w = BagWriter(path, typestore_with(), flush_period=0.0)
     w.add_topic("/odom", "nav_msgs/msg/Odometry")
-    for i in range(50):
+    for i in range(n):
         w.write("/odom", 1_000 + i, odom(i))
     w.close()
-    mcap = tmp_path / "t" / "t.mcap"
-    data = mcap.read_bytes()
+    return path / f"{path.name}.mcap"
+
+
+def test_truncated_closed_bag_is_read_up_to_the_cut(tmp_path: Path) -> None:
+    data = closed_bag(tmp_path / "t").read_bytes()
     cut = tmp_path / "cut.mcap"
     cut.write_bytes(data[: len(data) // 2])
     with BagReader(cut) as r:

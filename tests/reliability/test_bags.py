@@ -13,7 +13,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "mntf_sim"))
 
-from test_bag import odom  # noqa: E402 - the bag tests' message maker
+from test_bag import closed_bag, odom  # noqa: E402 - the bag tests' helpers
 
 from mntf_sim.core.bag import RECORDING_SUFFIX, BagReader, BagWriter, typestore_with  # noqa: E402
 
@@ -50,12 +50,7 @@ def test_two_leftovers_in_one_second_get_two_names(tmp_path: Path) -> None:
 
 
 def test_a_cut_mcap_with_its_metadata_plays_up_to_the_cut(tmp_path: Path) -> None:
-    w = BagWriter(tmp_path / "t", typestore_with(), flush_period=0.0)
-    w.add_topic("/odom", "nav_msgs/msg/Odometry")
-    for i in range(50):
-        w.write("/odom", 1_000 + i, odom(i))
-    w.close()
-    mcap = tmp_path / "t" / "t.mcap"
+    mcap = closed_bag(tmp_path / "t")
     data = mcap.read_bytes()
     mcap.write_bytes(data[: len(data) // 2])
     assert (tmp_path / "t" / "metadata.yaml").exists()
