@@ -2,7 +2,8 @@
 
 The declarations come from one frozen dataclass per node (``NODE_CONFIG`` in the node module),
 declared by :func:`mntf_common.params.declare_config`; the YAML must list the same keys under
-``<node>: ros__parameters:`` (``use_sim_time``, declared by rclpy itself, may be added).
+``/**/<node>: ros__parameters:`` (``use_sim_time``, declared by rclpy itself, may be added): the
+wildcard makes the file reach the node in any namespace.
 """
 
 from __future__ import annotations
@@ -30,15 +31,16 @@ def test_yaml_keys_match_declarations(node) -> None:  # type: ignore[no-untyped-
     module = importlib.import_module(f"{node.package}.nodes.{node.name}_node")
     cls = module.NODE_CONFIG
     raw = yaml.safe_load((ROOT / node.package / "config" / f"{node.name}.yaml").read_text())
-    assert list(raw) == [node.name], "the YAML's top key must be the node name"
-    keys = set(raw[node.name]["ros__parameters"]) - {"use_sim_time"}
+    key = f"/**/{node.name}"
+    assert list(raw) == [key], "the YAML's top key must be /**/<node name>"
+    keys = set(raw[key]["ros__parameters"]) - {"use_sim_time"}
     assert keys == set(parameter_names(cls))
     # Every declaration documents itself, and YAML defaults equal the dataclass defaults.
     for f in dataclasses.fields(cls):
         desc = descriptor_for(cls, f.name)
         assert desc.description, f"{f.name} lacks a description"
         default = f.default
-        value = raw[node.name]["ros__parameters"][f.name]
+        value = raw[key]["ros__parameters"][f.name]
         value = tuple(value) if isinstance(value, list) else value
         if isinstance(default, float) and math.isnan(default):
             assert isinstance(value, float) and math.isnan(value), f.name

@@ -32,6 +32,9 @@ def _nodes(context, *args, **kwargs):  # type: ignore[no-untyped-def]
         cfg = os.path.join(get_package_share_directory(node.package), "config", f"{node.name}.yaml")
         if os.path.exists(cfg):
             params.append(cfg)
+        # The user's file after the node's own (sections '/**/<node>:' reach any namespace).
+        if get("params_file"):
+            params.append(get("params_file"))
         overrides = {k: fill_template(t, values) for k, t in node.params}
         params.append({k: v for k, v in overrides.items() if v != ""})
         remaps = [
@@ -64,6 +67,9 @@ def generate_launch_description() -> LaunchDescription:
             DeclareLaunchArgument("out", default_value="", description="output directory"),
             DeclareLaunchArgument("use_sim_time", default_value="false", description="follow /clock"),
             DeclareLaunchArgument("namespace", default_value="", description="namespace pushed in front of every node"),
+            DeclareLaunchArgument(
+                "params_file", default_value="", description="parameter file for every node, after its own YAML"
+            ),
             OpaqueFunction(function=_nodes),
         ]
     )

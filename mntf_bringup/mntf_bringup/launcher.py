@@ -37,6 +37,7 @@ class LaunchOptions:
     log_dir: str = ""
     echo: bool = True
     stack_file: str = ""
+    params_files: tuple[str, ...] = ()  # given to every node after its own YAML
 
 
 def parse_assignments(items: Sequence[str], what: str) -> dict[str, dict[str, str]]:
@@ -89,16 +90,20 @@ def build_launches(opts: LaunchOptions) -> list[NodeLaunch]:
     launches = []
     for node in selected:
         params = paths.node_params_file(node.package, node.name)
+        for f in opts.params_files:
+            if not Path(f).is_file():
+                raise UsageError(f"--params-file {f}: no such file")
         launches.append(
             node_command(
                 node,
                 str(paths.executable(node.package, node.name)),
-                str(params) if params else None,
+                (str(params),) if params else (),
                 args,
                 opts.namespace,
                 overrides=opts.overrides.get(node.name, {}),
                 extra_remaps=tuple((s, d) for n, s, d in opts.remaps if n == node.name),
                 hints=parameter_types(node.package, node.name),
+                extra_params_files=opts.params_files,
             )
         )
     return launches

@@ -14,6 +14,7 @@ from dataclasses import MISSING, field
 from typing import Any, TypeVar
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
 
 from mntf_common.errors import ConfigError
@@ -84,15 +85,34 @@ def descriptor_for(cls: type, name: str) -> ParameterDescriptor:
     return desc
 
 
+# Parameters rclpy or rcl declare themselves, which a parameter file may set.
+_BUILTIN = ("use_sim_time", "start_type_description_service")
+
+
 def declare_config(node: Node, cls: type[T]) -> T:
-    """Declare every field of ``cls`` on ``node`` and return the config read back."""
+    """Declare every field of ``cls`` on ``node`` and return the config read back.
+
+    A value from a parameter file or the command line that names no declared parameter, has
+    the wrong type or lies outside the declared range is a ConfigError naming the key (the
+    node must not run with a default its operator thought replaced)."""
     hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    given = getattr(node, "_parameter_overrides", {})  # what rcl matched to this node's name
+    unknown = sorted(k for k in given if k not in names and k not in _BUILTIN and not k.startswith("qos_overrides."))
+    if unknown:
+        raise ConfigError(
+            f"{node.get_fully_qualified_name()}: unknown parameter{'s' if len(unknown) > 1 else ''} "
+            f"{', '.join(unknown)} (declared: {', '.join(sorted(names))})"
+        )
     values: dict[str, Any] = {}
     for f in dataclasses.fields(cls):  # type: ignore[arg-type]
         if f.default is MISSING:
             raise ConfigError(f"{cls.__name__}.{f.name} needs a default")
         default = list(f.default) if isinstance(f.default, tuple) else f.default
-        node.declare_parameter(f.name, default, descriptor_for(cls, f.name))
+        try:
+            node.declare_parameter(f.name, default, descriptor_for(cls, f.name))
+        except (InvalidParameterTypeException, InvalidParameterValueException) as exc:
+            raise ConfigError(f"{node.get_fully_qualified_name()}: parameter '{f.name}': {exc}") from None
         value = node.get_parameter(f.name).value
         if hints[f.name] is float and isinstance(value, int):
             value = float(value)

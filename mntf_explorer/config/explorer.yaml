@@ -1,4 +1,4 @@
-explorer:
+/**/explorer:
   ros__parameters:
     robot_radius: 0.30          # [m]
     plan_margin: 0.10           # [m]

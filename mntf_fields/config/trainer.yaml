@@ -1,4 +1,4 @@
-trainer:
+/**/trainer:
   ros__parameters:
     robot_radius: 0.30      # [m]
     iterations: 1500

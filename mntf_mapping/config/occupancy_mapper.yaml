@@ -1,4 +1,4 @@
-occupancy_mapper:
+/**/occupancy_mapper:
   ros__parameters:
     resolution: 0.05        # [m]
     z_min: 0.10             # [m] above the floor

@@ -1,4 +1,4 @@
-room_segmenter:
+/**/room_segmenter:
   ros__parameters:
     erosion_levels: [0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0]   # [m]
     max_room_area: 40.0        # [m^2]

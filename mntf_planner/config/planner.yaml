@@ -1,4 +1,4 @@
-planner:
+/**/planner:
   ros__parameters:
     robot_radius: 0.30      # [m] B1 footprint disc
     nominal_speed: 1.0      # [m/s]

@@ -1,4 +1,4 @@
-player:
+/**/player:
   ros__parameters:
     bag: ""
     rate: 1.0

@@ -1,4 +1,4 @@
-recorder:
+/**/recorder:
   ros__parameters:
     output: ""
     topics: [""]

@@ -1,4 +1,4 @@
-simulator:
+/**/simulator:
   ros__parameters:
     world: ""
     wall_height: 2.5

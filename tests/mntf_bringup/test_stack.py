@@ -33,7 +33,7 @@ def test_node_command_namespaces_remaps_and_params() -> None:
     launch = node_command(
         node,
         "/x/planner",
-        "/x/planner.yaml",
+        ("/x/planner.yaml",),
         {"bundle": "", "use_sim_time": "true"},
         "robot1",
         overrides={"robot_radius": "0.25"},
@@ -51,7 +51,7 @@ def test_node_command_namespaces_remaps_and_params() -> None:
 def test_required_arguments() -> None:
     node = StackNode(name="map_publisher", package="p", requires=("world",))
     with pytest.raises(StackError, match="needs --world"):
-        node_command(node, "exe", None, {"world": ""})
+        node_command(node, "exe", (), {"world": ""})
 
 
 @pytest.mark.parametrize("bad", ["planner.radius", "radius:=1", ".x:=1"])

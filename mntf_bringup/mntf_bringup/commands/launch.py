@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from pathlib import Path
 
 from mntf_bringup.commands.argtypes import non_negative
 from mntf_bringup.core.ros_env import DISCOVERY_RANGES
@@ -34,6 +35,14 @@ def add_launch_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--bundle", default="", help="map bundle directory for the planner")
     p.add_argument("--ns", default="", help="namespace pushed in front of every node")
     p.add_argument("--param", action="append", default=[], metavar="NODE.NAME:=VALUE", help="parameter override")
+    p.add_argument(
+        "--params-file",
+        action="append",
+        default=[],
+        metavar="FILE",
+        help="ROS parameter file given to every node after its own config/<node>.yaml (sections "
+        "'/**/<node>:' reach a node in any namespace; repeatable)",
+    )
     p.add_argument("--remap", action="append", default=[], metavar="NODE:FROM:=TO", help="topic or service remap")
     p.add_argument("--use-sim-time", action="store_true", help="every node follows /clock")
     p.add_argument(
@@ -58,6 +67,7 @@ def options_from_args(args: argparse.Namespace, nodes: tuple[str, ...]) -> Launc
         namespace=args.ns,
         use_sim_time=args.use_sim_time,
         overrides=parse_assignments(args.param, "parameter"),
+        params_files=tuple(str(Path(f).resolve()) for f in args.params_file),
         remaps=parse_remaps(args.remap),
         domain_id=args.domain_id,
         discovery_range=args.discovery_range,

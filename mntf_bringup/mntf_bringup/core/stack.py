@@ -136,12 +136,13 @@ class NodeLaunch:
 def node_command(
     node: StackNode,
     executable: str,
-    params_file: str | None,
+    params_files: tuple[str, ...],
     args: Mapping[str, Any],
     launch_namespace: str = "",
     overrides: Mapping[str, str] | None = None,
     extra_remaps: tuple[tuple[str, str], ...] = (),
     hints: Mapping[str, Any] | None = None,
+    extra_params_files: tuple[str, ...] = (),
 ) -> NodeLaunch:
     """The argv that starts ``node`` as its own process with its YAML, remaps and overrides.
 
@@ -152,8 +153,9 @@ def node_command(
             raise UsageError(f"node '{node.name}' needs --{req}")
     ns = _join_ns(launch_namespace, node.namespace)
     argv = [executable, "--ros-args", "-r", f"__node:={node.name}", "-r", f"__ns:={ns}"]
-    if params_file:
-        argv += ["--params-file", params_file]
+    # The node's own YAML first, the user's files after it: a later file wins.
+    for f in (*params_files, *extra_params_files):
+        argv += ["--params-file", f]
     for key, template in node.params:
         value = fill_template(template, args)
         if value != "":

@@ -20,13 +20,10 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-import rclpy
 from geometry_msgs.msg import Point, PoseStamped, Twist
 from nav_msgs.msg import OccupancyGrid, Odometry
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
@@ -34,7 +31,7 @@ from mntf_common.conversions import grid_from_msg, map_digest, path_from_msg, ya
 from mntf_common.errors import GridError
 from mntf_common.params import declare_config, param
 from mntf_common.qos import LATCHED, RELIABLE, SENSOR, SERVICE
-from mntf_common.spinning import spin
+from mntf_common.spinning import run_node
 from mntf_explorer.conversions import exploration_markers
 from mntf_explorer.core.explorer import ExplorerOptions, View, ViewMemory
 from mntf_explorer.core.follower import FollowerOptions, PathFollower
@@ -616,20 +613,9 @@ class ExplorerNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    # SIGINT raises KeyboardInterrupt here instead of shutting the context down under the
-    # executor (which rclpy reports as an RCLError during a clean stop).
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    node = ExplorerNode()
-    try:
-        # One thread: the decisions run in their own thread, and rclpy's MultiThreadedExecutor
-        # cost this node a third of a core in its own dispatch loop (rclpy#1452).
-        spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node._cmd_pub.publish(Twist())
-        node.destroy_node()
-        rclpy.try_shutdown()
+    # One thread: the decisions run in their own thread, and rclpy's MultiThreadedExecutor
+    # cost this node a third of a core in its own dispatch loop (rclpy#1452).
+    run_node(ExplorerNode, args, on_exit=lambda node: node._cmd_pub.publish(Twist()))
 
 
 if __name__ == "__main__":

@@ -19,16 +19,14 @@ from pathlib import Path
 
 import rclpy
 from nav_msgs.msg import OccupancyGrid
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
 from visualization_msgs.msg import MarkerArray
 
 from mntf_common.conversions import grid_from_msg
 from mntf_common.errors import GridError
 from mntf_common.params import declare_config, param
 from mntf_common.qos import LATCHED, RELIABLE
-from mntf_common.spinning import spin
+from mntf_common.spinning import run_node
 from mntf_fields.conversions import subnetwork_markers
 from mntf_fields.core.checkpoint import SUFFIX as CHECKPOINT_SUFFIX
 from mntf_fields.core.checkpoint import load_checkpoint, save_checkpoint
@@ -293,17 +291,7 @@ class TrainerNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    # SIGINT raises KeyboardInterrupt here instead of shutting the context down under the
-    # executor (which rclpy reports as an RCLError during a clean stop).
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    node = TrainerNode()
-    try:
-        spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(TrainerNode, args)
 
 
 if __name__ == "__main__":

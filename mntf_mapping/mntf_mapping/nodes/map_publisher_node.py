@@ -10,19 +10,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import rclpy
 from nav_msgs.msg import OccupancyGrid
 from nav_msgs.srv import LoadMap
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
 
 from mntf_common.conversions import grid_to_msg
 from mntf_common.core.world import load_world
 from mntf_common.errors import WorldError
 from mntf_common.params import declare_config, param
 from mntf_common.qos import LATCHED
-from mntf_common.spinning import spin
+from mntf_common.spinning import run_node
 
 
 @dataclass(frozen=True)
@@ -68,17 +65,7 @@ class MapPublisherNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    # SIGINT raises KeyboardInterrupt here instead of shutting the context down under the
-    # executor (which rclpy reports as an RCLError during a clean stop).
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    node = MapPublisherNode()
-    try:
-        spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(MapPublisherNode, args)
 
 
 if __name__ == "__main__":

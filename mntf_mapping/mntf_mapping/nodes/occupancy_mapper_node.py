@@ -28,12 +28,9 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import OccupancyGrid, Odometry
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import PointCloud2
 
 from mntf_common.conversions import cloud_from_msg, grid_to_msg, yaw_from_quaternion
@@ -41,7 +38,7 @@ from mntf_common.core.rejections import Rejections
 from mntf_common.errors import MessageError
 from mntf_common.params import declare_config, param
 from mntf_common.qos import LATCHED, RELIABLE, SENSOR
-from mntf_common.spinning import spin
+from mntf_common.spinning import run_node
 from mntf_mapping.core.occupancy import Extrinsics, OccupancyMapper, OccupancyOptions, Pose2D, interpolate_pose
 from mntf_mapping.errors import MapTooLarge
 
@@ -237,17 +234,7 @@ class OccupancyMapperNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    # SIGINT raises KeyboardInterrupt here instead of shutting the context down under the
-    # executor (which rclpy reports as an RCLError during a clean stop).
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    node = OccupancyMapperNode()
-    try:
-        spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(OccupancyMapperNode, args)
 
 
 if __name__ == "__main__":

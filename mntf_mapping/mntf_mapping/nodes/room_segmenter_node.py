@@ -12,18 +12,15 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
-import rclpy
 from nav_msgs.msg import OccupancyGrid
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
 from visualization_msgs.msg import MarkerArray
 
 from mntf_common.conversions import grid_from_msg, map_digest
 from mntf_common.errors import GridError
 from mntf_common.params import declare_config, param
 from mntf_common.qos import LATCHED, RELIABLE
-from mntf_common.spinning import spin
+from mntf_common.spinning import run_node
 from mntf_mapping.conversions import graph_msg, labels_msg, markers_msg, rooms_msg
 from mntf_mapping.core.graph import GraphOptions
 from mntf_mapping.core.pipeline import RoomGraphBuilder
@@ -163,17 +160,7 @@ class RoomSegmenterNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    # SIGINT raises KeyboardInterrupt here instead of shutting the context down under the
-    # executor (which rclpy reports as an RCLError during a clean stop).
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    node = RoomSegmenterNode()
-    try:
-        spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(RoomSegmenterNode, args)
 
 
 if __name__ == "__main__":

@@ -23,21 +23,19 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import rclpy
 from nav_msgs.msg import OccupancyGrid
 from nav_msgs.msg import Path as PathMsg
 from nav_msgs.srv import GetPlan
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
 
 from mntf_common.conversions import grid_digest, grid_from_msg, map_digest, path_to_msg
 from mntf_common.core.files import inside
 from mntf_common.errors import GridError, PathError
 from mntf_common.params import declare_config, param
 from mntf_common.qos import LATCHED, RELIABLE, SERVICE
-from mntf_common.spinning import spin
+from mntf_common.spinning import run_node
 from mntf_msgs.msg import NavGraph, RoomArray, RoomLabels, SubnetworkStatusArray
 from mntf_msgs.srv import LoadMap, PlanPath, SaveMap
 from mntf_planner.conversions import layout_from_msgs, request_xy
@@ -401,23 +399,13 @@ class PlannerNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    # SIGINT raises KeyboardInterrupt here instead of shutting the context down under the
-    # executor (which rclpy reports as an RCLError during a clean stop).
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    node = PlannerNode()
     # rclpy's MultiThreadedExecutor spends much of a core in its own dispatch loop (rclpy#1452),
     # and plans hold the GIL most of the time: one thread unless asked for more.
-    n = node.config.worker_threads
-    executor = MultiThreadedExecutor(num_threads=n) if n > 1 else None
-    try:
-        spin(node, executor)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if executor is not None:
-            executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
+    def executor(node: PlannerNode) -> MultiThreadedExecutor | None:
+        n = node.config.worker_threads
+        return MultiThreadedExecutor(num_threads=n) if n > 1 else None
+
+    run_node(PlannerNode, args, executor=executor)
 
 
 if __name__ == "__main__":

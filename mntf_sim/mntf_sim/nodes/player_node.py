@@ -21,6 +21,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
+from mntf_common.errors import ConfigError
 from mntf_common.params import declare_config, param
 from mntf_common.qos import RELIABLE
 from mntf_sim.conversions import stamp_from_seconds
@@ -114,7 +115,7 @@ class PlayerNode(Node):
                 if not c.loop:
                     break
             self._wait_for_acks()
-        except BagError as exc:
+        except (BagError, ConfigError) as exc:
             self.error = str(exc)
             self.get_logger().error(self.error)
         finally:

@@ -16,6 +16,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
+from mntf_common.errors import ConfigError
 from mntf_common.params import declare_config, param
 from mntf_common.spinning import spin
 from mntf_sim.core.bag import BagWriter, typestore_with
@@ -101,7 +102,7 @@ def main(args: list[str] | None = None) -> None:
     signal.signal(signal.SIGTERM, signal.default_int_handler)
     try:
         node = RecorderNode()
-    except BagError as exc:
+    except (BagError, ConfigError) as exc:
         rclpy.logging.get_logger("recorder").fatal(str(exc))
         rclpy.try_shutdown()
         raise SystemExit(2) from None

@@ -18,9 +18,7 @@ from pathlib import Path
 import rclpy
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import PointCloud2
 
@@ -28,7 +26,7 @@ from mntf_common.core.world import load_world
 from mntf_common.errors import MntfError
 from mntf_common.params import declare_config, param
 from mntf_common.qos import LATCHED, RELIABLE, SENSOR
-from mntf_common.spinning import spin
+from mntf_common.spinning import run_node
 from mntf_msgs.msg import SimStatus
 from mntf_sim.conversions import cloud_to_msg, odometry_msg, stamp_from_seconds, transform_msg
 from mntf_sim.core.heights import load_heights
@@ -249,22 +247,7 @@ class SimulatorNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    # SIGINT raises KeyboardInterrupt here instead of shutting the context down under the
-    # executor (which rclpy reports as an RCLError during a clean stop).
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    try:
-        node = SimulatorNode()
-    except MntfError as exc:
-        rclpy.logging.get_logger("simulator").fatal(f"cannot start: {exc}")
-        rclpy.try_shutdown()
-        raise SystemExit(1) from None
-    try:
-        spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(SimulatorNode, args, fatal=(MntfError,))
 
 
 if __name__ == "__main__":
