@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from mntf_bringup.commands.argtypes import non_negative, non_negative_int, positive, positive_int
+from mntf_common.core.robot import ROBOT_RADIUS
 
 PLANNERS = ("mntf", "fmm", "astar", "rrtconnect", "lazyprm")
 LABELS = {"mntf": "mNTFields (this)", "fmm": "FMM", "astar": "A*", "rrtconnect": "RRTConnect", "lazyprm": "LazyPRM"}
@@ -51,7 +52,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--pairs", type=positive_int, default=200, help="start-goal pairs")
     p.add_argument("--seed", type=non_negative_int, default=0, help="seed of the pairs (and of a bundle built here)")
     p.add_argument("--planners", nargs="+", default=list(PLANNERS), choices=PLANNERS, help="planners to run")
-    p.add_argument("--robot-radius", type=non_negative, default=0.30, help="[m] used by every planner and the checker")
+    p.add_argument(
+        "--robot-radius", type=non_negative, default=ROBOT_RADIUS, help="[m] used by every planner and the checker"
+    )
     p.add_argument("--min-distance", type=non_negative, default=1.0, help="[m] least straight-line start-goal distance")
     p.add_argument("--ompl-timeout", type=positive, default=10.0, help="[s] per OMPL query; over it counts as failure")
     p.add_argument(

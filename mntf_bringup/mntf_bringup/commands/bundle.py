@@ -23,6 +23,7 @@ import numpy as np
 
 from mntf_bringup.commands.argtypes import non_negative, non_negative_int, positive_int
 from mntf_bringup.core.lifetime import die_with_parent
+from mntf_common.core.robot import ROBOT_RADIUS
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -41,7 +42,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
         help="[s] training time per subnetwork, times its area scale (TrainConfig.scale)",
     )
     p.add_argument("--iterations", type=positive_int, default=3000, help="training steps per subnetwork at most")
-    p.add_argument("--robot-radius", type=non_negative, default=0.30, help="[m]")
+    p.add_argument("--robot-radius", type=non_negative, default=ROBOT_RADIUS, help="[m]")
     p.add_argument("--seed", type=non_negative_int, default=0)
     p.add_argument(
         "--jobs", type=positive_int, default=min(2, os.cpu_count() or 1), help="subnetworks trained in parallel"
@@ -106,7 +107,7 @@ def build_bundle(
     out: str | os.PathLike[str],
     time_budget: float = 20.0,
     iterations: int = 3000,
-    robot_radius: float = 0.30,
+    robot_radius: float = ROBOT_RADIUS,
     seed: int = 0,
     jobs: int = 1,
     device: str = "cpu",

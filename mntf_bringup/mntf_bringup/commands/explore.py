@@ -35,6 +35,7 @@ import numpy as np
 from mntf_bringup.commands.argtypes import non_negative, non_negative_int, positive, positive_int
 from mntf_bringup.errors import NodeDied
 from mntf_bringup.launcher import Launch, LaunchOptions
+from mntf_common.core.robot import ROBOT_RADIUS
 
 RECORDED = (
     "/odom",
@@ -170,7 +171,7 @@ def run_exploration(args: argparse.Namespace, world_yaml: str) -> dict[str, Any]
     out = Path(args.out).resolve()
     out.mkdir(parents=True, exist_ok=True)
     truth = load_world(world_yaml).grid
-    radius = 0.30
+    radius = ROBOT_RADIUS
     start = _start_pose(truth, radius)
     reach = reachable_free(truth, start)
     reach_area = float(reach.sum()) * truth.resolution**2

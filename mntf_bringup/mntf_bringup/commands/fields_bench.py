@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from mntf_bringup.commands.argtypes import non_negative, non_negative_int, positive, positive_int
+from mntf_common.core.robot import ROBOT_RADIUS
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -32,9 +33,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--out", required=True, help="output folder (results.json)")
     p.add_argument("--pairs", type=positive_int, default=200, help="evaluation pairs per subnetwork")
     p.add_argument("--seed", type=non_negative_int, default=0, help="seed of training and pairs")
+    p.add_argument("--iterations", type=positive_int, default=3000, help="optimiser steps per subnetwork at most")
     p.add_argument("--time-budget", type=positive, default=20.0, help="[s] training time per subnetwork")
     p.add_argument("--max-subnetworks", type=non_negative_int, default=0, help="score only the first N (0: all)")
-    p.add_argument("--robot-radius", type=non_negative, default=0.30, help="[m]")
+    p.add_argument("--robot-radius", type=non_negative, default=ROBOT_RADIUS, help="[m]")
     p.add_argument("--ablation", action="store_true", help="also train the loss ablations")
     p.add_argument("--device", default="cpu", help="cpu or cuda")
     p.set_defaults(func=run)
@@ -130,7 +132,7 @@ def run(args: argparse.Namespace) -> int:
     base = FieldConfig(
         speed=SpeedConfig(robot_radius=args.robot_radius),
         seed=args.seed,
-        train=TrainConfig(time_budget=args.time_budget, device=args.device),
+        train=TrainConfig(time_budget=args.time_budget, iterations=args.iterations, device=args.device),
     )
     variants = {"full": base}
     if args.ablation:

@@ -17,11 +17,11 @@ import numpy.typing as npt
 
 @dataclass(frozen=True)
 class FollowerOptions:
-    lookahead: float = 0.6  # [m] distance of the pursuit point along the path
-    max_vx: float = 0.8  # [m/s]
+    lookahead: float = 0.4  # [m] distance of the pursuit point along the path
+    max_vx: float = 0.7  # [m/s]
     max_wz: float = 1.2  # [rad/s]
-    goal_tolerance: float = 0.15  # [m]
-    turn_in_place: float = 0.9  # [rad] heading error above which the robot only turns
+    goal_tolerance: float = 0.3  # [m]
+    turn_in_place: float = 0.5  # [rad] heading error above which the robot only turns
     slow_radius: float = 0.8  # [m] slow down within this distance of the goal
 
 

@@ -28,6 +28,7 @@ from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
 from mntf_common.conversions import grid_from_msg, map_digest, path_from_msg, yaw_from_quaternion
+from mntf_common.core.robot import ROBOT_RADIUS
 from mntf_common.errors import GridError
 from mntf_common.params import declare_config, param
 from mntf_common.qos import LATCHED, RELIABLE, SENSOR, SERVICE
@@ -76,7 +77,7 @@ _MARGIN_RETRY = {
 
 @dataclass(frozen=True)
 class ExplorerNodeConfig:
-    robot_radius: float = param(0.30, "Robot disc radius for views and path checks [m]", lo=0.05, hi=3.0)
+    robot_radius: float = param(ROBOT_RADIUS, "Robot disc radius for views and path checks [m]", lo=0.05, hi=3.0)
     plan_margin: float = param(0.10, "Extra clearance asked of plans, dropped where none is found [m]", lo=0.0, hi=1.0)
     monitor_horizon: float = param(
         0.8, "Forward motion is refused if the body would not fit this far ahead [s]", lo=0.0, hi=5.0
@@ -122,14 +123,16 @@ class ExplorerNodeConfig:
     max_attempts: int = param(3, "Failed tries before a view is abandoned [1]", lo=1, hi=100)
     retry_period: float = param(10.0, "A view that failed is not tried again for this long [s]", lo=0.0, hi=3600.0)
     candidates: int = param(6, "Nearest views the planner is asked about per decision [1]", lo=1, hi=100)
-    lookahead: float = param(0.4, "Pure-pursuit lookahead [m]", lo=0.05, hi=5.0)
+    lookahead: float = param(FollowerOptions.lookahead, "Pure-pursuit lookahead [m]", lo=0.05, hi=5.0)
     corner_lookahead: float = param(
         0.15, "Lookahead where the normal one would cut a corner of the path [m]", lo=0.02, hi=5.0
     )
-    max_vx: float = param(0.7, "Forward speed limit sent to the robot [m/s]", lo=0.05, hi=3.0)
-    max_wz: float = param(1.2, "Yaw rate limit sent to the robot [rad/s]", lo=0.05, hi=5.0)
-    goal_tolerance: float = param(0.3, "A goal this close is reached [m]", lo=0.02, hi=5.0)
-    turn_in_place: float = param(0.5, "Heading error above which the robot only turns [rad]", lo=0.05, hi=3.2)
+    max_vx: float = param(FollowerOptions.max_vx, "Forward speed limit sent to the robot [m/s]", lo=0.05, hi=3.0)
+    max_wz: float = param(FollowerOptions.max_wz, "Yaw rate limit sent to the robot [rad/s]", lo=0.05, hi=5.0)
+    goal_tolerance: float = param(FollowerOptions.goal_tolerance, "A goal this close is reached [m]", lo=0.02, hi=5.0)
+    turn_in_place: float = param(
+        FollowerOptions.turn_in_place, "Heading error above which the robot only turns [rad]", lo=0.05, hi=3.2
+    )
     control_rate: float = param(10.0, "cmd_vel rate [Hz]", lo=1.0, hi=100.0)
     decide_period: float = param(0.5, "Time between exploration decisions [s]", lo=0.05, hi=60.0)
     plan_timeout: float = param(5.0, "Wait this long for the planner [s]", lo=0.1, hi=120.0)

@@ -7,6 +7,8 @@ import json
 from dataclasses import dataclass
 from typing import Any
 
+from mntf_common.core.robot import ROBOT_RADIUS
+
 
 @dataclass(frozen=True)
 class ModelConfig:
@@ -22,7 +24,7 @@ class ModelConfig:
 
 @dataclass(frozen=True)
 class SpeedConfig:
-    robot_radius: float = 0.30  # [m] C-space = free space eroded by this
+    robot_radius: float = ROBOT_RADIUS  # [m] C-space = free space eroded by this
     d_min: float = 0.05  # [m] clearance at and below which speed is minimal
     d_max: float = 0.60  # [m] clearance at and above which speed is 1
 
@@ -48,7 +50,7 @@ class SamplingConfig:
 
 @dataclass(frozen=True)
 class TrainConfig:
-    iterations: int = 3000  # [1] optimiser steps at most
+    iterations: int = 1500  # [1] optimiser steps at most (the online trainer's; bundles pass 3000)
     time_budget: float = 20.0  # [s] training time limit (the thread's CPU time on cpu: training_clock)
     batch_pairs: int = 256  # [1] (on 2 cores, 256 pairs at 15 ms beat 512 at 40 ms per step)
     lr: float = 1e-3  # [1] AdamW learning rate

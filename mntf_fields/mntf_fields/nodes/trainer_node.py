@@ -23,6 +23,7 @@ from rclpy.node import Node
 from visualization_msgs.msg import MarkerArray
 
 from mntf_common.conversions import grid_from_msg
+from mntf_common.core.robot import ROBOT_RADIUS
 from mntf_common.errors import GridError
 from mntf_common.params import declare_config, param
 from mntf_common.qos import LATCHED, RELIABLE
@@ -46,8 +47,10 @@ from mntf_msgs.msg import (
 
 @dataclass(frozen=True)
 class TrainerConfig:
-    robot_radius: float = param(0.30, "Robot disc radius: C-space erosion [m]", lo=0.0, hi=3.0)
-    iterations: int = param(1500, "Training steps per network after its last change", lo=1, hi=10_000_000)
+    robot_radius: float = param(ROBOT_RADIUS, "Robot disc radius: C-space erosion [m]", lo=0.0, hi=3.0)
+    iterations: int = param(
+        TrainConfig.iterations, "Training steps per network after its last change", lo=1, hi=10_000_000
+    )
     time_budget: float = param(
         20.0,
         "Training time per network after its last change (CPU time of the training thread on cpu), times its area scale [s]",

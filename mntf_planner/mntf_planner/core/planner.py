@@ -20,6 +20,7 @@ import numpy as np
 import numpy.typing as npt
 
 from mntf_common.core.grid import GridMap
+from mntf_common.core.robot import ROBOT_RADIUS
 from mntf_planner.core.clearance import ClearanceMap, path_is_safe, polyline_length
 from mntf_planner.core.fmm import plan_fmm
 from mntf_planner.core.hierarchical import (
@@ -48,7 +49,7 @@ from mntf_planner.errors import (
 
 @dataclass(frozen=True)
 class PlannerOptions:
-    robot_radius: float = 0.30  # [m] disc bounding the B1's footprint
+    robot_radius: float = ROBOT_RADIUS  # [m] disc bounding the B1's footprint
     nominal_speed: float = 1.0  # [m/s] converts path length to predicted travel time
     timeout: float = 5.0  # [s] per request
     smooth: bool = True  # shortcut grid paths where clearance allows

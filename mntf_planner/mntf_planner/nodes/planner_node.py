@@ -32,6 +32,7 @@ from rclpy.node import Node
 
 from mntf_common.conversions import grid_digest, grid_from_msg, map_digest, path_to_msg
 from mntf_common.core.files import inside
+from mntf_common.core.robot import ROBOT_RADIUS
 from mntf_common.errors import GridError, PathError
 from mntf_common.params import declare_config, param
 from mntf_common.qos import LATCHED, RELIABLE, SERVICE
@@ -51,7 +52,7 @@ _TRAINED = 2  # SubnetworkStatus.STATE_TRAINED
 
 @dataclass(frozen=True)
 class PlannerNodeConfig:
-    robot_radius: float = param(0.30, "Robot disc radius used to validate paths [m]", lo=0.0, hi=3.0)
+    robot_radius: float = param(ROBOT_RADIUS, "Robot disc radius used to validate paths [m]", lo=0.0, hi=3.0)
     nominal_speed: float = param(1.0, "Speed converting path length to travel time [m/s]", lo=0.01, hi=10.0)
     timeout: float = param(5.0, "Default per-request planning time limit [s]", lo=0.01, hi=600.0)
     smooth: bool = param(True, "Shortcut paths where the clearance check allows")

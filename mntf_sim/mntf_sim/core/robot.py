@@ -19,11 +19,12 @@ import numpy.typing as npt
 from scipy import ndimage
 
 from mntf_common.core.grid import GridMap
+from mntf_common.core.robot import ROBOT_RADIUS
 
 
 @dataclass(frozen=True)
 class RobotOptions:
-    radius: float = 0.30  # [m] footprint disc
+    radius: float = ROBOT_RADIUS  # [m] footprint disc
     max_vx: float = 1.2  # [m/s] forward (B1 walks up to about 1.8 m/s; 1.2 is a safe gait)
     max_vy: float = 0.5  # [m/s] lateral
     max_wz: float = 1.5  # [rad/s]

@@ -22,6 +22,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import PointCloud2
 
+from mntf_common.core.robot import ROBOT_RADIUS
 from mntf_common.core.world import load_world
 from mntf_common.errors import MntfError
 from mntf_common.params import declare_config, param
@@ -63,7 +64,7 @@ class SimulatorConfig:
     lidar_y: float = param(0.0, "LiDAR mount y in base_link [m]", lo=-2.0, hi=2.0)
     lidar_z: float = param(0.55, "LiDAR mount height above the floor [m]", lo=0.05, hi=3.0)
     lidar_yaw: float = param(0.0, "LiDAR mount yaw in base_link [rad]", lo=-math.pi, hi=math.pi)
-    robot_radius: float = param(0.30, "Footprint disc radius [m]", lo=0.05, hi=2.0)
+    robot_radius: float = param(ROBOT_RADIUS, "Footprint disc radius [m]", lo=0.05, hi=2.0)
     max_vx: float = param(1.2, "Forward speed limit [m/s]", lo=0.0, hi=5.0)
     max_vy: float = param(0.5, "Lateral speed limit [m/s]", lo=0.0, hi=5.0)
     max_wz: float = param(1.5, "Yaw rate limit [rad/s]", lo=0.0, hi=10.0)
