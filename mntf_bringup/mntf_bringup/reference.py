@@ -32,7 +32,9 @@ def render(stack_file: str | Path | None = None) -> str:
         "# Node parameters",
         "",
         "Generated from each node's `NODE_CONFIG` by `python -m mntf_bringup.reference`; a test keeps",
-        "it in step with the code. Defaults are also in `<package>/config/<node>.yaml`.",
+        "it in step with the code. Defaults are also in `<package>/config/<node>.yaml` (top key",
+        "`/**/<node>:`, so a copy reaches the node in any namespace). Parameters marked *live* accept",
+        "`set_parameters` while the node runs; the others are read-only and refused with a reason.",
         "",
     ]
     for node in stack.nodes.values():
@@ -42,14 +44,15 @@ def render(stack_file: str | Path | None = None) -> str:
         lines += [
             f"## {node.name} ({node.package}, namespace `{ns}`)",
             "",
-            "| parameter | default | range | description |",
-            "| --- | --- | --- | --- |",
+            "| parameter | default | range | live | description |",
+            "| --- | --- | --- | --- | --- |",
         ]
         for f in dataclasses.fields(cls):
             lo, hi = f.metadata.get("lo"), f.metadata.get("hi")
             rng = "" if lo is None and hi is None else f"{_fmt(lo)} .. {_fmt(hi)}"
             desc = str(f.metadata.get("description", "")).replace("|", "/")
-            lines.append(f"| `{f.name}` | `{_fmt(f.default)}` | {rng} | {desc} |")
+            live = "*live*" if f.metadata.get("dynamic") else ""
+            lines.append(f"| `{f.name}` | `{_fmt(f.default)}` | {rng} | {live} | {desc} |")
         lines.append("")
     return "\n".join(lines)
 

@@ -1,21 +1,25 @@
 """Declare a node's parameters from a frozen config dataclass, once, with descriptors.
 
 Each config field carries its description (with unit) and optional range in its metadata,
-built with :func:`param`. :func:`declare_config` declares every field as a read-only ROS
-parameter (the YAML file or command-line overrides set it at start-up; changing it at run
-time is refused with a clear reason) and returns the filled, frozen dataclass the core gets.
+built with :func:`param`. :func:`declare_config` declares every field as a ROS parameter (the
+YAML file or command-line overrides set it at start-up) and returns the filled, frozen
+dataclass the core gets. Fields marked ``dynamic=True`` may change while the node runs
+(:func:`watch_config` hands the node a new config); the others are read-only, and rclpy refuses
+``set_parameters`` on them with a reason.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import typing
+from collections.abc import Callable
 from dataclasses import MISSING, field
 from typing import Any, TypeVar
 
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, SetParametersResult
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 from mntf_common.errors import ConfigError
 
@@ -28,9 +32,12 @@ def param(
     *,
     lo: float | None = None,
     hi: float | None = None,
+    dynamic: bool = False,
 ) -> Any:
-    """A dataclass field with the metadata :func:`declare_config` turns into a descriptor."""
-    meta = {"description": description, "lo": lo, "hi": hi}
+    """A dataclass field with the metadata :func:`declare_config` turns into a descriptor.
+
+    ``dynamic``: the node applies a new value while it runs (see :func:`watch_config`)."""
+    meta = {"description": description, "lo": lo, "hi": hi, "dynamic": dynamic}
     if isinstance(default, list):
         raise TypeError("use a tuple default, never a mutable list")
     return field(default=default, metadata=meta)
@@ -61,8 +68,9 @@ def descriptor_for(cls: type, name: str) -> ParameterDescriptor:
     desc = ParameterDescriptor(
         name=name,
         type=ptype,
-        description=str(f.metadata.get("description", "")),
-        read_only=True,
+        description=str(f.metadata.get("description", ""))
+        + ("" if f.metadata.get("dynamic") else " (read-only while running)"),
+        read_only=not f.metadata.get("dynamic", False),
     )
     lo, hi = f.metadata.get("lo"), f.metadata.get("hi")
     if lo is not None or hi is not None:
@@ -123,3 +131,38 @@ def declare_config(node: Node, cls: type[T]) -> T:
         return cls(**values)
     except (TypeError, ValueError) as exc:
         raise ConfigError(f"{cls.__name__}: {exc}") from exc
+
+
+def dynamic_names(cls: type) -> set[str]:
+    return {f.name for f in dataclasses.fields(cls) if f.metadata.get("dynamic")}
+
+
+def watch_config(node: Node, cls: type[T], current: Callable[[], T], apply: Callable[[T], None]) -> None:
+    """Accept ``set_parameters`` on the dynamic fields of ``cls``: ``apply`` gets the current
+    config with the new values (typed as declared) and may refuse it with a ConfigError or
+    ValueError, whose message becomes the refusal's reason. Read-only fields are refused by
+    rclpy itself before this runs; parameters not in ``cls`` (use_sim_time) pass through."""
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+
+    def on_set(params: list[Parameter]) -> SetParametersResult:
+        changes: dict[str, Any] = {}
+        for p in params:
+            if p.name not in names:
+                continue
+            value = p.value
+            if hints[p.name] is float and isinstance(value, int):
+                value = float(value)
+            if isinstance(value, list):
+                value = tuple(value)
+            changes[p.name] = value
+        if not changes:
+            return SetParametersResult(successful=True)
+        try:
+            apply(dataclasses.replace(current(), **changes))  # type: ignore[type-var]
+        except (ConfigError, ValueError, TypeError) as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        node.get_logger().info("parameters changed: " + ", ".join(f"{k}={v}" for k, v in changes.items()))
+        return SetParametersResult(successful=True)
+
+    node.add_on_set_parameters_callback(on_set)

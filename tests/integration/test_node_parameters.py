@@ -181,3 +181,80 @@ def test_robot_radius_from_a_copied_yaml_reaches_the_namespaced_planner(launch_s
     got = _read_back(ros_node, "/mntf/planner", ["robot_radius"], launch.supervisor)
     assert got["robot_radius"] == 0.42
     time.sleep(0.1)
+
+
+def _set(ros_node, fqn: str, name: str, value: Any, supervisor) -> Any:  # type: ignore[no-untyped-def]
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+    from ros_helpers import call, wait_for_service
+
+    client = ros_node.create_client(SetParameters, f"{fqn}/set_parameters")
+    try:
+        wait_for_service(client, timeout=60, supervisor=supervisor)
+        req = SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()])
+        return call(ros_node, client, req, timeout=30).results[0]
+    finally:
+        ros_node.destroy_client(client)
+
+
+def test_live_parameters_take_effect_and_the_rest_are_refused_with_a_reason(
+    launch_stack, ros_node, tmp_path: Path
+) -> None:  # type: ignore[no-untyped-def]
+    import numpy as np
+    from conftest import generated_world
+    from ros_helpers import call, pose_stamped, wait_for_service
+
+    from mntf_common.core.world import load_world
+    from mntf_msgs.srv import PlanPath
+    from mntf_planner.core.clearance import ClearanceMap
+
+    world = generated_world(tmp_path, "w", rooms=3, seed=1)
+    launch = launch_stack(("map_publisher", "planner", "occupancy_mapper", "explorer"), world=str(world))
+    sup = launch.supervisor
+    # Planner: robot_radius and timeout change the next answers.
+    grid = load_world(world).grid
+    cmap = ClearanceMap(grid, 0.30)
+    ok, wide = cmap.fits(0.33), cmap.fits(0.45)
+    tight = np.argwhere(ok & ~wide)
+    roomy = np.argwhere(cmap.fits(1.0))
+    start = tuple(float(v) for v in grid.cell_to_world(*tight[len(tight) // 2]))
+    goal = tuple(float(v) for v in grid.cell_to_world(*roomy[len(roomy) // 2]))
+    client = ros_node.create_client(PlanPath, "/mntf/plan_path")
+    wait_for_service(client, supervisor=sup)
+
+    def plan():  # type: ignore[no-untyped-def]
+        req = PlanPath.Request(start=pose_stamped(*start), goal=pose_stamped(*goal))
+        end = time.monotonic() + 30
+        while True:
+            r = call(ros_node, client, req)
+            if r.error_code != PlanPath.Response.INVALID_PLANNER or time.monotonic() > end:
+                return r
+            time.sleep(0.2)
+
+    assert plan().error_code == PlanPath.Response.NONE
+    assert _set(ros_node, "/mntf/planner", "robot_radius", 0.45, sup).successful
+    r = plan()  # the start is too close to a wall for 0.45 m
+    assert r.error_code in (PlanPath.Response.START_OCCUPIED, PlanPath.Response.NO_VALID_PATH), (
+        r.error_code,
+        r.error_msg,
+    )
+    assert _read_back(ros_node, "/mntf/planner", ["robot_radius"], sup)["robot_radius"] == 0.45
+    assert _set(ros_node, "/mntf/planner", "robot_radius", 0.30, sup).successful
+    assert plan().error_code == PlanPath.Response.NONE
+    refused = _set(ros_node, "/mntf/planner", "mode", "fmm", sup)
+    assert not refused.successful and "read-only" in refused.reason, refused.reason
+    out_of_range = _set(ros_node, "/mntf/planner", "timeout", -1.0, sup)
+    assert not out_of_range.successful and out_of_range.reason
+    # Mapper thresholds and explorer speeds: accepted and read back; geometry refused.
+    assert _set(ros_node, "/occupancy_mapper", "p_hit", 0.8, sup).successful
+    assert _read_back(ros_node, "/occupancy_mapper", ["p_hit"], sup)["p_hit"] == 0.8
+    bad = _set(ros_node, "/occupancy_mapper", "p_miss", 0.49, sup)
+    assert bad.successful  # still below 0.5 and above p_min
+    bad = _set(ros_node, "/occupancy_mapper", "z_max", 0.05, sup)
+    assert not bad.successful and "z_min must lie below z_max" in bad.reason, bad.reason
+    assert not _set(ros_node, "/occupancy_mapper", "resolution", 0.1, sup).successful
+    assert _set(ros_node, "/mntf/explorer", "max_vx", 0.4, sup).successful
+    assert _set(ros_node, "/mntf/explorer", "plan_margin", 0.2, sup).successful
+    assert _read_back(ros_node, "/mntf/explorer", ["max_vx", "plan_margin"], sup) == {"max_vx": 0.4, "plan_margin": 0.2}
+    assert not _set(ros_node, "/mntf/explorer", "robot_radius", 0.5, sup).successful
+    sup.check()

@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from geometry_msgs.msg import Point, PoseStamped, Twist
@@ -30,7 +30,7 @@ from visualization_msgs.msg import MarkerArray
 from mntf_common.conversions import grid_from_msg, map_digest, path_from_msg, yaw_from_quaternion
 from mntf_common.core.robot import ROBOT_RADIUS
 from mntf_common.errors import GridError
-from mntf_common.params import declare_config, param
+from mntf_common.params import declare_config, param, watch_config
 from mntf_common.qos import LATCHED, RELIABLE, SENSOR, SERVICE
 from mntf_common.spinning import run_node
 from mntf_explorer.conversions import exploration_markers
@@ -78,14 +78,18 @@ _MARGIN_RETRY = {
 @dataclass(frozen=True)
 class ExplorerNodeConfig:
     robot_radius: float = param(ROBOT_RADIUS, "Robot disc radius for views and path checks [m]", lo=0.05, hi=3.0)
-    plan_margin: float = param(0.10, "Extra clearance asked of plans, dropped where none is found [m]", lo=0.0, hi=1.0)
+    plan_margin: float = param(
+        0.10, "Extra clearance asked of plans, dropped where none is found [m]", lo=0.0, hi=1.0, dynamic=True
+    )
     monitor_horizon: float = param(
         0.8, "Forward motion is refused if the body would not fit this far ahead [s]", lo=0.0, hi=5.0
     )
     path_corridor: float = param(
         0.10, "Within this of the followed path the monitor needs only the body radius [m]", lo=0.0, hi=1.0
     )
-    monitor_margin: float = param(0.05, "Clearance beyond the body radius the monitor keeps [m]", lo=0.0, hi=1.0)
+    monitor_margin: float = param(
+        0.05, "Clearance beyond the body radius the monitor keeps [m]", lo=0.0, hi=1.0, dynamic=True
+    )
     escape_reach: float = param(
         0.3,
         "A start or goal too close to an obstacle for a plan's margin moves to a point this near [m]",
@@ -123,15 +127,25 @@ class ExplorerNodeConfig:
     max_attempts: int = param(3, "Failed tries before a view is abandoned [1]", lo=1, hi=100)
     retry_period: float = param(10.0, "A view that failed is not tried again for this long [s]", lo=0.0, hi=3600.0)
     candidates: int = param(6, "Nearest views the planner is asked about per decision [1]", lo=1, hi=100)
-    lookahead: float = param(FollowerOptions.lookahead, "Pure-pursuit lookahead [m]", lo=0.05, hi=5.0)
+    lookahead: float = param(FollowerOptions.lookahead, "Pure-pursuit lookahead [m]", lo=0.05, hi=5.0, dynamic=True)
     corner_lookahead: float = param(
-        0.15, "Lookahead where the normal one would cut a corner of the path [m]", lo=0.02, hi=5.0
+        0.15, "Lookahead where the normal one would cut a corner of the path [m]", lo=0.02, hi=5.0, dynamic=True
     )
-    max_vx: float = param(FollowerOptions.max_vx, "Forward speed limit sent to the robot [m/s]", lo=0.05, hi=3.0)
-    max_wz: float = param(FollowerOptions.max_wz, "Yaw rate limit sent to the robot [rad/s]", lo=0.05, hi=5.0)
-    goal_tolerance: float = param(FollowerOptions.goal_tolerance, "A goal this close is reached [m]", lo=0.02, hi=5.0)
+    max_vx: float = param(
+        FollowerOptions.max_vx, "Forward speed limit sent to the robot [m/s]", lo=0.05, hi=3.0, dynamic=True
+    )
+    max_wz: float = param(
+        FollowerOptions.max_wz, "Yaw rate limit sent to the robot [rad/s]", lo=0.05, hi=5.0, dynamic=True
+    )
+    goal_tolerance: float = param(
+        FollowerOptions.goal_tolerance, "A goal this close is reached [m]", lo=0.02, hi=5.0, dynamic=True
+    )
     turn_in_place: float = param(
-        FollowerOptions.turn_in_place, "Heading error above which the robot only turns [rad]", lo=0.05, hi=3.2
+        FollowerOptions.turn_in_place,
+        "Heading error above which the robot only turns [rad]",
+        lo=0.05,
+        hi=3.2,
+        dynamic=True,
     )
     control_rate: float = param(10.0, "cmd_vel rate [Hz]", lo=1.0, hi=100.0)
     decide_period: float = param(0.5, "Time between exploration decisions [s]", lo=0.05, hi=60.0)
@@ -146,6 +160,23 @@ NODE_CONFIG = ExplorerNodeConfig
 
 
 class ExplorerNode(Node):
+    @staticmethod
+    def _follower_options(c: ExplorerNodeConfig) -> FollowerOptions:
+        return FollowerOptions(
+            lookahead=c.lookahead,
+            max_vx=c.max_vx,
+            max_wz=c.max_wz,
+            goal_tolerance=c.goal_tolerance,
+            turn_in_place=c.turn_in_place,
+        )
+
+    def _reconfigure(self, c: ExplorerNodeConfig) -> None:
+        """Speeds and margins for the next path followed (the monitor's margin from the next map)."""
+        with self._lock:
+            self._follow = self._follower_options(c)
+            self._recover = replace(self._recover, max_wz=c.max_wz)
+            self.config = c
+
     def __init__(self) -> None:
         super().__init__("explorer")
         self.config = declare_config(self, ExplorerNodeConfig)
@@ -168,13 +199,8 @@ class ExplorerNode(Node):
                 c.retry_period,
             )
         )
-        self._follow = FollowerOptions(
-            lookahead=c.lookahead,
-            max_vx=c.max_vx,
-            max_wz=c.max_wz,
-            goal_tolerance=c.goal_tolerance,
-            turn_in_place=c.turn_in_place,
-        )
+        self._follow = self._follower_options(c)
+        watch_config(self, ExplorerNodeConfig, lambda: self.config, self._reconfigure)
         # Short recovery moves: slow, precise, turning on the spot first.
         self._recover = FollowerOptions(
             lookahead=0.1, max_vx=0.2, max_wz=c.max_wz, goal_tolerance=0.02, turn_in_place=0.3, slow_radius=0.1

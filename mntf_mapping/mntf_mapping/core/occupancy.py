@@ -79,15 +79,31 @@ class Extrinsics:
 
 class OccupancyMapper:
     def __init__(self, opts: OccupancyOptions) -> None:
+        self.set_options(opts)
+        self.logodds: npt.NDArray[np.float32] = np.zeros((0, 0), np.float32)
+        self.observed: npt.NDArray[np.bool_] = np.zeros((0, 0), bool)
+        self.origin = (0.0, 0.0)  # [m] lower-left corner of cell (0, 0)
+        self.sweeps = 0
+
+    def set_options(self, opts: OccupancyOptions) -> None:
+        """Thresholds and ranges for the next sweeps; the grid's geometry (resolution, growth)
+        cannot change under a map already built (ValueError)."""
+        old = getattr(self, "opts", None)
+        if old is not None and (old.resolution, old.chunk, old.initial_size) != (
+            opts.resolution,
+            opts.chunk,
+            opts.initial_size,
+        ):
+            raise ValueError("resolution, chunk and initial_size cannot change under a map already built")
+        if not (0.0 < opts.p_min < opts.p_miss < 0.5 < opts.p_hit < opts.p_max < 1.0):
+            raise ValueError("probabilities must satisfy 0 < p_min < p_miss < 0.5 < p_hit < p_max < 1")
+        if not opts.z_min < opts.z_max:
+            raise ValueError("z_min must lie below z_max")
         self.opts = opts
         self._l_hit = logit(opts.p_hit)
         self._l_miss = logit(opts.p_miss)
         self._l_min = logit(opts.p_min)
         self._l_max = logit(opts.p_max)
-        self.logodds: npt.NDArray[np.float32] = np.zeros((0, 0), np.float32)
-        self.observed: npt.NDArray[np.bool_] = np.zeros((0, 0), bool)
-        self.origin = (0.0, 0.0)  # [m] lower-left corner of cell (0, 0)
-        self.sweeps = 0
 
     # --- geometry -------------------------------------------------------------------------
     def _ensure(self, xmin: float, ymin: float, xmax: float, ymax: float) -> None:

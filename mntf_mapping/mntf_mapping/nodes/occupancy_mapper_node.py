@@ -36,7 +36,7 @@ from sensor_msgs.msg import PointCloud2
 from mntf_common.conversions import cloud_from_msg, grid_to_msg, yaw_from_quaternion
 from mntf_common.core.rejections import Rejections
 from mntf_common.errors import MessageError
-from mntf_common.params import declare_config, param
+from mntf_common.params import declare_config, param, watch_config
 from mntf_common.qos import LATCHED, RELIABLE, SENSOR
 from mntf_common.spinning import run_node
 from mntf_mapping.core.occupancy import Extrinsics, OccupancyMapper, OccupancyOptions, Pose2D, interpolate_pose
@@ -46,14 +46,16 @@ from mntf_mapping.errors import MapTooLarge
 @dataclass(frozen=True)
 class OccupancyMapperConfig:
     resolution: float = param(0.05, "Map cell size [m]", lo=0.01, hi=1.0)
-    z_min: float = param(0.10, "Lowest obstacle height above the floor [m]", lo=0.0, hi=5.0)
-    z_max: float = param(1.80, "Highest obstacle height above the floor [m]", lo=0.0, hi=10.0)
-    p_hit: float = param(0.7, "Occupancy probability of a hit [1]", lo=0.5, hi=0.99)
-    p_miss: float = param(0.4, "Occupancy probability of a miss [1]", lo=0.01, hi=0.5)
-    p_min: float = param(0.12, "Lower clamp of the occupancy probability [1]", lo=0.001, hi=0.5)
-    p_max: float = param(0.97, "Upper clamp of the occupancy probability [1]", lo=0.5, hi=0.999)
-    max_free_range: float = param(15.0, "No-returns clear space up to this range [m]", lo=0.5, hi=120.0)
-    min_range: float = param(0.3, "Ignore returns closer than this (the robot itself) [m]", lo=0.0, hi=5.0)
+    z_min: float = param(0.10, "Lowest obstacle height above the floor [m]", lo=0.0, hi=5.0, dynamic=True)
+    z_max: float = param(1.80, "Highest obstacle height above the floor [m]", lo=0.0, hi=10.0, dynamic=True)
+    p_hit: float = param(0.7, "Occupancy probability of a hit [1]", lo=0.5, hi=0.99, dynamic=True)
+    p_miss: float = param(0.4, "Occupancy probability of a miss [1]", lo=0.01, hi=0.5, dynamic=True)
+    p_min: float = param(0.12, "Lower clamp of the occupancy probability [1]", lo=0.001, hi=0.5, dynamic=True)
+    p_max: float = param(0.97, "Upper clamp of the occupancy probability [1]", lo=0.5, hi=0.999, dynamic=True)
+    max_free_range: float = param(15.0, "No-returns clear space up to this range [m]", lo=0.5, hi=120.0, dynamic=True)
+    min_range: float = param(
+        0.3, "Ignore returns closer than this (the robot itself) [m]", lo=0.0, hi=5.0, dynamic=True
+    )
     lidar_x: float = param(0.25, "LiDAR position in base_link [m]", lo=-5.0, hi=5.0)
     lidar_y: float = param(0.0, "LiDAR position in base_link [m]", lo=-5.0, hi=5.0)
     lidar_z: float = param(0.55, "LiDAR height above the floor [m]", lo=0.0, hi=5.0)
@@ -62,18 +64,21 @@ class OccupancyMapperConfig:
     map_frame: str = param("map", "Frame of the published map")
     publish_period: float = param(0.5, "Publish the map at most this often [s]", lo=0.05, hi=60.0)
     max_odom_gap: float = param(
-        0.5, "Largest odometry gap a cloud's pose may be interpolated across [s]", lo=0.01, hi=5.0
+        0.5, "Largest odometry gap a cloud's pose may be interpolated across [s]", lo=0.01, hi=5.0, dynamic=True
     )
     max_odom_speed: float = param(
-        5.0, "Odometry faster than this is a jump: the pose history restarts [m/s]", lo=0.1, hi=100.0
+        5.0, "Odometry faster than this is a jump: the pose history restarts [m/s]", lo=0.1, hi=100.0, dynamic=True
     )
     max_odom_jump: float = param(
         0.5,
         "Odometry moving farther than max_odom_speed allows plus this is a jump, whatever its stamps [m]",
         lo=0.0,
         hi=100.0,
+        dynamic=True,
     )
-    max_range: float = param(120.0, "Returns farther than this are dropped (the sensor's range) [m]", lo=1.0, hi=1000.0)
+    max_range: float = param(
+        120.0, "Returns farther than this are dropped (the sensor's range) [m]", lo=1.0, hi=1000.0, dynamic=True
+    )
     max_map_size: float = param(
         2000.0, "Largest side of the map; sweeps that would grow it further are skipped [m]", lo=10.0, hi=100_000.0
     )
@@ -87,21 +92,8 @@ class OccupancyMapperNode(Node):
     def __init__(self) -> None:
         super().__init__("occupancy_mapper")
         self.config = c = declare_config(self, OccupancyMapperConfig)
-        self.mapper = OccupancyMapper(
-            OccupancyOptions(
-                resolution=c.resolution,
-                z_min=c.z_min,
-                z_max=c.z_max,
-                p_hit=c.p_hit,
-                p_miss=c.p_miss,
-                p_min=c.p_min,
-                p_max=c.p_max,
-                max_free_range=c.max_free_range,
-                min_range=c.min_range,
-                max_range=c.max_range,
-                max_size=c.max_map_size,
-            )
-        )
+        self.mapper = OccupancyMapper(self._options(c))
+        watch_config(self, OccupancyMapperConfig, lambda: self.config, self._reconfigure)
         self.extrinsics = Extrinsics(c.lidar_x, c.lidar_y, c.lidar_z, c.lidar_yaw)
         self._poses: deque[tuple[float, Pose2D]] = deque(maxlen=2000)
         # Clouds wait here until odometry covers their stamp (like a tf message filter), so
@@ -119,6 +111,27 @@ class OccupancyMapperNode(Node):
         self.create_timer(c.publish_period, self._guard("publish", self._publish))
         self.create_timer(c.diagnostics_period, self._guard("diagnostics", self._diagnostics))
         self.get_logger().info("mapping: waiting for lidar_points and odom")
+
+    @staticmethod
+    def _options(c: OccupancyMapperConfig) -> OccupancyOptions:
+        return OccupancyOptions(
+            resolution=c.resolution,
+            z_min=c.z_min,
+            z_max=c.z_max,
+            p_hit=c.p_hit,
+            p_miss=c.p_miss,
+            p_min=c.p_min,
+            p_max=c.p_max,
+            max_free_range=c.max_free_range,
+            min_range=c.min_range,
+            max_range=c.max_range,
+            max_size=c.max_map_size,
+        )
+
+    def _reconfigure(self, c: OccupancyMapperConfig) -> None:
+        """New thresholds for the next sweeps (callbacks run on this node's one thread)."""
+        self.mapper.set_options(self._options(c))
+        self.config = c
 
     def _guard(self, what: str, callback: Callable[..., None]) -> Callable[..., None]:
         """``callback`` with every failure caught, logged per cause and counted: the edge."""

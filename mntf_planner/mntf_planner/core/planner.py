@@ -120,6 +120,14 @@ class Planner:
     def options(self) -> PlannerOptions:
         return self._options
 
+    def set_options(self, options: PlannerOptions) -> None:
+        """New options for the next requests (requests in flight keep theirs). A new robot
+        radius gets its own clearance map on first use; the roadmap stays, and every segment
+        of an answer is checked at the request's radius as always."""
+        if options.roadmap != self._options.roadmap or options.require_graph != self._options.require_graph:
+            raise ValueError("roadmap options and require_graph cannot change on a running planner")
+        self._options = options
+
     @property
     def grid(self) -> GridMap | None:
         s = self._state

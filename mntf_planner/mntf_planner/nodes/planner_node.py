@@ -18,7 +18,7 @@ from __future__ import annotations
 import os
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -34,7 +34,7 @@ from mntf_common.conversions import grid_digest, grid_from_msg, map_digest, path
 from mntf_common.core.files import inside
 from mntf_common.core.robot import ROBOT_RADIUS
 from mntf_common.errors import GridError, PathError
-from mntf_common.params import declare_config, param
+from mntf_common.params import declare_config, param, watch_config
 from mntf_common.qos import LATCHED, RELIABLE, SERVICE
 from mntf_common.spinning import run_node
 from mntf_msgs.msg import NavGraph, RoomArray, RoomLabels, SubnetworkStatusArray
@@ -52,9 +52,13 @@ _TRAINED = 2  # SubnetworkStatus.STATE_TRAINED
 
 @dataclass(frozen=True)
 class PlannerNodeConfig:
-    robot_radius: float = param(ROBOT_RADIUS, "Robot disc radius used to validate paths [m]", lo=0.0, hi=3.0)
-    nominal_speed: float = param(1.0, "Speed converting path length to travel time [m/s]", lo=0.01, hi=10.0)
-    timeout: float = param(5.0, "Default per-request planning time limit [s]", lo=0.01, hi=600.0)
+    robot_radius: float = param(
+        ROBOT_RADIUS, "Robot disc radius used to validate paths [m]", lo=0.0, hi=3.0, dynamic=True
+    )
+    nominal_speed: float = param(
+        1.0, "Speed converting path length to travel time [m/s]", lo=0.01, hi=10.0, dynamic=True
+    )
+    timeout: float = param(5.0, "Default per-request planning time limit [s]", lo=0.01, hi=600.0, dynamic=True)
     smooth: bool = param(True, "Shortcut paths where the clearance check allows")
     frame_id: str = param("map", "Frame the planner plans in; requests in other frames are refused")
     worker_threads: int = param(
@@ -114,6 +118,7 @@ class PlannerNode(Node):
                 require_graph=c.require_graph,
             )
         )
+        watch_config(self, PlannerNodeConfig, lambda: self.config, self._reconfigure)
         self._lock = threading.Lock()
         self._build_lock = threading.Lock()  # one roadmap build at a time (worker or save_map)
         self._inputs: dict[str, Any] = {}
@@ -167,6 +172,14 @@ class PlannerNode(Node):
             f"planner ready (robot radius {c.robot_radius:.2f} m, mode {c.mode})"
             + ("" if self._bundle_mode else ", waiting for a map")
         )
+
+    def _reconfigure(self, c: PlannerNodeConfig) -> None:
+        self._planner.set_options(
+            replace(
+                self._planner.options, robot_radius=c.robot_radius, timeout=c.timeout, nominal_speed=c.nominal_speed
+            )
+        )
+        self.config = c
 
     # -- inputs ------------------------------------------------------------------------------
     def _take(self, key: str, msg: object) -> None:
