@@ -320,7 +320,8 @@ class PlannerNode(Node):
         response.segment_count = int(out.segment_count)
         response.fallback_segments = [int(i) for i in out.fallback_segments]
         response.planner = out.planner
-        self._path_pub.publish(response.path)
+        if self._path_pub.get_subscription_count():  # serialising a path nobody reads costs every request
+            self._path_pub.publish(response.path)
         return response
 
     def _on_get_plan(self, request: GetPlan.Request, response: GetPlan.Response) -> GetPlan.Response:
