@@ -52,7 +52,7 @@ while not all(c.service_is_ready() for c in clients) and time.monotonic() < end:
     rclpy.spin_once(node, timeout_sec=0.05)
 print("ready", flush=True)
 sys.stdin.readline()  # go
-lat, errors = [], 0
+lat, server, errors = [], [], 0
 rng = np.random.default_rng(seed)
 def req():
     a, g = pairs[int(rng.integers(len(pairs)))]
@@ -76,13 +76,15 @@ while pending and time.monotonic() - last_progress < give_up:
         i, t0 = pending.pop(fut)
         lat.append(time.monotonic() - t0)
         errors += fut.result().error_code != 0
+        server.append(fut.result().planning_time)
         last_progress = time.monotonic()
         if not burst and left[i] > 0:
             left[i] -= 1
             pending[clients[i].call_async(req())] = (i, time.monotonic())
             sent += 1
 lost = len(pending) + (0 if burst else sum(left.values()))
-print(json.dumps({"sent": sent, "answered": len(lat), "lost": lost, "errors": errors, "latency": lat}), flush=True)
+print(json.dumps({"sent": sent, "answered": len(lat), "lost": lost, "errors": errors, "latency": lat,
+                  "server": server}), flush=True)
 node.destroy_node()
 rclpy.try_shutdown()
 """
@@ -155,9 +157,10 @@ def run_scenario(
         p.wait(timeout=60)
     wall = time.monotonic() - t0
     lat = sorted(x for r in results for x in r["latency"])
+    srv = sorted(x for r in results for x in r["server"])
 
-    def q(f: float) -> float:
-        return 1000.0 * lat[min(len(lat) - 1, int(f * len(lat)))] if lat else float("nan")
+    def q(f: float, xs: list[float] = lat) -> float:
+        return 1000.0 * xs[min(len(xs) - 1, int(f * len(xs)))] if xs else float("nan")
 
     total = burst or n_clients * n_requests
     return {
@@ -171,6 +174,9 @@ def run_scenario(
         "p50_ms": round(q(0.50), 1),
         "p99_ms": round(q(0.99), 1),
         "max_ms": round(1000.0 * lat[-1], 1) if lat else float("nan"),
+        # PlanPath's planning_time: the planner's own time per request, without DDS and queueing.
+        "planning_p50_ms": round(q(0.50, srv), 2),
+        "planning_p99_ms": round(q(0.99, srv), 2),
         "wall_s": round(wall, 2),
         "rss_before_mb": round(rss0, 1),
         "rss_after_mb": round(rss_mb(planner_pid), 1),
@@ -234,7 +240,10 @@ def main() -> int:
             print(f"planner did not answer a first request: {probe.stdout[-500:]} {probe.stderr[-2000:]}")
             return 1
         print(f"world {world}; planner pid {pid}; ROS_DOMAIN_ID={domain} (LOCALHOST)")
-        print("scenario   clients procs requests answered lost  p50[ms]  p99[ms]  max[ms]  wall[s]  rss MB")
+        print(
+            "scenario   clients procs requests answered lost  p50[ms]  p99[ms]  max[ms]  wall[s]  "
+            "planning p50/p99[ms]  rss MB"
+        )
         for name in args.scenarios:
             r = run_scenario(name, pairs, args.processes, args.give_up, env, pid, args.client_qos)
             launch.supervisor.check()
@@ -242,6 +251,7 @@ def main() -> int:
             print(
                 f"{r['scenario']:10s} {r['clients']:7d} {r['processes']:5d} {r['requests']:8d} {r['answered']:8d} "
                 f"{r['lost']:4d} {r['p50_ms']:8.1f} {r['p99_ms']:8.1f} {r['max_ms']:8.1f} {r['wall_s']:8.2f}  "
+                f"{r['planning_p50_ms']:9.2f}/{r['planning_p99_ms']:<9.2f}  "
                 f"{r['rss_before_mb']:.0f} -> {r['rss_after_mb']:.0f}",
                 flush=True,
             )
