@@ -10,6 +10,7 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>mntf_msgs</exec_depend>
   <exec_depend>mntf_common</exec_depend>
+  <exec_depend>mntf_mapping</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

@@ -11,6 +11,7 @@ from geometry_msgs.msg import Point, Point32
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
+from mntf_common.errors import MessageError
 from mntf_mapping.core.graph import room_bbox
 from mntf_mapping.core.pipeline import RoomGraph
 from mntf_msgs.msg import GraphEdge, GraphNode, NavGraph, Room, RoomArray, RoomLabels
@@ -106,9 +107,13 @@ def labels_msg(rg: RoomGraph, stamp: Time, frame_id: str = "map") -> RoomLabels:
 
 
 def labels_from_msg(msg: RoomLabels) -> np.ndarray:
+    """RoomLabels -> (rows, cols) int32 room ids; MessageError when the data does not fill the header."""
+    h, w = int(msg.info.height), int(msg.info.width)
     raw = msg.data
     flat = np.frombuffer(raw, dtype=np.uint16) if isinstance(raw, array.array) else np.asarray(raw, dtype=np.uint16)
-    return flat.reshape(int(msg.info.height), int(msg.info.width)).astype(np.int32)
+    if flat.size != h * w:
+        raise MessageError(f"room labels carry {flat.size} cells, the header says {w} x {h}", "size")
+    return flat.reshape(h, w).astype(np.int32)
 
 
 def markers_msg(rg: RoomGraph, stamp: Time, frame_id: str = "map") -> MarkerArray:

@@ -2,13 +2,11 @@
 
 from __future__ import annotations
 
-import array
-
-import numpy as np
 from geometry_msgs.msg import PoseStamped
 
 from mntf_common.conversions import pose_xy
 from mntf_common.core.grid import GridMap
+from mntf_mapping.conversions import labels_from_msg
 from mntf_msgs.msg import NavGraph, RoomArray, RoomLabels
 from mntf_planner.core.hierarchical import DoorNode, RoomLayout, align_labels
 from mntf_planner.errors import WrongFrame
@@ -30,14 +28,9 @@ def request_xy(pose: PoseStamped, frame_id: str, which: str) -> tuple[float, flo
 def layout_from_msgs(labels: RoomLabels, rooms: RoomArray, graph: NavGraph, grid: GridMap) -> RoomLayout:
     """The segmenter's output (labels, rooms, graph) on the cells of ``grid``.
 
-    Raises ValueError when the labels are malformed or of another resolution.
+    Raises MessageError when the labels are malformed, ValueError when of another resolution.
     """
-    h, w = int(labels.info.height), int(labels.info.width)
-    raw = labels.data
-    flat = np.frombuffer(raw, dtype=np.uint16) if isinstance(raw, array.array) else np.asarray(raw, dtype=np.uint16)
-    if flat.size != h * w:
-        raise ValueError(f"room labels carry {flat.size} cells, the header says {w} x {h}")
-    lab = flat.reshape(h, w).astype(np.int32)
+    lab = labels_from_msg(labels)
     origin = (float(labels.info.origin.position.x), float(labels.info.origin.position.y))
     aligned = align_labels(lab, origin, float(labels.info.resolution), grid)
     doors = tuple(

@@ -21,16 +21,6 @@ _FIELD_TYPES = {
     np.dtype("<u2"): PointField.UINT16,
     np.dtype("<f8"): PointField.FLOAT64,
 }
-_NUMPY_TYPES = {
-    PointField.INT8: "i1",
-    PointField.UINT8: "u1",
-    PointField.INT16: "<i2",
-    PointField.UINT16: "<u2",
-    PointField.INT32: "<i4",
-    PointField.UINT32: "<u4",
-    PointField.FLOAT32: "<f4",
-    PointField.FLOAT64: "<f8",
-}
 
 
 def stamp_from_seconds(t: float) -> Time:
