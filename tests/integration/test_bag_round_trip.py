@@ -31,11 +31,18 @@ def test_record_replay_round_trip(launch_stack, ros_node, tmp_path: Path) -> Non
     rec = launch_stack(
         ("recorder",), overrides={"recorder": {"output": str(bag), "topics": "['/lidar_points','/odom']"}}
     )
-    deadline = time.monotonic() + 30
-    while not (bag.parent / "rec.recording").exists() or time.monotonic() < deadline - 26:
-        assert time.monotonic() < deadline
+    # Until the recording holds what the checks below need: at 1 deg a cloud is 5,760 points of
+    # 26 bytes, so 20 flushed clouds make more than 3 MB of MCAP (flushed every second).
+    partial = bag.parent / "rec.recording"
+    deadline = time.monotonic() + 60
+
+    def recorded_bytes() -> int:
+        return sum(f.stat().st_size for f in partial.glob("*.mcap")) if partial.exists() else 0
+
+    while recorded_bytes() < 20 * 5760 * 26:
+        assert time.monotonic() < deadline, f"recording holds {recorded_bytes()} bytes after 60 s"
+        rec.supervisor.check()
         time.sleep(0.2)
-    time.sleep(3.0)
     rec.__exit__(None, None, None)  # SIGINT: the recorder closes and renames the bag
     sim.__exit__(None, None, None)
     assert (bag / "metadata.yaml").exists(), list(tmp_path.iterdir())

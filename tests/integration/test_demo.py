@@ -25,12 +25,15 @@ def test_demo_writes_report(tmp_path: Path) -> None:
     assert proc.returncode in (0, 1), proc.stdout[-3000:] + proc.stderr[-3000:]
     m = json.loads((out / "metrics.json").read_text())
     assert proc.returncode == 0 or not m["finished"]
-    # Goals are coverage >= 95 % and zero collisions (measured in the closing note); on a loaded
-    # 2-core CI machine the exploration is slower, so the test asks for most of the building.
-    assert m["coverage"] >= 0.8 and 0 <= m["collisions"] <= 5000, m
+    # Coverage >= 95 % is the goal; on a loaded 2-core CI machine exploration is slower and may
+    # hit the time limit, so the test asks for most of the building. Zero collisions always.
+    assert m["coverage"] >= 0.8 and m["collisions"] == 0, m
     assert m["routes_valid"] == len(m["routes"]) == 3
     assert 0 < m["route_time_median_s"] < 5
-    assert 0.0 <= m["single_network"]["success_rate"] <= 1.0
+    # The paper's claim at toy scale: the rooms' networks plan where one network for the whole
+    # map (trained as long as all of them) mostly cannot.
+    assert m["neural_success_rate"] >= 0.7, m
+    assert m["neural_success_rate"] > m["single_network"]["success_rate"], m
     md = (out / "report.md").read_text()
     assert md.startswith("# mntf demo report") and "![rooms](rooms.png)" in md
     assert "<table" in (out / "report.html").read_text()

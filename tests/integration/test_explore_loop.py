@@ -2,8 +2,9 @@
 
 ``mntf explore`` starts the simulator, mapper, segmenter, trainer, planner, explorer and
 recorder as separate processes, explores to the end with a tiny training budget, saves the
-bundle through the planner's service and evaluates. Checked: coverage (most of the building), bounded
-collisions, confirmed rooms, a valid plan afterwards, and the bag and bundle on disk.
+bundle through the planner's service and evaluates. Checked: coverage (most of the building), no
+collision, confirmed rooms, neural planning beating one network, a valid plan afterwards, and
+the bag and bundle on disk.
 """
 
 from __future__ import annotations
@@ -30,14 +31,15 @@ def test_explore_small_building(tmp_path: Path) -> None:
     assert proc.returncode in (0, 1), proc.stdout[-3000:] + proc.stderr[-3000:] + logs
     m = json.loads((out / "metrics.json").read_text())
     assert (proc.returncode == 0) == m["finished"]
-    # Goals: coverage >= 95 %, zero collisions (refused 50 Hz body steps); measured in the closing
-    # note. Here: most of the building, bounded pushing.
+    # Coverage >= 95 % is the goal (docs/benchmarks.md); here most of the building, since a loaded
+    # machine may hit the time limit. Zero collisions (refused 50 Hz body steps) always.
     assert m["coverage"] >= 0.8, m
-    assert 0 <= m["collisions"] <= 5000, m
+    assert m["collisions"] == 0, m
     assert m["rooms_confirmed"] >= 1 and m["subnetworks_trained"] >= 1, m
     assert m["success_rate"] >= 0.9, m
     assert m["mapping_time_s"] > 0 and m["distance_m"] > 1.0
-    assert 0.0 <= m["single_network"]["success_rate"] <= 1.0
+    assert m["neural_success_rate"] >= 0.7, m
+    assert m["neural_success_rate"] > m["single_network"]["success_rate"], m
     assert (out / "bag" / "metadata.yaml").exists()
     assert "exploration" in (out / "report.md").read_text().lower()
 

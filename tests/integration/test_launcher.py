@@ -58,11 +58,12 @@ def test_nodes_on_sim_time_stop_at_the_first_ctrl_c(launch_stack, tmp_path: Path
             "recorder": {"output": str(bag), "topics": "['/odom','/clock']"},
         },
     )
+    # Until the recorder has flushed messages (it records both topics, so both nodes are up).
     deadline = time.monotonic() + 30
-    while not (tmp_path / "bag.recording").exists():
-        assert time.monotonic() < deadline, "the recorder did not start"
+    partial = tmp_path / "bag.recording"
+    while not (partial.exists() and sum(f.stat().st_size for f in partial.glob("*.mcap")) > 4096):
+        assert time.monotonic() < deadline, "the recorder did not start recording"
         time.sleep(0.2)
-    time.sleep(2.0)
     procs = launch.supervisor._procs
     t0 = time.monotonic()
     for p in procs.values():

@@ -180,7 +180,6 @@ def test_robot_radius_from_a_copied_yaml_reaches_the_namespaced_planner(launch_s
     launch = launch_stack(("planner",), params_files=(str(mine),))
     got = _read_back(ros_node, "/mntf/planner", ["robot_radius"], launch.supervisor)
     assert got["robot_radius"] == 0.42
-    time.sleep(0.1)
 
 
 def _set(ros_node, fqn: str, name: str, value: Any, supervisor) -> Any:  # type: ignore[no-untyped-def]

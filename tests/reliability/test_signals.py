@@ -58,8 +58,7 @@ def _wait_children(proc: subprocess.Popen[str], n: int, timeout: float = 60.0) -
     while time.monotonic() < end:
         kids = _children(proc.pid)
         if len(kids) >= n:
-            time.sleep(1.0)  # let them get going
-            return _children(proc.pid)
+            return kids
         assert proc.poll() is None, proc.communicate()[0]
         time.sleep(0.2)
     raise AssertionError(f"fewer than {n} children after {timeout} s")
