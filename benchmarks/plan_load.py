@@ -34,7 +34,7 @@ import json, sys, time
 import numpy as np
 import rclpy
 from mntf_msgs.srv import PlanPath
-from mntf_bringup.plan_client import PlanClient
+from mntf_client import PlanClient
 
 n_clients, n_requests, give_up, burst, seed = (int(sys.argv[1]), int(sys.argv[2]), float(sys.argv[3]),
                                                int(sys.argv[4]), int(sys.argv[5]))

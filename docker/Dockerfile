@@ -19,9 +19,11 @@ RUN pip3 install --break-system-packages --no-cache-dir ${TORCH_PIP_ARGS} \
       torch==2.13.0 scikit-fmm==2025.6.23 rosbags==0.11.9 mcap==1.6.0 mcap-ros2-support==0.6.0 tqdm==4.70.1
 
 COPY mntf_msgs /opt/mntf/mntf_msgs
+COPY mntf_client /opt/mntf/mntf_client
 COPY mntf_common /opt/mntf/mntf_common
 COPY mntf_sim /opt/mntf/mntf_sim
 COPY mntf_mapping /opt/mntf/mntf_mapping
+COPY mntf_fields /opt/mntf/mntf_fields
 COPY mntf_planner /opt/mntf/mntf_planner
 COPY mntf_explorer /opt/mntf/mntf_explorer
 COPY mntf_bringup /opt/mntf/mntf_bringup

@@ -7,6 +7,7 @@
   <maintainer email="maintainers@mntf-project.org">mntf maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>mntf_client</exec_depend>
   <exec_depend>mntf_common</exec_depend>
   <exec_depend>mntf_sim</exec_depend>
   <exec_depend>mntf_mapping</exec_depend>

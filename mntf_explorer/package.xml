@@ -9,6 +9,7 @@
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>mntf_msgs</exec_depend>
+  <exec_depend>mntf_client</exec_depend>
   <exec_depend>mntf_common</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>

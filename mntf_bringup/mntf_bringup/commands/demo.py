@@ -62,7 +62,7 @@ def _routes(args: argparse.Namespace, out: Path, bundle: Path, domain_id: int | 
     os.environ.update({k: launch.env[k] for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID")})
     import rclpy
 
-    from mntf_bringup.plan_client import PlanClient
+    from mntf_client import PlanClient
     from mntf_common.conversions import path_from_msg
 
     routes: list[dict[str, Any]] = []

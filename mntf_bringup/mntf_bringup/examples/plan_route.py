@@ -37,7 +37,7 @@ def main(args: list[str] | None = None) -> int:
     from rclpy.executors import ExternalShutdownException
     from rclpy.utilities import remove_ros_args
 
-    from mntf_bringup.plan_client import PlanClient
+    from mntf_client import PlanClient
 
     argv = sys.argv if args is None else ["plan_route", *args]
     ns = _parse(remove_ros_args(argv)[1:])

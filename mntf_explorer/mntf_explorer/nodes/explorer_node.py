@@ -27,11 +27,12 @@ from rclpy.node import Node
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
+from mntf_client import PlanClient
 from mntf_common.conversions import grid_from_msg, map_digest, path_from_msg, yaw_from_quaternion
 from mntf_common.core.robot import ROBOT_RADIUS
 from mntf_common.errors import GridError
 from mntf_common.params import declare_config, param, watch_config
-from mntf_common.qos import LATCHED, RELIABLE, SENSOR, SERVICE
+from mntf_common.qos import LATCHED, RELIABLE, SENSOR
 from mntf_common.spinning import run_node
 from mntf_explorer.conversions import exploration_markers
 from mntf_explorer.core.explorer import ExplorerOptions, View, ViewMemory
@@ -234,7 +235,7 @@ class ExplorerNode(Node):
         self._cmd_pub = self.create_publisher(Twist, "cmd_vel", RELIABLE)
         self._status_pub = self.create_publisher(ExplorationStatus, "exploration_status", RELIABLE)
         self._marker_pub = self.create_publisher(MarkerArray, "exploration_markers", RELIABLE)
-        self._plan = self.create_client(PlanPath, "plan_path", qos_profile=SERVICE, callback_group=group)
+        self._plan = PlanClient(self, "plan_path", callback_group=group)
         self.create_service(Trigger, "pause", self._on_pause, callback_group=group)
         self.create_service(Trigger, "resume", self._on_resume, callback_group=group)
         self.create_timer(1.0 / c.control_rate, self._control)
@@ -407,20 +408,12 @@ class ExplorerNode(Node):
         return resp
 
     def _call(self, start: tuple[float, float], goal: tuple[float, float], radius: float) -> PlanPath.Response | None:
-        req = PlanPath.Request()
-        req.robot_radius = float(radius)
-        for ps, (x, y) in ((req.start, start), (req.goal, goal)):
-            ps.header.frame_id = self.config.frame_id
-            ps.pose.position.x, ps.pose.position.y = float(x), float(y)
-            ps.pose.orientation.w = 1.0
-        fut = self._plan.call_async(req)
-        end = time.monotonic() + self.config.plan_timeout
-        while not fut.done() and time.monotonic() < end and not self._stop.is_set():
-            time.sleep(0.005)
-        if not fut.done():
-            self._plan.remove_pending_request(fut)
+        req = PlanClient.request(start, goal, self.config.frame_id, robot_radius=radius)
+        try:
+            # The node's executor spins on its own thread: the call only waits.
+            return self._plan.call(req, self.config.plan_timeout, spinning=True, cancelled=self._stop.is_set)
+        except TimeoutError:
             return None
-        return fut.result()
 
     def _drive(self, resp: PlanPath.Response, goal: tuple[float, float]) -> None:
         pts = path_from_msg(resp.path)
@@ -442,7 +435,7 @@ class ExplorerNode(Node):
             following, path, target = self._follower is not None, self._path, self._target
         if state != ExplorationStatus.STATE_EXPLORING and state != ExplorationStatus.STATE_BACKTRACKING:
             return
-        if grid is None or cmap is None or pose is None or not self._plan.service_is_ready():
+        if grid is None or cmap is None or pose is None or not self._plan.ready():
             return
         robot = (pose[0], pose[1])
         front: tuple[list[FrontierCluster], int] | None = None

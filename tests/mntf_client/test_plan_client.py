@@ -14,7 +14,7 @@ def test_an_unanswered_request_is_sent_again(ros_node) -> None:  # type: ignore[
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
 
-    from mntf_bringup.plan_client import PlanClient
+    from mntf_client import PlanClient
     from mntf_msgs.srv import PlanPath
 
     calls: list[float] = []
