@@ -95,6 +95,10 @@ class RecorderNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
+    # A Ctrl-C or SIGTERM while the node starts would leave the bag it just opened under its
+    # temporary name, unclosed: both wait (blocked) until the node exists and are taken then.
+    stop_signals = {signal.SIGINT, signal.SIGTERM}
+    signal.pthread_sigmask(signal.SIG_BLOCK, stop_signals)
     # SIGINT raises KeyboardInterrupt here instead of shutting the context down under the
     # executor (which rclpy reports as an RCLError during a clean stop).
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
@@ -107,6 +111,7 @@ def main(args: list[str] | None = None) -> None:
         rclpy.try_shutdown()
         raise SystemExit(2) from None
     try:
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, stop_signals)
         spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
