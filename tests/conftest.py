@@ -87,3 +87,21 @@ def launch_stack(tmp_path: Path) -> Iterator[Callable[..., object]]:
     finally:
         for launch in started:
             launch.__exit__(None, None, None)
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus, config) -> None:  # type: ignore[no-untyped-def]
+    """One line at the end: how many tests skipped, and why (grouped by reason)."""
+    skipped = terminalreporter.stats.get("skipped", [])
+    if not skipped:
+        terminalreporter.write_line("skipped: none")
+        return
+    reasons: dict[str, int] = {}
+    for rep in skipped:
+        longrepr = rep.longrepr
+        reason = str(longrepr[2]) if isinstance(longrepr, tuple) and len(longrepr) == 3 else str(longrepr)
+        reason = reason.removeprefix("Skipped: ")
+        if "shared world" in reason:
+            reason = f"the shared floor plans are absent ({SHARED_WORLDS})"
+        reasons[reason] = reasons.get(reason, 0) + 1
+    detail = "; ".join(f"{n} because {r}" for r, n in sorted(reasons.items(), key=lambda kv: -kv[1]))
+    terminalreporter.write_line(f"skipped: {len(skipped)} tests: {detail}")

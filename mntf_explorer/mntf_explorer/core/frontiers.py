@@ -2,9 +2,9 @@
 
 A frontier cell is a free cell with an unknown 4-neighbour, where that unknown space is at least
 ``min_unknown_width`` across (``open_unknown``: thinner unknown space, the inside of a thick wall
-or the unhit cells of a dotted thin one, is never seen into). Without this rule a 20 m corridor
-wall was one long frontier that stayed after every visit (ipa_office_d). The room segmenter
-uses the same rule to confirm rooms. Frontier cells are clustered with
+or the unhit cells of a dotted thin one, is never seen into, so without this rule a long wall
+would be a frontier that no visit removes). The room segmenter uses the same rule to confirm
+rooms. Frontier cells are clustered with
 DBSCAN (scikit-learn; ``eps`` and ``min_samples`` are the explorer's parameters); points DBSCAN
 calls noise are ignored. Each cluster's *view* is the cell nearest the cluster's mean where the
 robot fits and that it can reach on the current map (a frontier hugs walls and unknown space;
@@ -15,8 +15,8 @@ cells instead, again within ``view_search``: the doorway, from which the rest ca
 When no cluster has a view that near (``approach``), each gets the reachable cell nearest its
 mean, however far: in a large room a sparse scan (1 deg azimuth steps are 17 cm apart at 10 m)
 leaves unknown stripes between the rays, so the reachable area ends metres short of the real
-frontier; driving towards it fills the stripes (kth_50052751: exploration had ended at 5 %
-with "remaining frontiers unreachable").
+frontier; driving towards it fills the stripes, where otherwise every frontier would look
+unreachable and exploration would end at once.
 """
 
 from __future__ import annotations
@@ -59,8 +59,8 @@ def reachable_mask(
     drive on the current map (a frontier seen through an unmapped doorway gets its view on
     this side of it). Connection goes through cells where a disc of ``connect_radius`` [m]
     fits (default: the map's own radius): a doorway a few noisy jamb cells have narrowed below
-    the safe radius must not wall the robot in (ipa_office_d's 0.8 m doors are at the limit
-    of 0.35 m; exploration ended at 38 % inside a room)."""
+    the safe radius must not wall the robot in (a 0.8 m door leaves a 0.35 m disc almost no
+    slack)."""
     g = cmap.grid
     passable = cmap.safe if connect_radius is None else cmap.fits(connect_radius)
     r, c = (int(v) for v in g.world_to_cell(*robot))
@@ -76,8 +76,7 @@ def escape_point(
     """[m] the nearest cell centre within ``reach`` [m] where a disc of ``radius`` fits and the
     straight way to it from ``robot`` is safe for a disc of ``body_radius``, or None. A robot that has come closer to an obstacle than the planning margin (a pillar mapped
     a cell off) plans from there, with the margin, instead of planning with none: a path at
-    the bare radius leaves no room for the map's or the follower's errors (ipa_office_d: one
-    collision)."""
+    the bare radius leaves no room for the map's or the follower's errors."""
     g = cmap.grid
     r, c = (int(v) for v in g.world_to_cell(*robot))
     k = int(np.ceil(reach / g.resolution))

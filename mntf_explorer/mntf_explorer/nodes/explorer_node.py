@@ -388,8 +388,8 @@ class ExplorerNode(Node):
         def moved(p: tuple[float, float], radius: float) -> tuple[float, float] | None:
             # Closer to an obstacle than this radius allows (a robot that cut a corner, a view
             # chosen on an older map hugging a wall): the nearest point within escape_reach
-            # where it fits, rather than a plan with a smaller radius (office_d: bare-radius
-            # plans passing wall ends gave most collisions).
+            # where it fits, rather than a plan with a smaller radius: a bare-radius path past a
+            # wall end leaves no room for the map's or the follower's errors.
             if cmap is None or radius <= c.robot_radius or float(cmap.clearance_at(np.array([p]))[0]) >= radius:
                 return None
             return escape_point(cmap, p, radius, c.robot_radius, c.escape_reach)
@@ -468,8 +468,8 @@ class ExplorerNode(Node):
                 else:
                     self._drive(resp, goal)  # type: ignore[arg-type]
             # A view whose frontier is gone is done early. The next view is chosen while the
-            # robot drives on: stopping first cost a standstill per view while the planner
-            # answered (14 % of the time on ipa_office_d).
+            # robot drives on: stopping first would cost a standstill per view while the planner
+            # answers.
             if target is None or self._backtracking:
                 return
             # The same reachable cells as the choice below: with cmap.safe an approach view
@@ -515,7 +515,7 @@ class ExplorerNode(Node):
         live = self._memory.update([(c.view, c.cells) for c in clusters if c.view is not None], robot)
         if not live:
             # Only for ``finish_patience``: a doorway half-mapped at this moment can cut the
-            # views off for a few sweeps (seen once: exploration ended at 55 %).
+            # views off for a few sweeps, which must not end the exploration.
             now = time.monotonic()
             if self._idle_since is None:
                 self._idle_since = now

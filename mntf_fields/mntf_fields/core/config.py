@@ -61,15 +61,15 @@ class TrainConfig:
     validate_every: int = 250  # [1] iterations between validations
     threads: int = 1  # [1] torch CPU threads (two are slower than one for these small tensors)
     device: str = "cpu"  # "cpu" or "cuda" (used when present)
-    # Large domains (a ring corridor of 330 m^2 on ipa_office_d) need more steps than a room of
+    # Large domains (a ring corridor of several hundred m^2) need more steps than a room of
     # 40 m^2: the budget and the step limit grow with the area up to ``max_scale`` times.
     area_reference: float = 50.0  # [m^2] a domain up to this size gets the plain budget (0: no scaling)
     max_scale: float = 6.0  # [1]
     # A domain whose cells stay the same while at most this share of its free cells change on
     # the map (a scan seeing behind a chair, an undecided cell flipping) keeps its training
     # progress: online, the map changes inside almost every room whenever the robot passes by,
-    # and restarting each time left 2 of 30 confirmed networks finished after exploring
-    # ipa_office_d. Larger changes start the budget again, from the current weights.
+    # and restarting each time would leave few confirmed networks ever finished. Larger
+    # changes start the budget again, from the current weights.
     retrain_fraction: float = 0.02  # [1]
 
     def scale(self, area: float) -> float:

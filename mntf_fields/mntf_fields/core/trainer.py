@@ -126,8 +126,8 @@ class SubnetTrainer:
             if nid not in members:
                 del self.nets[nid]  # its rooms merged away while unconfirmed
         transform: ObstacleTransform | None = None  # computed once, only if some domain changed
-        # Each subnetwork is looked at inside its rooms' bounding box only: with 37 networks on
-        # ipa_office_d, whole-map masks cost the trainer about as much per map as a slice.
+        # Each subnetwork is looked at inside its rooms' bounding box only: with dozens of
+        # networks, whole-map masks would cost the trainer about as much per map as a slice.
         boxes = ndimage.find_objects(np.maximum(labels, 0))
         for nid, rids in members.items():
             box = _union_box([boxes[r - 1] for r in rids if 0 < r <= len(boxes) and boxes[r - 1] is not None])

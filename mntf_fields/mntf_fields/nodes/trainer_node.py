@@ -210,8 +210,7 @@ class TrainerNode(Node):
             if net.status == 2:  # finished: checkpoint and predicted weights
                 self._checkpoint(net)
                 # Only a finished network's predictions: rolling out every edge of a network
-                # after each 1 s slice took more of the trainer's time than training did
-                # (ipa_office_d: 367 s of training in 1470 s with the trainer at 55-60 %).
+                # after each slice would take more of the trainer's time than training does.
                 self._publish_weights(net.id)
             self._publish_status()
 

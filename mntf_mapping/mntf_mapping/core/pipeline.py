@@ -43,8 +43,8 @@ class RoomGraphBuilder:
 
     def reweigh(self) -> RoomGraph | None:
         """The last graph with the current ``predicted`` travel times, for new predictions on an
-        unchanged map: no re-segmentation (1 s on ipa_office_d; redone for every prediction it
-        took a core from the trainer after exploration). None before the first ``update``."""
+        unchanged map: no re-segmentation (about a second on an 800 m^2 office, which every
+        prediction would cost again). None before the first ``update``."""
         if self._last is None:
             return None
         self._last = replace(self._last, edges=[self._with_prediction(e) for e in self._estimated])

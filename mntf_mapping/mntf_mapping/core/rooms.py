@@ -45,8 +45,8 @@ class SegmentationOptions:
     max_room_area: float = 40.0  # [m^2] eroded area under which a component becomes a room
     # ... and the room it grows back to (its free cells within the erosion radius) at most this
     # (0: no limit). The eroded area alone lets a corridor with open bays along it pass as one
-    # room at a large radius, because the erosion shrinks it most (ipa_lab_c: 135 m^2, five
-    # bays and a corridor, one network that rolled out badly in it).
+    # room at a large radius, because the erosion shrinks it most; one network over such a
+    # room learns its gradients poorly.
     max_grown_area: float = 60.0  # [m^2]
     min_seed_area: float = 0.3  # [m^2] eroded components smaller than this are noise
     min_room_area: float = 1.0  # [m^2] seedless free regions at least this large become rooms

@@ -4,9 +4,8 @@ Wiring only (the algorithm is mntf_mapping.core.occupancy): each cloud is decode
 paired with the odometry pose at its stamp (interpolated) and integrated; the map is published
 latched (reliable, transient local, depth 1) every ``publish_period`` in which it changed (a
 robot standing still keeps integrating sweeps, but the same map again would cost every
-subscriber a 1-2 MB message to decode: after exploring ipa_office_d that took the trainer's
-CPU). The map frame is the
-odometry frame at start-up (``map -> odom`` is the identity).
+subscriber a 1-2 MB message to decode). The map frame is the odometry frame at start-up
+(``map -> odom`` is the identity).
 
 Points with NaN or infinite coordinates are no-returns (the Hesai driver marks a beam without
 echo with NaN): they clear space as the core describes, they are not obstacles. Bad input is

@@ -78,8 +78,8 @@ class SubnetField:
 @dataclass(frozen=True)
 class RoadmapOptions:
     # Twice the trainer's evaluation step: rollouts run in rooms whose paths are checked and
-    # smoothed afterwards, and a query's cost is its steps (0.10 m: 3.7 ms median on ipa_lab_c,
-    # 0.20 m: 2.8 ms, same success and fallbacks, paths 0.3 % longer).
+    # smoothed afterwards, and a query's cost is its steps (halving it costs about a third more
+    # time per query for paths well under 1 % shorter).
     rollout_step: float = 0.20  # [m] rollout step for planning queries
     meet_distance: float = 0.30  # [m] the two halves meet within this
     max_steps: int = 400  # [1] per half
@@ -94,25 +94,22 @@ class RoadmapOptions:
     # Rollouts enter a room at an anchor: the point of the room nearest to the entry point with
     # this much clearance beyond the robot radius, joined to the entry point by a straight stub.
     # An entry point lies in the doorway, at the edge of the network's training domain, where
-    # the learnt gradient is least reliable (on ipa_office_d most door-to-door rollouts from
-    # the entry points themselves never met).
+    # the learnt gradient is least reliable: rollouts from the entry points themselves often
+    # never meet.
     anchor_clearance: float = 0.25  # [m]
     anchor_reach: float = 1.5  # [m] farthest an anchor joined by a straight stub may lie from its entry point
     # Where a wall corner blocks the straight stub (an entry point snapped into the corridor
     # beside a narrow doorway), the anchor is the nearest one by grid path, up to this long.
-    # Without it the rollout started outside the network's domain: 12 of 200 Table I pairs
-    # on ipa_office_d fell back to FMM in such a room.
+    # Without it the rollout would start outside the network's domain and fall back to FMM.
     anchor_path_reach: float = 2.5  # [m] 0: straight stubs only
-    # An entry point that already has the clearance was its own anchor, on the domain's edge:
-    # on kth_50052751 nine door-to-door rollouts in its large halls stalled there (5 of 200
-    # Table I pairs fell back); 0.3 m inside, none of those did.
+    # An entry point that already has the clearance would be its own anchor, on the domain's
+    # edge, where rollouts in large halls stall; a little inside the room they do not.
     anchor_depth: float = 0.3  # [m] least distance of an anchor from the room's edge
     # A room is entered at an entry point only where a cell of the room that the robot fits on
     # is connected to it through such cells inside the square of this half-side around it
     # (connectivity in a window, not a path length). Segmentation can leave a room a strip
     # along a wall too thin for the robot, touching the next room over its whole length: the
-    # "doorway" there leads nowhere (on ipa_office_d all 5 of 200 Table I pairs that fell
-    # back went through one such strip, rolled out from the entry point into the wall).
+    # "doorway" there leads nowhere, and a rollout from it runs into the wall.
     entry_reach: float = 1.0  # [m] 0: every entry point enters both of its rooms
 
     def rollout_config(self) -> RolloutConfig:
