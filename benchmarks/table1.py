@@ -85,7 +85,7 @@ def main() -> int:
 
 
 def replan(out: Path, worlds: list[str]) -> int:
-    from mntf_bringup.commands.explore import modular_success
+    from mntf_eval.core.table1 import modular_success
 
     lines = [
         "| world | pairs | success (any), run | success (any), now | success (neural), run | success (neural), now |",

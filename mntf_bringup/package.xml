@@ -14,6 +14,7 @@
   <exec_depend>mntf_fields</exec_depend>
   <exec_depend>mntf_planner</exec_depend>
   <exec_depend>mntf_explorer</exec_depend>
+  <exec_depend>mntf_eval</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

@@ -74,7 +74,7 @@ export AMENT_PREFIX_PATH="$VENV"
 export CMAKE_PREFIX_PATH="$VENV"
 export VIRTUAL_ENV="$VENV"
 # Packages live at the top level of the repository; ros2_ws/ holds build, install and log.
-PKGS=(mntf_msgs mntf_client mntf_common mntf_sim mntf_mapping mntf_fields mntf_planner mntf_explorer mntf_bringup)
+PKGS=(mntf_msgs mntf_client mntf_common mntf_sim mntf_mapping mntf_fields mntf_planner mntf_explorer mntf_eval mntf_bringup)
 # tf2_msgs is not among the wheels: build the one-message compatibility package only then.
 if ! "$VENV/bin/python" -c "import tf2_msgs.msg" >/dev/null 2>&1 || [ -d "$WS/install/tf2_msgs" ]; then
   PKGS+=(compat/tf2_msgs)

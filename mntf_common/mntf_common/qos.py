@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from mntf_client.qos import SERVICE as _CLIENT_SERVICE_QOS
 from rclpy.qos import (
     DurabilityPolicy,
     HistoryPolicy,
@@ -10,6 +9,8 @@ from rclpy.qos import (
     ReliabilityPolicy,
     qos_profile_sensor_data,
 )
+
+from mntf_client.qos import SERVICE as _CLIENT_SERVICE_QOS
 
 # /map and other latched state: late joiners get the latest message.
 LATCHED = QoSProfile(

@@ -51,7 +51,7 @@ def test_explore_small_building(tmp_path: Path) -> None:
 
     planner, b = planner_from_bundle(out / "bundle", PlannerOptions())
     cmap = ClearanceMap(b.grid, 0.30)
-    from mntf_bringup.commands.bench import sample_pairs
+    from mntf_eval.core.pairs import sample_pairs
 
     truth = ClearanceMap(load_world(world).grid, 0.25)  # a little slack for mapping error
     for a, g in sample_pairs(cmap, 5, 3, 2.0):

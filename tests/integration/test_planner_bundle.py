@@ -49,7 +49,7 @@ def _request(start, goal, frame: str = "map"):  # type: ignore[no-untyped-def]
 
 
 def _pairs(cmap: ClearanceMap, n: int, seed: int) -> list[tuple[tuple[float, float], tuple[float, float]]]:
-    from mntf_bringup.commands.bench import sample_pairs
+    from mntf_eval.core.pairs import sample_pairs
 
     return [(tuple(a), tuple(b)) for a, b in sample_pairs(cmap, n, seed, 1.0)]  # type: ignore[misc]
 

@@ -13,10 +13,10 @@ pytestmark = pytest.mark.ros
 
 def test_trainer_trains_every_subnetwork(launch_stack, ros_node, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
     import rclpy
-    from mntf_fields.core.checkpoint import load_checkpoint
 
     from mntf_bringup import paths
     from mntf_common.qos import LATCHED, RELIABLE
+    from mntf_fields.core.checkpoint import load_checkpoint
     from mntf_msgs.msg import EdgeWeights, GraphEdge, NavGraph, SubnetworkStatus, SubnetworkStatusArray
 
     models = tmp_path / "models"

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import torch
+
 from mntf_fields.core.cache import FieldBank, build_cache
 from mntf_fields.core.config import ModelConfig, RolloutConfig
 from mntf_fields.core.model import TimeField

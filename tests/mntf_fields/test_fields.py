@@ -11,6 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+
+from mntf_common.core.grid import OCCUPIED, GridMap
 from mntf_fields.core.checkpoint import load_checkpoint, save_checkpoint
 from mntf_fields.core.config import FieldConfig, ModelConfig, SamplingConfig, SpeedConfig, TrainConfig
 from mntf_fields.core.domain import build_domain, sample_pairs
@@ -18,8 +20,6 @@ from mntf_fields.core.model import TimeField
 from mntf_fields.core.rollout import predict_time, rollout
 from mntf_fields.core.training import new_state, train, training_clock
 from mntf_fields.errors import CheckpointError, EmptyDomain
-
-from mntf_common.core.grid import OCCUPIED, GridMap
 from mntf_planner.core.clearance import ClearanceMap, path_is_safe
 
 

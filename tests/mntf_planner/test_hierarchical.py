@@ -10,13 +10,13 @@ import numpy as np
 import pytest
 import torch
 from conftest import shared_world
+
+from mntf_common.core.grid import OCCUPIED, GridMap
+from mntf_common.core.world import load_world
 from mntf_fields.core.checkpoint import save_checkpoint
 from mntf_fields.core.config import FieldConfig, TrainConfig
 from mntf_fields.core.domain import build_domain, obstacle_transform
 from mntf_fields.core.training import new_state, train
-
-from mntf_common.core.grid import OCCUPIED, GridMap
-from mntf_common.core.world import load_world
 from mntf_mapping.core.graph import GraphOptions
 from mntf_mapping.core.pipeline import RoomGraphBuilder
 from mntf_mapping.core.rooms import SegmentationOptions
@@ -62,7 +62,7 @@ def test_random_pairs_plan_valid_neural_paths(freiburg) -> None:  # type: ignore
     rm = planner.roadmap
     assert rm is not None and rm.subnetworks == len(b.checkpoints) and rm.edge
     cmap = ClearanceMap(grid, 0.30)
-    from mntf_bringup.commands.bench import sample_pairs
+    from mntf_eval.core.pairs import sample_pairs
 
     neural = fallback = segments = 0
     for a, g in sample_pairs(cmap, 40, 1, 1.0):
@@ -178,7 +178,7 @@ def test_failed_rollouts_fall_back_and_are_reported(freiburg) -> None:  # type: 
     planner = Planner(opts)
     rm = planner.set_roadmap(grid, b.layout, fields)
     cmap = ClearanceMap(grid, 0.30)
-    from mntf_bringup.commands.bench import sample_pairs
+    from mntf_eval.core.pairs import sample_pairs
 
     for a, g in sample_pairs(cmap, 10, 2, 3.0):
         hp = plan_hierarchical(rm, cmap, tuple(a), tuple(g))
@@ -283,7 +283,7 @@ def test_astar_is_a_shortest_8_connected_path() -> None:
 
 
 def test_table1_planning_columns_on_a_saved_bundle(freiburg) -> None:  # type: ignore[no-untyped-def]
-    from mntf_bringup.commands.explore import modular_success
+    from mntf_eval.core.table1 import modular_success
 
     _, bundle = freiburg
     m = modular_success(bundle, 30, 0)

@@ -16,15 +16,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from mntf_fields.core.checkpoint import load_checkpoint, save_checkpoint
-from mntf_fields.core.config import FieldConfig, ModelConfig
-from mntf_fields.core.model import TimeField
-from mntf_fields.errors import CheckpointError
 
 from mntf_common.core.files import inside
 from mntf_common.core.grid import FREE, OCCUPIED, GridMap
 from mntf_common.core.world import load_world, save_world
 from mntf_common.errors import PathError, WorldError
+from mntf_fields.core.checkpoint import load_checkpoint, save_checkpoint
+from mntf_fields.core.config import FieldConfig, ModelConfig
+from mntf_fields.core.model import TimeField
+from mntf_fields.errors import CheckpointError
 from mntf_planner.core.bundle import BundleContent, load_bundle, save_bundle
 from mntf_planner.core.hierarchical import DoorNode
 from mntf_planner.errors import InvalidBundle, RefusedPath

@@ -34,6 +34,7 @@ import numpy as np
 
 from mntf_bringup.commands.argtypes import non_negative, non_negative_int, positive, positive_int
 from mntf_common.core.robot import ROBOT_RADIUS
+from mntf_eval.core.pairs import sample_pairs, valid_answer
 
 PLANNERS = ("mntf", "fmm", "astar", "rrtconnect", "lazyprm")
 LABELS = {"mntf": "mNTFields (this)", "fmm": "FMM", "astar": "A*", "rrtconnect": "RRTConnect", "lazyprm": "LazyPRM"}
@@ -65,39 +66,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     )
     p.add_argument("--examples", type=non_negative_int, default=4, help="pairs drawn in paths.png")
     p.set_defaults(func=run)
-
-
-def sample_pairs(cmap, n: int, seed: int, min_distance: float) -> np.ndarray:  # type: ignore[no-untyped-def]
-    """(n, 2, 2) [m] start and goal cell centres in the largest 8-connected safe region."""
-    from scipy import ndimage
-
-    lab, k = ndimage.label(cmap.safe, structure=np.ones((3, 3), bool))
-    if k == 0:
-        raise SystemExit("no cell of this map has room for the robot")
-    sizes = np.bincount(lab.ravel())[1:]
-    cells = np.argwhere(lab == int(np.argmax(sizes)) + 1)
-    g = cmap.grid
-    xy = np.column_stack(g.cell_to_world(cells[:, 0], cells[:, 1]))
-    rng = np.random.default_rng(seed)
-    out = []
-    tries = 0
-    while len(out) < n and tries < 100 * n:
-        tries += 1
-        i, j = rng.integers(len(xy), size=2)
-        if np.hypot(*(xy[i] - xy[j])) >= min_distance:
-            out.append((xy[i], xy[j]))
-    return np.array(out, dtype=np.float64).reshape(-1, 2, 2)
-
-
-def _valid(cmap, path: np.ndarray | None, a: np.ndarray, b: np.ndarray) -> bool:  # type: ignore[no-untyped-def]
-    from mntf_planner.core.clearance import path_is_safe
-
-    if path is None or len(path) < 2:
-        return False
-    tol = 1e-6 + 0.01
-    if np.hypot(*(path[0] - a)) > tol or np.hypot(*(path[-1] - b)) > tol:
-        return False
-    return bool(path_is_safe(cmap, path))
 
 
 def _run_ompl(name: str, cmap, pairs: np.ndarray, timeout: float, seed: int) -> tuple[list[dict], float]:  # type: ignore[no-untyped-def]
@@ -219,7 +187,7 @@ def run(args: argparse.Namespace) -> int:
     for name in planners:
         rows = results[name]
         for k, r in enumerate(rows):
-            r["ok"] = _valid(cmap, r["path"], pairs[k, 0], pairs[k, 1])
+            r["ok"] = valid_answer(cmap, r["path"], pairs[k, 0], pairs[k, 1])
             r["length"] = polyline_length(r["path"]) if r["ok"] else None
             g = geodesic[k]
             r["ratio"] = r["length"] / g if r["ok"] and np.isfinite(g) and g > 0 else None

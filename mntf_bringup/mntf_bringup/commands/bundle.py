@@ -65,12 +65,12 @@ class BundleReport:
 def _train_one(job: dict[str, Any]) -> dict[str, Any]:
     """Worker: train one subnetwork and write its checkpoint (runs in a child process)."""
     import torch
+
+    from mntf_common.core.grid import GridMap
     from mntf_fields.core.checkpoint import save_checkpoint
     from mntf_fields.core.config import FieldConfig
     from mntf_fields.core.domain import build_domain
     from mntf_fields.core.training import new_state, train
-
-    from mntf_common.core.grid import GridMap
 
     cfg = FieldConfig.from_dict(job["config"])
     torch.set_num_threads(cfg.train.threads)
@@ -113,10 +113,10 @@ def build_bundle(
     device: str = "cpu",
     progress: bool = True,
 ) -> BundleReport:
-    from mntf_fields.core.config import FieldConfig, SpeedConfig, TrainConfig
     from tqdm import tqdm
 
     from mntf_common.core.world import load_world
+    from mntf_fields.core.config import FieldConfig, SpeedConfig, TrainConfig
     from mntf_mapping.core.graph import GraphOptions
     from mntf_mapping.core.pipeline import RoomGraphBuilder
     from mntf_mapping.core.rooms import SegmentationOptions

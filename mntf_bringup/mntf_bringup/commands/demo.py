@@ -47,7 +47,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
 
 
 def _routes(args: argparse.Namespace, out: Path, bundle: Path, domain_id: int | None) -> list[dict[str, Any]]:
-    from mntf_bringup.commands.bench import sample_pairs
+    from mntf_eval.core.pairs import sample_pairs
     from mntf_planner.core.bundle import load_bundle
     from mntf_planner.core.clearance import ClearanceMap, path_is_safe
     from mntf_planner.core.fmm import plan_fmm

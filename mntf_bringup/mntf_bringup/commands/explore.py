@@ -6,6 +6,9 @@ exploration on one status line until the explorer finishes, lets the trainer fin
 confirmed rooms, saves the map bundle through the planner's ``save_map`` service, stops the
 stack, and evaluates:
 
+The metrics and the baseline are mntf_eval's (``mntf_eval.core.exploration``, ``table1``); this
+command only runs the stack and collects what it reports:
+
 - coverage of the reachable free area (ground-truth free cells connected to the start,
   compared cell by cell with the final map; the simulator's odometry frame is the world's),
 - collisions the simulator reported, distance travelled, mapping time (simulated and wall),
@@ -35,7 +38,6 @@ import numpy as np
 from mntf_bringup.commands.argtypes import non_negative, non_negative_int, positive, positive_int
 from mntf_bringup.errors import NodeDied
 from mntf_bringup.launcher import Launch, LaunchOptions
-from mntf_common.core.robot import ROBOT_RADIUS
 
 RECORDED = (
     "/odom",
@@ -108,37 +110,6 @@ class Monitor:
     net_history: dict[int, float] = field(default_factory=dict)
 
 
-def _start_pose(grid, radius: float) -> tuple[float, float]:  # type: ignore[no-untyped-def]
-    """The most open cell where the robot fits (as the simulator's default)."""
-    from mntf_planner.core.clearance import ClearanceMap
-
-    cm = ClearanceMap(grid, radius)
-    r, c = np.unravel_index(int(np.argmax(np.where(cm.safe, cm.edt, -1.0))), cm.edt.shape)
-    x, y = grid.cell_to_world(r, c)
-    return float(x), float(y)
-
-
-def reachable_free(grid, start: tuple[float, float]) -> np.ndarray:  # type: ignore[no-untyped-def]
-    """Ground-truth free cells 8-connected to the start cell."""
-    from scipy import ndimage
-
-    free = grid.data == 0
-    lab, _ = ndimage.label(free, structure=np.ones((3, 3), bool))
-    r, c = (int(v) for v in grid.world_to_cell(*start))
-    return np.asarray(lab == lab[r, c]) if lab[r, c] else free
-
-
-def coverage(truth, reach: np.ndarray, mapped) -> float:  # type: ignore[no-untyped-def]
-    """Share of the reachable free cells that the final map calls free (world coordinates)."""
-    rr, cc = np.nonzero(reach)
-    x, y = truth.cell_to_world(rr, cc)
-    mr, mc = mapped.world_to_cell(x, y)
-    inside = mapped.in_bounds(mr, mc)
-    ok = np.zeros(len(rr), bool)
-    ok[inside] = mapped.data[mr[inside], mc[inside]] == 0
-    return float(ok.mean()) if len(ok) else 0.0
-
-
 def _line(m: Monitor, t0: float) -> str:
     s, n = m.status, m.nets
     cov = f"{100 * s.coverage:5.1f} %" if s is not None and s.coverage >= 0 else "  -  "
@@ -166,13 +137,16 @@ def _line(m: Monitor, t0: float) -> str:
 def run_exploration(args: argparse.Namespace, world_yaml: str) -> dict[str, Any]:
     """Explore, save the bundle, evaluate; returns the metrics (also written to OUT)."""
     from mntf_common.core.world import load_world
+    from mntf_eval.core.exploration import coverage, reachable_free, start_pose
+    from mntf_eval.core.table1 import evaluate_bundle
+    from mntf_sim.core.heights import load_heights
 
     t_start = time.monotonic()
     out = Path(args.out).resolve()
     out.mkdir(parents=True, exist_ok=True)
-    truth = load_world(world_yaml).grid
-    radius = ROBOT_RADIUS
-    start = _start_pose(truth, radius)
+    world = load_world(world_yaml)
+    truth = world.grid
+    start = start_pose(truth, load_heights(truth, world.yaml_path, 2.5))
     reach = reachable_free(truth, start)
     reach_area = float(reach.sum()) * truth.resolution**2
     bag = out / "bag"
@@ -336,120 +310,17 @@ def run_exploration(args: argparse.Namespace, world_yaml: str) -> dict[str, Any]
         "azimuth_step_deg": args.azimuth_step,
         "seed": args.seed,
     }
-    metrics.update(evaluate_bundle(out / "bundle", args, total_train))
+    metrics.update(evaluate_bundle(out / "bundle", args.pairs, args.seed, total_train, args.single_budget))
     metrics["wall_s"] = time.monotonic() - t_start
     (out / "timeline.json").write_text(json.dumps({"timeline": m.timeline, "trajectory": m.trajectory}))
     (out / "metrics.json").write_text(json.dumps(metrics, indent=1))
     return metrics
 
 
-def modular_success(bundle: Path, pairs: int, seed: int) -> dict[str, Any]:
-    """Table I's planning columns for the bundle: success on ``pairs`` random free pairs (any
-    valid answer, and neural only: no segment fell back to FMM), median planning time."""
-    from mntf_bringup.commands.bench import sample_pairs
-    from mntf_planner.core.clearance import ClearanceMap, path_is_safe
-    from mntf_planner.core.models import planner_from_bundle
-    from mntf_planner.core.planner import PlannerOptions
-    from mntf_planner.errors import PlanningError
-
-    planner, b = planner_from_bundle(bundle, PlannerOptions())
-    cmap = ClearanceMap(b.grid, 0.30)
-    xy = sample_pairs(cmap, pairs, seed, 1.0)
-    ok = neural = 0
-    times = []
-    for a, g in xy:
-        t0 = time.perf_counter()
-        try:
-            o = planner.plan(tuple(a), tuple(g))
-        except PlanningError:
-            continue
-        finally:
-            times.append(time.perf_counter() - t0)
-        if path_is_safe(cmap, o.points):
-            ok += 1
-            neural += o.planner == "mntf" and not o.fallback_segments
-    n = len(xy)
-    return {
-        "pairs": n,
-        "success_rate": ok / n if n else 0.0,
-        "neural_success_rate": neural / n if n else 0.0,
-        "plan_time_median_s": float(np.median(times)) if times else None,
-    }
-
-
-def evaluate_bundle(bundle: Path, args: argparse.Namespace, modular_train_s: float) -> dict[str, Any]:
-    """Table I's planning columns on the explored map: the bundle vs one network for all."""
-    import torch
-    from mntf_fields.core.cache import cache_for_domain
-    from mntf_fields.core.config import FieldConfig, RolloutConfig, TrainConfig
-    from mntf_fields.core.domain import build_domain
-    from mntf_fields.core.training import new_state, train
-
-    from mntf_bringup.commands.bench import sample_pairs
-    from mntf_planner.core.bundle import load_bundle
-    from mntf_planner.core.clearance import ClearanceMap, path_is_safe, segments_safe
-
-    modular = modular_success(bundle, args.pairs, args.seed)
-    grid = load_bundle(bundle).grid
-    cmap = ClearanceMap(grid, 0.30)
-    pairs = sample_pairs(cmap, args.pairs, args.seed, 1.0)
-    n = len(pairs)
-    # The non-modular comparison: one network over the whole explored map.
-    budget = args.single_budget or min(max(modular_train_s, 20.0), 600.0)
-    torch.set_num_threads(1)
-    cfg = FieldConfig(train=TrainConfig(time_budget=budget, iterations=10**6), seed=args.seed)
-    dom = build_domain(grid, grid.data == 0, cfg.speed)
-    state = new_state(cfg)
-    t0 = time.perf_counter()
-    train(state, dom, cfg, iterations=cfg.train.iterations, time_budget=budget)  # no area scaling: budget as given
-    single_train = time.perf_counter() - t0
-    cache = cache_for_domain(state.model, dom, 0.10)
-    rc = RolloutConfig(step=0.10, meet_distance=0.15, max_steps=1500)
-    from mntf_fields.core.cache import FieldBank
-
-    bank = FieldBank([cache])
-    ro = bank.rollout(pairs[:, 0], pairs[:, 1], np.zeros(n, dtype=np.int64), rc, lambda p, q: segments_safe(cmap, p, q))
-    single_ok = 0
-    for i in range(n):
-        if ro.met[i]:
-            p = ro.paths[i].copy()
-            p[0], p[-1] = pairs[i, 0], pairs[i, 1]
-            single_ok += bool(path_is_safe(cmap, p))
-    return {
-        **modular,
-        "single_network": {
-            "success_rate": single_ok / n if n else 0.0,
-            "train_s": single_train,
-            "iterations": state.iterations,
-            "frame_train_s_mean": None,
-            "note": "one network over the whole explored map, trained offline on the final map as long as all "
-            "modular networks together; success = raw rollout met and passed the checker (no fallback)",
-        },
-    }
-
-
 def write_report(out: Path, metrics: dict[str, Any]) -> None:
-    m = metrics
-    s = m["single_network"]
-    lines = [
-        f"# Exploration of {m['world']}",
-        "",
-        f"Finished: {m['finished']}. Coverage of the reachable free area {100 * m['coverage']:.1f} % "
-        f"({m['reachable_free_area_m2']:.0f} m²), {m['collisions']} collisions, {m['distance_m']:.1f} m travelled.",
-        "",
-        "| | modular (mNTFields) | single network |",
-        "| --- | --- | --- |",
-        f"| planning success, any valid answer | {100 * m['success_rate']:.1f} % | - |",
-        f"| planning success, neural only (no fallback) | {100 * m['neural_success_rate']:.1f} % | {100 * s['success_rate']:.1f} % |",
-        f"| training | {m['train_time_total_s']:.0f} s over {m['subnetworks']} nets ({m['subnetworks_trained']} finished) | {s['train_s']:.0f} s, {s['iterations']} steps |",
-        f"| FT (training time per map frame) | {m['frame_train_s_mean']:.2f} s | - |",
-        "",
-        f"Mapping time (MT): {m['mapping_time_s']:.0f} s simulated, {m['mapping_wall_s']:.0f} s wall "
-        f"(simulator at RTF {m['rtf']}, LiDAR azimuth step {m['azimuth_step_deg']}°); rooms found "
-        f"{m['rooms_found']}, confirmed {m['rooms_confirmed']}; {m['pairs']} evaluation pairs.",
-        "",
-    ]
-    (out / "report.md").write_text("\n".join(lines))
+    from mntf_eval.core.table1 import report_markdown
+
+    (out / "report.md").write_text(report_markdown(metrics))
 
 
 def run(args: argparse.Namespace) -> int:

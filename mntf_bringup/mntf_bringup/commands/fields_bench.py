@@ -45,10 +45,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
 def evaluate(grid, mask, cfg, time_budget, pairs, seed, entries, cm, transform):  # type: ignore[no-untyped-def]
     """Train one subnetwork and score it; ``cm`` and ``transform`` are per map, shared by all."""
     import skfmm
+
     from mntf_fields.core.domain import build_domain
     from mntf_fields.core.rollout import rollout
     from mntf_fields.core.training import new_state, train
-
     from mntf_planner.core.clearance import path_is_safe, polyline_length
     from mntf_planner.core.fmm import geodesic_field
 
@@ -112,10 +112,10 @@ def evaluate(grid, mask, cfg, time_budget, pairs, seed, entries, cm, transform):
 
 
 def run(args: argparse.Namespace) -> int:
-    from mntf_fields.core.config import FieldConfig, LossConfig, SpeedConfig, TrainConfig
     from tqdm import tqdm
 
     from mntf_common.core.world import load_world
+    from mntf_fields.core.config import FieldConfig, LossConfig, SpeedConfig, TrainConfig
     from mntf_mapping.core.graph import GraphOptions
     from mntf_mapping.core.pipeline import RoomGraphBuilder
     from mntf_mapping.core.rooms import SegmentationOptions
@@ -143,7 +143,6 @@ def run(args: argparse.Namespace) -> int:
             "full": base,
         }
     from mntf_fields.core.domain import obstacle_transform
-
     from mntf_planner.core.clearance import ClearanceMap
 
     # Per map, not per subnetwork: one EDT for the domains, one clearance map for scoring.

@@ -35,13 +35,13 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 import numpy.typing as npt
-from mntf_fields.core.cache import FieldBank, FieldCache
-from mntf_fields.core.config import RolloutConfig
 from scipy import ndimage
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from mntf_common.core.grid import GridMap
+from mntf_fields.core.cache import FieldBank, FieldCache
+from mntf_fields.core.config import RolloutConfig
 from mntf_planner.core.clearance import ClearanceMap, path_is_safe, polyline_length, push_out, segments_safe
 from mntf_planner.core.fmm import extract_path, geodesic_field, plan_fmm, shortcut
 from mntf_planner.errors import NoRouteInGraph, NoValidPath

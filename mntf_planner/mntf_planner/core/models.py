@@ -14,12 +14,12 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 import torch
+
+from mntf_common.core.grid import GridMap
 from mntf_fields.core.cache import build_cache
 from mntf_fields.core.checkpoint import load_checkpoint
 from mntf_fields.core.config import ModelConfig
 from mntf_fields.errors import CheckpointError
-
-from mntf_common.core.grid import GridMap
 from mntf_planner.core.bundle import BundleContent, load_bundle
 from mntf_planner.core.hierarchical import SubnetField, rooms_bbox
 from mntf_planner.core.planner import Planner, PlannerOptions

@@ -1,0 +1,1 @@
+"""Evaluation of mntf (paper Sec. V, Tables I and II); the algorithms live in ``core/``."""

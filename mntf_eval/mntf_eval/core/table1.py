@@ -1,0 +1,133 @@
+"""Table I's planning columns (paper Sec. V.B): a bundle's success on random free pairs of the
+explored map, and the non-modular comparison.
+
+- ``modular_success``: the bundle's planner on ``pairs`` random pairs: any valid answer, and
+  *neural only* (every segment a network rollout that passed the checker; anchors and their
+  stubs join rollouts to entry points, no FMM fallback), with the median planning time.
+- ``single_network_success``: one network over the whole explored map (ANTFields/TDM), trained
+  on the final map for a given budget, rolled out on the same pairs; a pair counts when the
+  raw rollout met and passed the checker (no fallback).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from typing import Any
+
+import numpy as np
+
+from mntf_common.core.grid import GridMap
+from mntf_common.core.robot import ROBOT_RADIUS
+from mntf_eval.core.pairs import sample_pairs
+
+MIN_DISTANCE = 1.0  # [m] least start-goal distance of an evaluation pair
+
+
+def modular_success(bundle: str | os.PathLike[str], pairs: int, seed: int) -> dict[str, Any]:
+    """Success of the bundle's planner on ``pairs`` random free pairs (seeded)."""
+    from mntf_planner.core.clearance import ClearanceMap, path_is_safe
+    from mntf_planner.core.models import planner_from_bundle
+    from mntf_planner.core.planner import PlannerOptions
+    from mntf_planner.errors import PlanningError
+
+    planner, b = planner_from_bundle(bundle, PlannerOptions())
+    cmap = ClearanceMap(b.grid, ROBOT_RADIUS)
+    xy = sample_pairs(cmap, pairs, seed, MIN_DISTANCE)
+    ok = neural = 0
+    times = []
+    for a, g in xy:
+        t0 = time.perf_counter()
+        try:
+            o = planner.plan(tuple(a), tuple(g))
+        except PlanningError:
+            continue
+        finally:
+            times.append(time.perf_counter() - t0)
+        if path_is_safe(cmap, o.points):
+            ok += 1
+            neural += o.planner == "mntf" and not o.fallback_segments
+    n = len(xy)
+    return {
+        "pairs": n,
+        "success_rate": ok / n if n else 0.0,
+        "neural_success_rate": neural / n if n else 0.0,
+        "plan_time_median_s": float(np.median(times)) if times else None,
+    }
+
+
+def single_network_success(grid: GridMap, pairs: int, seed: int, budget: float) -> dict[str, Any]:
+    """One network for the whole of ``grid``'s free space, trained ``budget`` [s], on the same
+    pairs as :func:`modular_success` with the same seed."""
+    import torch
+
+    from mntf_fields.core.cache import FieldBank, cache_for_domain
+    from mntf_fields.core.config import FieldConfig, RolloutConfig, TrainConfig
+    from mntf_fields.core.domain import build_domain
+    from mntf_fields.core.training import new_state, train
+    from mntf_planner.core.clearance import ClearanceMap, path_is_safe, segments_safe
+
+    cmap = ClearanceMap(grid, ROBOT_RADIUS)
+    xy = sample_pairs(cmap, pairs, seed, MIN_DISTANCE)
+    n = len(xy)
+    torch.set_num_threads(1)
+    cfg = FieldConfig(train=TrainConfig(time_budget=budget, iterations=10**6), seed=seed)
+    dom = build_domain(grid, grid.data == 0, cfg.speed)
+    state = new_state(cfg)
+    t0 = time.perf_counter()
+    train(state, dom, cfg, iterations=cfg.train.iterations, time_budget=budget)  # no area scaling: budget as given
+    train_s = time.perf_counter() - t0
+    bank = FieldBank([cache_for_domain(state.model, dom, 0.10)])
+    rc = RolloutConfig(step=0.10, meet_distance=0.15, max_steps=1500)
+    ro = bank.rollout(xy[:, 0], xy[:, 1], np.zeros(n, dtype=np.int64), rc, lambda p, q: segments_safe(cmap, p, q))
+    ok = 0
+    for i in range(n):
+        if ro.met[i]:
+            p = ro.paths[i].copy()
+            p[0], p[-1] = xy[i, 0], xy[i, 1]
+            ok += bool(path_is_safe(cmap, p))
+    return {
+        "success_rate": ok / n if n else 0.0,
+        "train_s": train_s,
+        "iterations": state.iterations,
+        "frame_train_s_mean": None,
+        "note": "one network over the whole explored map, trained offline on the final map as long as all "
+        "modular networks together; success = raw rollout met and passed the checker (no fallback)",
+    }
+
+
+def evaluate_bundle(
+    bundle: str | os.PathLike[str], pairs: int, seed: int, modular_train_s: float, single_budget: float = 0.0
+) -> dict[str, Any]:
+    """Both columns: the bundle, and one network trained as long as all of the bundle's
+    networks together (``modular_train_s``, clipped to 20-600 s) unless ``single_budget`` [s]."""
+    from mntf_planner.core.bundle import load_bundle
+
+    modular = modular_success(bundle, pairs, seed)
+    budget = single_budget or min(max(modular_train_s, 20.0), 600.0)
+    single = single_network_success(load_bundle(bundle).grid, pairs, seed, budget)
+    return {**modular, "single_network": single}
+
+
+def report_markdown(m: dict[str, Any]) -> str:
+    """The run's metrics as the Markdown report ``mntf explore`` writes."""
+    s = m["single_network"]
+    lines = [
+        f"# Exploration of {m['world']}",
+        "",
+        f"Finished: {m['finished']}. Coverage of the reachable free area {100 * m['coverage']:.1f} % "
+        f"({m['reachable_free_area_m2']:.0f} m²), {m['collisions']} collisions, {m['distance_m']:.1f} m travelled.",
+        "",
+        "| | modular (mNTFields) | single network |",
+        "| --- | --- | --- |",
+        f"| planning success, any valid answer | {100 * m['success_rate']:.1f} % | - |",
+        f"| planning success, neural only (no fallback) | {100 * m['neural_success_rate']:.1f} % | {100 * s['success_rate']:.1f} % |",
+        f"| training | {m['train_time_total_s']:.0f} s over {m['subnetworks']} nets ({m['subnetworks_trained']} finished) | {s['train_s']:.0f} s, {s['iterations']} steps |",
+        f"| FT (training time per map frame) | {m['frame_train_s_mean']:.2f} s | - |",
+        "",
+        f"Mapping time (MT): {m['mapping_time_s']:.0f} s simulated, {m['mapping_wall_s']:.0f} s wall "
+        f"(simulator at RTF {m['rtf']}, LiDAR azimuth step {m['azimuth_step_deg']}°); rooms found "
+        f"{m['rooms_found']}, confirmed {m['rooms_confirmed']}; {m['pairs']} evaluation pairs.",
+        "",
+    ]
+    return "\n".join(lines)
