@@ -26,6 +26,7 @@ COPY mntf_mapping /opt/mntf/mntf_mapping
 COPY mntf_fields /opt/mntf/mntf_fields
 COPY mntf_planner /opt/mntf/mntf_planner
 COPY mntf_explorer /opt/mntf/mntf_explorer
+COPY mntf_eval /opt/mntf/mntf_eval
 COPY mntf_bringup /opt/mntf/mntf_bringup
 WORKDIR /opt/mntf/ros2_ws
 RUN . /opt/ros/jazzy/setup.sh && colcon build --base-paths /opt/mntf --cmake-args -DBUILD_TESTING=OFF
