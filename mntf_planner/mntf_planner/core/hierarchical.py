@@ -258,21 +258,7 @@ def build_roadmap(
         for ia in range(len(idx)):
             for ib in range(ia + 1, len(idx)):
                 pairs.append((room, idx[ia], idx[ib]))
-    neural = [(k, p) for k, p in enumerate(pairs) if rm.net_of(p[0]) >= 0]
-    rolled: dict[int, tuple[npt.NDArray[np.float64], float, bool]] = {}
-    if neural and bank is not None:
-        nets = np.array([rm.net_of(p[0]) for _, p in neural], dtype=np.int64)
-        see = (lambda p, q: segments_safe(cmap, p, q)) if options.visibility_meet else None
-        ro = bank.rollout(
-            np.array([rm.inner(p[1], p[0]) for _, p in neural]),
-            np.array([rm.inner(p[2], p[0]) for _, p in neural]),
-            nets,
-            options.rollout_config(),
-            see,
-            options.visibility_every,
-        )
-        for n, (k, _) in enumerate(neural):
-            rolled[k] = (ro.paths[n], float(ro.times[n]), bool(ro.met[n]))
+    rolled = _rollouts(rm, cmap, [(room, rm.inner(i, room), rm.inner(j, room)) for room, i, j in pairs])
     n_doors = len(layout.doors)
     best: dict[tuple[int, int], tuple[float, Segment]] = {}
     for k, (room, i, j) in enumerate(pairs):
@@ -400,16 +386,44 @@ def _snap_doors(grid: GridMap, cmap: ClearanceMap, layout: RoomLayout, limit: fl
     return replace(layout, doors=tuple(doors))
 
 
+_Rolled = tuple[npt.NDArray[np.float64], float, bool]  # path [m], predicted time [m at unit speed], met
+
+
+def _rollouts(
+    rm: Roadmap, cmap: ClearanceMap, wanted: list[tuple[int, npt.NDArray[np.float64], npt.NDArray[np.float64]]]
+) -> dict[int, _Rolled]:
+    """Roll out every (room, a, b) of ``wanted`` whose room has a network, in one batch:
+    index -> (path, predicted time, met)."""
+    neural = [k for k, w in enumerate(wanted) if rm.net_of(w[0]) >= 0]
+    if not neural or rm.bank is None:
+        return {}
+    nets = np.array([rm.net_of(wanted[k][0]) for k in neural], dtype=np.int64)
+    see = (lambda p, q: segments_safe(cmap, p, q)) if rm.options.visibility_meet else None
+    ro = rm.bank.rollout(
+        np.array([wanted[k][1] for k in neural]),
+        np.array([wanted[k][2] for k in neural]),
+        nets,
+        rm.options.rollout_config(),
+        see,
+        rm.options.visibility_every,
+    )
+    return {k: (ro.paths[n], float(ro.times[n]), bool(ro.met[n])) for n, k in enumerate(neural)}
+
+
 def _segment(
     rm: Roadmap,
     cmap: ClearanceMap,
     room: int,
     head: npt.NDArray[np.float64],
     tail: npt.NDArray[np.float64],
-    rolled: tuple[npt.NDArray[np.float64], float, bool] | None,
+    rolled: _Rolled | None,
 ) -> tuple[Segment | None, float]:
     """A checked segment from ``head[0]`` to ``tail[-1]`` inside ``room`` and its cost [m at
-    unit speed]; ``rolled`` is the rollout from ``head[-1]`` to ``tail[0]`` (their anchors)."""
+    unit speed]; ``rolled`` is the rollout from ``head[-1]`` to ``tail[0]`` (their anchors).
+
+    The one rule of every segment: a rollout that met, joined to its stubs, that passes the
+    check (after nudging it off obstacles) is neural; otherwise FMM inside the room, marked a
+    fallback when there was a rollout."""
     a, b = head[0], tail[-1]
     if rolled is not None:
         path, t, met = rolled
@@ -579,29 +593,8 @@ def _query_segments(
     ``wanted``: (room, head, tail); the segment runs from ``head[0]`` to ``tail[-1]``, the
     rollout from ``head[-1]`` to ``tail[0]``: an entry point's stub to its anchor, or the
     query's own point alone."""
-    out: list[Segment | None] = [None] * len(wanted)
-    neural = [k for k, w in enumerate(wanted) if rm.net_of(w[0]) >= 0]
-    if neural and rm.bank is not None:
-        nets = np.array([rm.net_of(wanted[k][0]) for k in neural], dtype=np.int64)
-        a = np.array([wanted[k][1][-1] for k in neural])
-        b = np.array([wanted[k][2][0] for k in neural])
-        see = (lambda p, q: segments_safe(cmap, p, q)) if rm.options.visibility_meet else None
-        ro = rm.bank.rollout(a, b, nets, rm.options.rollout_config(), see, rm.options.visibility_every)
-        for n, k in enumerate(neural):
-            if not ro.met[n]:
-                continue
-            path = ro.paths[n].copy()
-            path[0], path[-1] = a[n], b[n]
-            head, tail = wanted[k][1], wanted[k][2]
-            pts = _finish(rm, cmap, _with_stubs(head, path, tail), head[0], tail[-1])
-            if pts is not None:
-                out[k] = Segment(pts, wanted[k][0], neural=True, fallback=False)
-    for k, (room, head_k, tail_k) in enumerate(wanted):
-        if out[k] is None:
-            pts_g = _grid_segment(rm, cmap, room, head_k[0], tail_k[-1])
-            if pts_g is not None:
-                out[k] = Segment(pts_g, room, neural=False, fallback=k in neural)
-    return out
+    rolled = _rollouts(rm, cmap, [(room, head[-1], tail[0]) for room, head, tail in wanted])
+    return [_segment(rm, cmap, room, head, tail, rolled.get(k))[0] for k, (room, head, tail) in enumerate(wanted)]
 
 
 def align_labels(
