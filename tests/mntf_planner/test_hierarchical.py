@@ -15,8 +15,8 @@ from mntf_common.core.grid import OCCUPIED, GridMap
 from mntf_common.core.world import load_world
 from mntf_fields.core.checkpoint import save_checkpoint
 from mntf_fields.core.config import FieldConfig, TrainConfig
-from mntf_fields.core.domain import build_domain, obstacle_transform
-from mntf_fields.core.training import new_state, train
+from mntf_fields.core.domain import obstacle_transform
+from mntf_fields.core.training import checkpoint_extra, train_subnetwork
 from mntf_mapping.core.graph import GraphOptions
 from mntf_mapping.core.pipeline import RoomGraphBuilder
 from mntf_mapping.core.rooms import SegmentationOptions
@@ -45,10 +45,8 @@ def freiburg(tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-untyp
     tmp = tmp_path_factory.mktemp("ck")
     cks = {}
     for nid, rooms in sorted(nets.items()):
-        dom = build_domain(grid, np.isin(labels, rooms), cfg.speed, transform=tr)
-        st = new_state(replace(cfg, seed=nid))
-        train(st, dom, cfg)
-        extra = {"subnetwork": nid, "rooms": rooms, "centre": list(dom.centre), "extent": dom.extent}
+        st, dom = train_subnetwork(grid, np.isin(labels, rooms), cfg, nid, transform=tr)
+        extra = checkpoint_extra(nid, rooms, dom, st)
         cks[nid] = save_checkpoint(tmp / f"subnetwork_{nid:03d}.safetensors", st.model, cfg, extra)
     doors = tuple(DoorNode(d.id, d.x, d.y, d.rooms) for d in rg.doors)
     content = BundleContent(grid, labels, doors, dict(rg.subnetworks), (), cks, {"world": "freiburg"})

@@ -15,7 +15,7 @@ import os
 import signal
 import tempfile
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -69,26 +69,16 @@ def _train_one(job: dict[str, Any]) -> dict[str, Any]:
     from mntf_common.core.grid import GridMap
     from mntf_fields.core.checkpoint import save_checkpoint
     from mntf_fields.core.config import FieldConfig
-    from mntf_fields.core.domain import build_domain
-    from mntf_fields.core.training import new_state, train
+    from mntf_fields.core.training import checkpoint_extra, train_subnetwork
 
     cfg = FieldConfig.from_dict(job["config"])
     torch.set_num_threads(cfg.train.threads)
     grid = GridMap(job["data"], job["resolution"], job["origin"][0], job["origin"][1])
     mask = np.isin(job["labels"], job["rooms"])
-    dom = build_domain(grid, mask, cfg.speed, job["entries"])
-    state = new_state(replace(cfg, seed=cfg.seed + job["id"]))
     t0 = time.perf_counter()
-    train(state, dom, cfg)
+    state, dom = train_subnetwork(grid, mask, cfg, job["id"], job["entries"])
     train_s = time.perf_counter() - t0
-    extra = {
-        "subnetwork": job["id"],
-        "rooms": list(job["rooms"]),
-        "centre": list(dom.centre),
-        "extent": dom.extent,
-        "iterations": state.iterations,
-        "train_s": train_s,
-    }
+    extra = {**checkpoint_extra(job["id"], list(job["rooms"]), dom, state), "train_s": train_s}
     save_checkpoint(job["path"], state.model, cfg, extra)
     return {"id": job["id"], "train_s": train_s, "iterations": state.iterations, "loss": float(state.loss)}
 

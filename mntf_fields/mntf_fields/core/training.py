@@ -24,10 +24,12 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+import numpy.typing as npt
 import torch
 
+from mntf_common.core.grid import GridMap
 from mntf_fields.core.config import FieldConfig, LossConfig
-from mntf_fields.core.domain import Domain, PairBatch, sample_pairs
+from mntf_fields.core.domain import Domain, ObstacleTransform, PairBatch, build_domain, sample_pairs
 from mntf_fields.core.model import TimeField
 
 
@@ -198,3 +200,33 @@ def train(
     state.train_time += clock() - t0
     state.loss = ema
     return state
+
+
+def train_subnetwork(
+    grid: GridMap,
+    mask: npt.NDArray[np.bool_],
+    cfg: FieldConfig,
+    subnetwork: int,
+    entries: npt.NDArray[np.float64] | None = None,
+    transform: ObstacleTransform | None = None,
+) -> tuple[TrainState, Domain]:
+    """One subnetwork trained offline to its budget (a bundle's): its domain on ``mask``'s
+    cells of ``grid``, a network seeded with ``cfg.seed + subnetwork``, trained with ``cfg``."""
+    from dataclasses import replace
+
+    dom = build_domain(grid, mask, cfg.speed, entries, transform=transform)
+    state = new_state(replace(cfg, seed=cfg.seed + subnetwork))
+    train(state, dom, cfg)
+    return state, dom
+
+
+def checkpoint_extra(subnetwork: int, rooms: list[int], dom: Domain, state: TrainState) -> dict[str, object]:
+    """What a checkpoint records beside the weights for the planner to use it: the subnetwork,
+    its rooms and the domain's normalisation (``centre``, ``extent``)."""
+    return {
+        "subnetwork": subnetwork,
+        "rooms": [int(r) for r in rooms],
+        "centre": [float(v) for v in dom.centre],
+        "extent": float(dom.extent),
+        "iterations": state.iterations,
+    }

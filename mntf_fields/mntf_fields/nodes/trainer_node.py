@@ -33,6 +33,7 @@ from mntf_fields.core.checkpoint import SUFFIX as CHECKPOINT_SUFFIX
 from mntf_fields.core.checkpoint import load_checkpoint, save_checkpoint
 from mntf_fields.core.config import FieldConfig, ModelConfig, SpeedConfig, TrainConfig
 from mntf_fields.core.trainer import EdgeQuery, SubnetTrainer
+from mntf_fields.core.training import checkpoint_extra
 from mntf_fields.errors import CheckpointError
 from mntf_msgs.msg import (
     EdgeWeights,
@@ -219,11 +220,7 @@ class TrainerNode(Node):
             return
         path = Path(self.config.model_dir).resolve() / f"subnetwork_{net.id:03d}{CHECKPOINT_SUFFIX}"
         extra = {
-            "subnetwork": net.id,
-            "rooms": list(net.rooms),
-            "centre": list(net.domain.centre),
-            "extent": net.domain.extent,
-            "iterations": net.state.iterations,
+            **checkpoint_extra(net.id, list(net.rooms), net.domain, net.state),
             # What a restarted trainer needs to resume instead of training again.
             "mask_key": net.mask_key,
             "since_change": net.since_change,
