@@ -41,7 +41,26 @@ def generated_world(folder: Path, name: str, rooms: int, seed: int) -> Path:
     return path
 
 
+# Buildings the product generates (``mntf world generate``, with ground-truth rooms and
+# furniture heights) for every test that does not need a real scan: name -> (rooms, seed).
+BUILDINGS = {"house": (6, 2), "office": (12, 5)}
+_BUILT: dict[str, Path] = {}
+
+
+def building(name: str) -> Path:
+    """A generated building, made once per test session."""
+    import tempfile
+
+    if name not in _BUILT:
+        rooms, seed = BUILDINGS[name]
+        root = Path(tempfile.mkdtemp(prefix=f"mntf_building_{name}_"))
+        _BUILT[name] = generated_world(root, name, rooms=rooms, seed=seed)
+    return _BUILT[name]
+
+
 def shared_world(name: str) -> Path:
+    """A real floor plan of ../shared/worlds, for the tests that need a real scan (accuracy of
+    mapping and segmentation, planning on real plans); skips without it."""
     path = SHARED_WORLDS / f"{name}.yaml"
     if not path.exists():
         pytest.skip(f"shared world {path} not present")

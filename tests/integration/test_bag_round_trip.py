@@ -7,7 +7,7 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import shared_world
+from conftest import building
 
 pytestmark = pytest.mark.ros
 
@@ -25,7 +25,7 @@ def test_record_replay_round_trip(launch_stack, ros_node, tmp_path: Path) -> Non
     from mntf_common.qos import SENSOR
     from mntf_sim.core.bag import BagReader
 
-    world = shared_world("ipa_lab_c_scan")
+    world = building("house")
     bag = tmp_path / "rec"
     sim = launch_stack(("simulator",), world=str(world), overrides={"simulator": {"azimuth_step_deg": "1.0"}})
     rec = launch_stack(

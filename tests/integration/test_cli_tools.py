@@ -7,13 +7,13 @@ import subprocess
 from pathlib import Path
 
 import numpy as np
-from conftest import shared_world
+from conftest import building
 
 from mntf_common.core.world import labels_path_for, load_labels, load_world
 
 
 def test_segment_writes_a_label_png_like_the_ground_truth(tmp_path: Path) -> None:
-    world = shared_world("ipa_Freiburg52_scan")
+    world = building("office")
     out = tmp_path / "labels.png"
     r = subprocess.run(["mntf", "segment", str(world), "--out", str(out)], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr

@@ -9,7 +9,7 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import shared_world
+from conftest import building
 
 pytestmark = pytest.mark.ros
 
@@ -21,7 +21,7 @@ def _mntf(*args: str, **kw) -> subprocess.Popen:  # type: ignore[no-untyped-def]
 
 
 def test_ctrl_c_stops_every_node(tmp_path: Path) -> None:
-    world = shared_world("ipa_Freiburg52_scan")
+    world = building("house")
     proc = _mntf("launch", "known_map", "--world", str(world), "--log-dir", str(tmp_path), start_new_session=True)
     # Wait until both nodes have logged their start-up lines.
     deadline = time.monotonic() + 30
@@ -47,7 +47,7 @@ def test_nodes_on_sim_time_stop_at_the_first_ctrl_c(launch_stack, tmp_path: Path
     """The simulator waits for cmd_vel that never comes and the recorder's clock stops with the
     simulator: both used to sleep through SIGINT until the supervisor's SIGTERM (10 s), and a
     recorder killed that way leaves its bag unclosed."""
-    world = shared_world("ipa_Freiburg52_scan")
+    world = building("house")
     bag = tmp_path / "bag"
     launch = launch_stack(
         ("simulator", "recorder"),
@@ -76,7 +76,7 @@ def test_nodes_on_sim_time_stop_at_the_first_ctrl_c(launch_stack, tmp_path: Path
 
 
 def test_a_dying_node_stops_the_run_and_is_named(tmp_path: Path) -> None:
-    world = shared_world("ipa_Freiburg52_scan")
+    world = building("house")
     # A parameter outside its declared range makes the planner refuse to start.
     proc = _mntf("launch", "known_map", "--world", str(world), "--param", "planner.worker_threads:=1000")
     out, _ = proc.communicate(timeout=60)

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import shared_world
+from conftest import building
 from ros_helpers import call, wait_for_message, wait_for_service
 from ros_helpers import pose_stamped as _pose
 
@@ -31,7 +31,7 @@ def test_map_and_plans_over_dds(launch_stack, ros_node) -> None:  # type: ignore
     from mntf_common.qos import LATCHED
     from mntf_msgs.srv import PlanPath
 
-    world = shared_world("ipa_Freiburg52_scan")
+    world = building("house")
     launch = launch_stack(("known_map",), world=str(world))
     # Every node process runs confined to loopback in this run's domain.
     for proc in launch.supervisor._procs.values():

@@ -7,7 +7,7 @@ import time
 
 import numpy as np
 import pytest
-from conftest import shared_world
+from conftest import building
 from ros_helpers import wait_for_message
 
 from mntf_common.conversions import yaw_from_quaternion
@@ -28,7 +28,7 @@ def test_simulator_clouds_and_odometry(launch_stack, ros_node) -> None:  # type:
     from mntf_common.qos import LATCHED, RELIABLE, SENSOR
     from mntf_msgs.msg import SimStatus
 
-    world = shared_world("ipa_office_d")
+    world = building("office")
     launch = launch_stack(("simulator",), world=str(world), overrides={"simulator": {"azimuth_step_deg": "0.72"}})
     sup = launch.supervisor
     cloud_msg = wait_for_message(ros_node, PointCloud2, "/lidar_points", SENSOR, timeout=30, supervisor=sup)
@@ -104,7 +104,7 @@ def test_collision_stops_and_counts(launch_stack, ros_node) -> None:  # type: ig
     from mntf_common.qos import RELIABLE
     from mntf_msgs.msg import SimStatus
 
-    world = shared_world("ipa_Freiburg52_scan")
+    world = building("house")
     launch = launch_stack(
         ("simulator",),
         world=str(world),

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from conftest import shared_world
+from conftest import building, shared_world
 
 from mntf_common.core.grid import OCCUPIED, GridMap
 from mntf_common.core.world import load_world
@@ -255,7 +255,7 @@ def test_align_labels_shifts_by_the_origin_offset() -> None:
 
 
 def test_segments_safe_agrees_with_path_is_safe() -> None:
-    grid = load_world(shared_world("ipa_lab_c_scan")).grid
+    grid = load_world(building("office")).grid
     cmap = ClearanceMap(grid, 0.3)
     rng = np.random.default_rng(0)
     cells = np.argwhere(cmap.safe)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import shared_world
+from conftest import building
 
 from mntf_common.core.world import load_world
 from mntf_planner.core.clearance import path_is_safe
@@ -17,7 +17,7 @@ from mntf_planner.errors import NoMap, PlanningError
 @pytest.fixture(scope="module")
 def office() -> Planner:
     planner = Planner(PlannerOptions(robot_radius=0.3))
-    planner.set_map(load_world(shared_world("ipa_office_d")).grid)
+    planner.set_map(load_world(building("office")).grid)
     return planner
 
 
@@ -82,7 +82,7 @@ def test_no_map_and_bad_radius() -> None:
     p = Planner(PlannerOptions())
     with pytest.raises(NoMap):
         p.plan((0.0, 0.0), (1.0, 1.0))
-    p.set_map(load_world(shared_world("ipa_Freiburg52_scan")).grid)
+    p.set_map(load_world(building("house")).grid)
     with pytest.raises(PlanningError) as err:
         p.plan((1.0, 1.0), (2.0, 2.0), robot_radius=-1.0)
     assert err.value.code == PlanErrorCode.INVALID_REQUEST
