@@ -151,9 +151,10 @@ def run_exploration(args: argparse.Namespace, world_yaml: str) -> dict[str, Any]
     reach_area = float(reach.sum()) * truth.resolution**2
     bag = out / "bag"
     if bag.exists():
-        import shutil
-
-        shutil.rmtree(bag)
+        # An earlier run's bag is kept, never deleted: the recorder refuses an existing output.
+        aside = bag.with_name(f"bag.{time.strftime('%Y%m%dT%H%M%S')}")
+        os.replace(bag, aside)
+        print(f"[mntf explore] {bag} existed: kept as {aside}", flush=True)
     topics = list(RECORDED) + (["/lidar_points"] if args.record_lidar else [])
     overrides = {
         "simulator": {
