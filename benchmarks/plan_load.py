@@ -39,6 +39,7 @@ from mntf_client import PlanClient
 n_clients, n_requests, give_up, burst, seed = (int(sys.argv[1]), int(sys.argv[2]), float(sys.argv[3]),
                                                int(sys.argv[4]), int(sys.argv[5]))
 qos_name = sys.argv[6] if len(sys.argv) > 6 else "default"
+resend = float(sys.argv[7]) if len(sys.argv) > 7 else 0.0
 pairs = json.loads(sys.stdin.readline())
 rclpy.init()
 node = rclpy.create_node(f"load_client_{seed}")
@@ -57,34 +58,43 @@ rng = np.random.default_rng(seed)
 def req():
     a, g = pairs[int(rng.integers(len(pairs)))]
     return PlanClient.request(tuple(a), tuple(g))
-pending = {}  # future -> (client index, sent time)
-sent = 0
+pending = {}  # future -> (client index, first sent, last sent, request)
+sent = resends = 0
+def send(i, r, first=None):
+    now = time.monotonic()
+    pending[clients[i].call_async(r)] = (i, now if first is None else first, now, r)
 if burst:
     for i in range(burst):
-        c = clients[i % n_clients]
-        pending[c.call_async(req())] = (i % n_clients, time.monotonic())
+        send(i % n_clients, req())
     sent = burst
 else:
-    for i, c in enumerate(clients):
-        pending[c.call_async(req())] = (i, time.monotonic())
+    for i in range(n_clients):
+        send(i, req())
     sent = n_clients
 left = {i: n_requests - 1 for i in range(n_clients)}
 last_progress = time.monotonic()
 while pending and time.monotonic() - last_progress < give_up:
     rclpy.spin_once(node, timeout_sec=0.01)
+    if resend:
+        now = time.monotonic()
+        for fut in [f for f, v in pending.items() if not f.done() and now - v[2] > resend]:
+            i, first, _, r = pending.pop(fut)
+            clients[i].remove_pending_request(fut)
+            send(i, r, first)
+            resends += 1
     for fut in [f for f in pending if f.done()]:
-        i, t0 = pending.pop(fut)
+        i, t0, _, _ = pending.pop(fut)
         lat.append(time.monotonic() - t0)
         errors += fut.result().error_code != 0
         server.append(fut.result().planning_time)
         last_progress = time.monotonic()
         if not burst and left[i] > 0:
             left[i] -= 1
-            pending[clients[i].call_async(req())] = (i, time.monotonic())
+            send(i, req())
             sent += 1
 lost = len(pending) + (0 if burst else sum(left.values()))
 print(json.dumps({"sent": sent, "answered": len(lat), "lost": lost, "errors": errors, "latency": lat,
-                  "server": server}), flush=True)
+                  "server": server, "resends": resends}), flush=True)
 node.destroy_node()
 rclpy.try_shutdown()
 """
@@ -118,7 +128,7 @@ def rss_mb(pid: int) -> float:
 
 
 def run_scenario(
-    name: str, pairs: list, processes: int, give_up: float, env: dict, planner_pid: int, client_qos: str
+    name: str, pairs: list, processes: int, give_up: float, env: dict, planner_pid: int, client_qos: str, resend: float
 ) -> dict:
     burst = int(name[5:]) if name.startswith("burst") else 0
     if burst:
@@ -130,7 +140,18 @@ def run_scenario(
     children = []
     for i, k in enumerate(per):
         p = subprocess.Popen(
-            [sys.executable, "-c", CLIENT, str(k), str(n_requests), str(give_up), str(burst), str(i), client_qos],
+            [
+                sys.executable,
+                "-c",
+                CLIENT,
+                str(k),
+                str(n_requests),
+                str(give_up),
+                str(burst),
+                str(i),
+                client_qos,
+                str(resend),
+            ],
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             text=True,
@@ -171,6 +192,7 @@ def run_scenario(
         "answered": sum(r["answered"] for r in results),
         "lost": sum(r["lost"] for r in results),
         "errors": sum(r["errors"] for r in results),
+        "resends": sum(r["resends"] for r in results),
         "p50_ms": round(q(0.50), 1),
         "p99_ms": round(q(0.99), 1),
         "max_ms": round(1000.0 * lat[-1], 1) if lat else float("nan"),
@@ -198,6 +220,13 @@ def main() -> int:
         choices=("default", "mntf"),
         default="default",
         help="clients' QoS: rclpy's default for services (depth 10) or mntf_common.qos.SERVICE",
+    )
+    ap.add_argument(
+        "--resend",
+        type=float,
+        default=0.0,
+        help="[s] send a request again that stayed unanswered this long, as PlanClient does (0: never, "
+        "to count what the server drops); resends are reported",
     )
     ap.add_argument("--out", default="", help="write the rows as JSON here")
     args = ap.parse_args()
@@ -245,13 +274,13 @@ def main() -> int:
             "planning p50/p99[ms]  rss MB"
         )
         for name in args.scenarios:
-            r = run_scenario(name, pairs, args.processes, args.give_up, env, pid, args.client_qos)
+            r = run_scenario(name, pairs, args.processes, args.give_up, env, pid, args.client_qos, args.resend)
             launch.supervisor.check()
             rows.append(r)
             print(
                 f"{r['scenario']:10s} {r['clients']:7d} {r['processes']:5d} {r['requests']:8d} {r['answered']:8d} "
                 f"{r['lost']:4d} {r['p50_ms']:8.1f} {r['p99_ms']:8.1f} {r['max_ms']:8.1f} {r['wall_s']:8.2f}  "
-                f"{r['planning_p50_ms']:9.2f}/{r['planning_p99_ms']:<9.2f}  "
+                f"{r['planning_p50_ms']:9.2f}/{r['planning_p99_ms']:<9.2f}  resends {r['resends']:<3d} "
                 f"{r['rss_before_mb']:.0f} -> {r['rss_after_mb']:.0f}",
                 flush=True,
             )

@@ -1,8 +1,8 @@
 """Reliability suite: the planner answers every request of 100 concurrent clients.
 
 Runs ``benchmarks/plan_load.py`` (real planner and client processes over DDS) on a generated
-building: 100 clients x 10 requests with the QoS the product's PlanClient uses, and a burst.
-Every request must be answered and the planner's memory must stay flat.
+building: 100 clients x 10 requests with the QoS and the resend of the product's PlanClient,
+and a burst. Every request must be answered and the planner's memory must stay flat.
 """
 
 from __future__ import annotations
@@ -38,6 +38,10 @@ def test_100_clients_x_10_requests_and_a_burst_are_all_answered(tmp_path: Path) 
             "mntf",
             "--give-up",
             "30",
+            # As PlanClient does: right after discovery Fast DDS can drop a response to a client
+            # whose reader the server's writer has not matched yet; a resend recovers it.
+            "--resend",
+            "5",
             "--out",
             str(out),
         ],

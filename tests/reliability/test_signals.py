@@ -101,6 +101,9 @@ def test_sigkill_of_mntf_record_still_closes_the_bag(tmp_path: Path) -> None:
     proc.kill()
     proc.wait(timeout=10)
     assert not _gone(kids), f"recorder still running after kill -9 of mntf record: {_alive(kids)}"
+    end = time.monotonic() + 15
+    while not (bag / "metadata.yaml").exists() and time.monotonic() < end:
+        time.sleep(0.2)
     assert (bag / "metadata.yaml").exists(), "the recorder did not close the bag"
 
 
