@@ -7,7 +7,6 @@ them under a :class:`~mntf_bringup.core.supervisor.Supervisor`.
 
 from __future__ import annotations
 
-import importlib
 import typing
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -66,11 +65,7 @@ def parse_remaps(items: Sequence[str]) -> tuple[tuple[str, str, str], ...]:
 
 def parameter_types(package: str, name: str) -> dict[str, Any] | None:
     """The node's parameter names and Python types (its NODE_CONFIG), or None if it has none."""
-    try:
-        module = importlib.import_module(f"{package}.nodes.{name}_node")
-    except ImportError:
-        return None
-    cls = getattr(module, "NODE_CONFIG", None)
+    cls = paths.node_config(package, name)
     return typing.get_type_hints(cls) if cls is not None else None
 
 

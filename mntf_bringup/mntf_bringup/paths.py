@@ -31,6 +31,19 @@ def node_params_file(package: str, name: str) -> Path | None:
     return p if p.is_file() else None
 
 
+def node_config(package: str, name: str) -> type | None:
+    """The config dataclass node ``name`` of ``package`` declares its parameters from
+    (``NODE_CONFIG`` of ``<package>.nodes.<name>_node``), or None without one."""
+    import importlib
+
+    try:
+        module = importlib.import_module(f"{package}.nodes.{name}_node")
+    except ImportError:
+        return None
+    cls = getattr(module, "NODE_CONFIG", None)
+    return cls if isinstance(cls, type) else None
+
+
 def stack_file() -> Path:
     return share_dir("mntf_bringup") / "config" / "stack.yaml"
 

@@ -7,7 +7,6 @@ file and the code disagree, so the table cannot drift.
 from __future__ import annotations
 
 import dataclasses
-import importlib
 import math
 import sys
 from pathlib import Path
@@ -47,8 +46,9 @@ def render(stack_file: str | Path | None = None) -> str:
         "",
     ]
     for node in stack.nodes.values():
-        module = importlib.import_module(f"{node.package}.nodes.{node.name}_node")
-        cls = module.NODE_CONFIG
+        cls = paths.node_config(node.package, node.name)
+        if cls is None:
+            continue
         ns = f"/{node.namespace}" if node.namespace else "/"
         lines += [
             f"## {node.name} ({node.package}, namespace `{ns}`)",

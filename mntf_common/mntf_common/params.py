@@ -133,10 +133,6 @@ def declare_config(node: Node, cls: type[T]) -> T:
         raise ConfigError(f"{cls.__name__}: {exc}") from exc
 
 
-def dynamic_names(cls: type) -> set[str]:
-    return {f.name for f in dataclasses.fields(cls) if f.metadata.get("dynamic")}
-
-
 def watch_config(node: Node, cls: type[T], current: Callable[[], T], apply: Callable[[T], None]) -> None:
     """Accept ``set_parameters`` on the dynamic fields of ``cls``: ``apply`` gets the current
     config with the new values (typed as declared) and may refuse it with a ConfigError or

@@ -10,7 +10,7 @@ from rclpy.qos import (
     qos_profile_sensor_data,
 )
 
-from mntf_client.qos import SERVICE as _CLIENT_SERVICE_QOS
+from mntf_client.qos import SERVICE as SERVICE
 
 # /map and other latched state: late joiners get the latest message.
 LATCHED = QoSProfile(
@@ -29,6 +29,5 @@ RELIABLE = QoSProfile(
 # Sensor streams (LiDAR, odometry): best effort, as drivers publish them.
 SENSOR = qos_profile_sensor_data
 
-# Services, on the server and on every client: KEEP_ALL (why: mntf_client.qos). Defined in
-# mntf_client, which a user's node depends on alone.
-SERVICE = _CLIENT_SERVICE_QOS
+# Services, on the server and on every client: SERVICE, KEEP_ALL (why: mntf_client.qos),
+# defined in mntf_client, which a user's node depends on alone, and re-exported above.

@@ -152,8 +152,9 @@ def run_exploration(args: argparse.Namespace, world_yaml: str) -> dict[str, Any]
     bag = out / "bag"
     if bag.exists():
         # An earlier run's bag is kept, never deleted: the recorder refuses an existing output.
-        aside = bag.with_name(f"bag.{time.strftime('%Y%m%dT%H%M%S')}")
-        os.replace(bag, aside)
+        from mntf_common.core.files import move_aside
+
+        aside = move_aside(bag, "earlier")
         print(f"[mntf explore] {bag} existed: kept as {aside}", flush=True)
     topics = list(RECORDED) + (["/lidar_points"] if args.record_lidar else [])
     overrides = {

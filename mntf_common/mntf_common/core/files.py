@@ -35,6 +35,22 @@ def is_within(path: str | os.PathLike[str], root: str | os.PathLike[str]) -> boo
     return p == r or r in p.parents
 
 
+def move_aside(path: str | os.PathLike[str], tag: str) -> Path:
+    """Rename ``path`` to ``<path>.<tag>-<local time>`` (``-1``, ``-2``, ... if taken) beside it,
+    instead of deleting something a user may still want; returns the new path."""
+    import time
+
+    p = Path(path)
+    stamp = time.strftime("%Y%m%dT%H%M%S")
+    aside = p.with_name(f"{p.name}.{tag}-{stamp}")
+    n = 1
+    while aside.exists() or aside.is_symlink():
+        aside = p.with_name(f"{p.name}.{tag}-{stamp}-{n}")
+        n += 1
+    os.replace(p, aside)
+    return aside
+
+
 def sha256_file(path: str | os.PathLike[str], chunk: int = 1 << 20) -> str:
     h = hashlib.sha256()
     with open(path, "rb") as f:

@@ -21,7 +21,7 @@ import copy
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import numpy.typing as npt
@@ -212,8 +212,6 @@ def train_subnetwork(
 ) -> tuple[TrainState, Domain]:
     """One subnetwork trained offline to its budget (a bundle's): its domain on ``mask``'s
     cells of ``grid``, a network seeded with ``cfg.seed + subnetwork``, trained with ``cfg``."""
-    from dataclasses import replace
-
     dom = build_domain(grid, mask, cfg.speed, entries, transform=transform)
     state = new_state(replace(cfg, seed=cfg.seed + subnetwork))
     train(state, dom, cfg)

@@ -33,6 +33,7 @@ from rosbags.rosbag2.enums import CompressionFormat, CompressionMode, StoragePlu
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
+from mntf_common.core.files import move_aside
 from mntf_sim.errors import BagError
 
 RECORDING_SUFFIX = ".recording"
@@ -79,14 +80,7 @@ class BagWriter:
         self.partial = self.final.with_name(self.final.name + RECORDING_SUFFIX)
         self.moved_aside: Path | None = None  # an earlier unfinished recording, kept
         if self.partial.exists() or self.partial.is_symlink():
-            stamp = time.strftime("%Y%m%dT%H%M%S")
-            aside = self.partial.with_name(f"{self.partial.name}.stale-{stamp}")
-            n = 1
-            while aside.exists():
-                aside = self.partial.with_name(f"{self.partial.name}.stale-{stamp}-{n}")
-                n += 1
-            os.replace(self.partial, aside)
-            self.moved_aside = aside
+            self.moved_aside = move_aside(self.partial, "stale")
         self.partial.parent.mkdir(parents=True, exist_ok=True)
         self._writer = Writer(self.partial, version=9, storage_plugin=StoragePlugin.MCAP)
         if compress:  # zstd chunk compression inside the MCAP: transparent to every MCAP reader
