@@ -43,12 +43,30 @@ def wait_for_service(client: Any, timeout: float = 20.0, supervisor: Any = None)
             raise TimeoutError(f"service {client.srv_name} not available within {timeout:.0f} s")
 
 
-def call(node: Node, client: Any, request: Any, timeout: float = 30.0) -> Any:
-    future = client.call_async(request)
-    rclpy.spin_until_future_complete(node, future, timeout_sec=timeout)
-    if not future.done():
-        raise TimeoutError(f"{client.srv_name} did not answer within {timeout:.0f} s")
-    return future.result()
+def call(node: Node, client: Any, request: Any, timeout: float = 30.0, resend_after: float = 10.0) -> Any:
+    """Send ``request`` and spin until the answer, sending it again every ``resend_after`` [s].
+
+    Right after discovery Fast DDS can drop a response (the server's writer not yet matched to
+    this client's reader, "failed to send response (timeout)"), as PlanClient documents; every
+    request the tests send (plans, parameters, load/save of a bundle) is idempotent.
+    """
+    futures = [client.call_async(request)]
+    end = time.monotonic() + timeout
+    sent = time.monotonic()
+    while time.monotonic() < end:
+        done = [f for f in futures if f.done()]
+        if done:
+            for f in futures:
+                if not f.done():
+                    client.remove_pending_request(f)
+            return done[0].result()
+        if time.monotonic() - sent >= resend_after:
+            futures.append(client.call_async(request))
+            sent = time.monotonic()
+        rclpy.spin_once(node, timeout_sec=0.05)
+    for f in futures:
+        client.remove_pending_request(f)
+    raise TimeoutError(f"{client.srv_name} did not answer within {timeout:.0f} s ({len(futures)} sends)")
 
 
 def pose_stamped(x: float, y: float, frame: str = "map") -> Any:
