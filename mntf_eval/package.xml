@@ -9,11 +9,13 @@
 
   <exec_depend>mntf_common</exec_depend>
   <exec_depend>mntf_sim</exec_depend>
+  <exec_depend>mntf_mapping</exec_depend>
   <exec_depend>mntf_fields</exec_depend>
   <exec_depend>mntf_planner</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-torch</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

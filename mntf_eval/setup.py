@@ -14,6 +14,6 @@ setup(
     zip_safe=True,
     maintainer="mntf maintainers",
     maintainer_email="maintainers@mntf-project.org",
-    description="Evaluation of mntf: start-goal pairs, coverage, Table I planning success and the single-network baseline.",
+    description="Evaluation of mntf: start-goal pairs, coverage, Table I and Table II runners, field scores, report figures.",
     license="Apache-2.0",
 )

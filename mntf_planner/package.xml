@@ -11,6 +11,7 @@
   <exec_depend>mntf_msgs</exec_depend>
   <exec_depend>mntf_common</exec_depend>
   <exec_depend>mntf_mapping</exec_depend>
+  <exec_depend>mntf_fields</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

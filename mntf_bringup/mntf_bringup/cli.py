@@ -13,8 +13,8 @@ import sys
 from collections.abc import Sequence
 
 from mntf_bringup.commands import bags, bench, bundle, demo, explore, fields_bench, launch, segment, world
-from mntf_bringup.core.lifetime import interrupt_on_termination
 from mntf_bringup.errors import UsageError
+from mntf_common.core.lifetime import interrupt_on_termination
 from mntf_common.errors import MntfError
 
 COMMANDS = (launch, bags, segment, fields_bench, bundle, bench, explore, world, demo)

@@ -73,9 +73,9 @@ def build_launches(opts: LaunchOptions) -> list[NodeLaunch]:
     stack = load_stack(opts.stack_file or paths.stack_file())
     selected = resolve_selection(stack, list(opts.nodes))
     names = {n.name for n in selected}
-    for node in list(opts.overrides) + [r[0] for r in opts.remaps]:
-        if node not in names:
-            raise UsageError(f"override or remap for '{node}', which is not being launched")
+    for who in list(opts.overrides) + [r[0] for r in opts.remaps]:
+        if who not in names:
+            raise UsageError(f"override or remap for '{who}', which is not being launched")
     args = {
         "world": str(Path(opts.world).resolve()) if opts.world else "",
         "bundle": str(Path(opts.bundle).resolve()) if opts.bundle else "",

@@ -30,6 +30,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
+from rclpy.callback_groups import CallbackGroup
 from rclpy.node import Node
 
 from mntf_client.qos import SERVICE
@@ -37,9 +38,11 @@ from mntf_msgs.srv import PlanPath
 
 
 class PlanClient:
-    def __init__(self, node: Node, service: str = "/mntf/plan_path", callback_group: object | None = None) -> None:
+    def __init__(
+        self, node: Node, service: str = "/mntf/plan_path", callback_group: CallbackGroup | None = None
+    ) -> None:
         self._node = node
-        self._client = node.create_client(PlanPath, service, qos_profile=SERVICE, callback_group=callback_group)  # type: ignore[arg-type]
+        self._client = node.create_client(PlanPath, service, qos_profile=SERVICE, callback_group=callback_group)
         self.service = service
 
     def wait(self, timeout: float) -> bool:
@@ -104,5 +107,13 @@ class PlanClient:
         assert result is not None
         return result
 
-    def plan(self, start: tuple[float, float], goal: tuple[float, float], **kw: float) -> PlanPath.Response:
-        return self.call(self.request(start, goal, **kw))  # type: ignore[arg-type]
+    def plan(
+        self,
+        start: tuple[float, float],
+        goal: tuple[float, float],
+        frame_id: str = "map",
+        robot_radius: float = 0.0,
+        timeout: float = 0.0,
+    ) -> PlanPath.Response:
+        """:meth:`request` then :meth:`call` (the node is spun here)."""
+        return self.call(self.request(start, goal, frame_id, robot_radius, timeout))

@@ -14,7 +14,7 @@ import dataclasses
 import typing
 from collections.abc import Callable
 from dataclasses import MISSING, field
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, SetParametersResult
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
@@ -23,7 +23,10 @@ from rclpy.parameter import Parameter
 
 from mntf_common.errors import ConfigError
 
-T = TypeVar("T")
+if TYPE_CHECKING:
+    from _typeshed import DataclassInstance
+
+T = TypeVar("T", bound="DataclassInstance")
 
 
 def param(
@@ -104,7 +107,7 @@ def declare_config(node: Node, cls: type[T]) -> T:
     the wrong type or lies outside the declared range is a ConfigError naming the key (the
     node must not run with a default its operator thought replaced)."""
     hints = typing.get_type_hints(cls)
-    names = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    names = {f.name for f in dataclasses.fields(cls)}
     given = getattr(node, "_parameter_overrides", {})  # what rcl matched to this node's name
     unknown = sorted(k for k in given if k not in names and k not in _BUILTIN and not k.startswith("qos_overrides."))
     if unknown:
@@ -113,7 +116,7 @@ def declare_config(node: Node, cls: type[T]) -> T:
             f"{', '.join(unknown)} (declared: {', '.join(sorted(names))})"
         )
     values: dict[str, Any] = {}
-    for f in dataclasses.fields(cls):  # type: ignore[arg-type]
+    for f in dataclasses.fields(cls):
         if f.default is MISSING:
             raise ConfigError(f"{cls.__name__}.{f.name} needs a default")
         default = list(f.default) if isinstance(f.default, tuple) else f.default
@@ -139,7 +142,7 @@ def watch_config(node: Node, cls: type[T], current: Callable[[], T], apply: Call
     ValueError, whose message becomes the refusal's reason. Read-only fields are refused by
     rclpy itself before this runs; parameters not in ``cls`` (use_sim_time) pass through."""
     hints = typing.get_type_hints(cls)
-    names = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    names = {f.name for f in dataclasses.fields(cls)}
 
     def on_set(params: list[Parameter]) -> SetParametersResult:
         changes: dict[str, Any] = {}
@@ -155,7 +158,7 @@ def watch_config(node: Node, cls: type[T], current: Callable[[], T], apply: Call
         if not changes:
             return SetParametersResult(successful=True)
         try:
-            apply(dataclasses.replace(current(), **changes))  # type: ignore[type-var]
+            apply(dataclasses.replace(current(), **changes))
         except (ConfigError, ValueError, TypeError) as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         node.get_logger().info("parameters changed: " + ", ".join(f"{k}={v}" for k, v in changes.items()))

@@ -19,6 +19,7 @@ import rclpy
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
+from rclpy.utilities import ok, try_shutdown
 
 from mntf_common.errors import ConfigError
 
@@ -30,7 +31,7 @@ def spin(node: Node, executor: Executor | None = None, wake_period: float = 0.25
     ex = executor if executor is not None else SingleThreadedExecutor(context=node.context)
     ex.add_node(node)
     try:
-        while rclpy.ok(context=node.context):
+        while ok(context=node.context):
             ex.spin_once(timeout_sec=wake_period)
     finally:
         ex.remove_node(node)
@@ -55,14 +56,15 @@ def run_node(
     before the node is destroyed (the explorer stops the robot).
     """
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    refused: tuple[type[Exception], ...] = (ConfigError, *fatal)
     try:
         node = make()
-    except (ConfigError, *fatal) as exc:
+    except refused as exc:
         rclpy.logging.get_logger("mntf").fatal(str(exc))
-        rclpy.try_shutdown()
+        try_shutdown()
         raise SystemExit(2) from None
     except KeyboardInterrupt:
-        rclpy.try_shutdown()
+        try_shutdown()
         return
     ex = executor(node) if executor is not None else None
     try:
@@ -75,4 +77,4 @@ def run_node(
         if ex is not None:
             ex.shutdown()
         node.destroy_node()
-        rclpy.try_shutdown()
+        try_shutdown()

@@ -1,4 +1,4 @@
-"""Conversions between explorer messages and the explorer core's types (RViz markers)."""
+"""Conversions between explorer messages and the explorer core's types: plan answers, RViz markers."""
 
 from __future__ import annotations
 
@@ -6,7 +6,19 @@ from geometry_msgs.msg import Point
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
+from mntf_common.conversions import path_from_msg
+from mntf_explorer.core.session import PlanAnswer
 from mntf_msgs.msg import ExplorationStatus
+from mntf_msgs.srv import PlanPath
+
+
+def answer_from_msg(resp: PlanPath.Response | None) -> PlanAnswer | None:
+    """A PlanPath response as the session's answer (None: no answer in time)."""
+    if resp is None:
+        return None
+    code = int(resp.error_code)
+    path = path_from_msg(resp.path) if code == 0 else None
+    return PlanAnswer(code, str(resp.error_msg), path, float(resp.travel_time))
 
 
 def exploration_markers(status: ExplorationStatus) -> MarkerArray:

@@ -12,6 +12,7 @@
     fourier_features: 64
     device: cpu
     model_dir: ""
+    checkpoint_period: 10.0 # [s] a learning network's best weights so far, for the planner (0: finished only)
     nominal_speed: 1.0      # [m/s]
     seed: 0
     map_frame: map

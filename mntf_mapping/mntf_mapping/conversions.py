@@ -20,7 +20,10 @@ from mntf_msgs.msg import GraphEdge, GraphNode, NavGraph, Room, RoomArray, RoomL
 def _colour(i: int, alpha: float = 0.5) -> ColorRGBA:
     # Golden-angle hues: neighbouring ids get clearly different colours.
     h = (i * 0.618033988749895) % 1.0
-    r, g, b = (float(v) for v in cv2.cvtColor(np.uint8([[[int(h * 179), 200, 230]]]), cv2.COLOR_HSV2RGB)[0, 0] / 255.0)
+    r, g, b = (
+        float(v)
+        for v in cv2.cvtColor(np.array([[[int(h * 179), 200, 230]]], dtype=np.uint8), cv2.COLOR_HSV2RGB)[0, 0] / 255.0
+    )
     return ColorRGBA(r=r, g=g, b=b, a=alpha)
 
 

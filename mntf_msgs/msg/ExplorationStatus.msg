@@ -20,3 +20,5 @@ uint32 rooms_found
 uint32 rooms_confirmed
 float64 elapsed                     # [s] since exploration started (sim time when use_sim_time)
 string message                      # human-readable detail
+uint32 view_choices                 # next-view choices among two or more reachable views
+uint32 view_choices_time_not_length # of them: the least predicted travel time chose another view than the shortest path

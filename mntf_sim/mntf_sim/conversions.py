@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import array
 import math
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -38,13 +40,9 @@ def cloud_to_msg(points: npt.NDArray[np.void], stamp: Time, frame_id: str) -> Po
     msg.header.frame_id = frame_id
     msg.height = 1
     msg.width = int(len(points))
+    layout: Mapping[str, tuple[Any, ...]] = POINT_DTYPE.fields or {}
     msg.fields = [
-        PointField(
-            name=name,
-            offset=int(POINT_DTYPE.fields[name][1]),
-            datatype=_FIELD_TYPES[POINT_DTYPE.fields[name][0]],
-            count=1,
-        )
+        PointField(name=name, offset=int(layout[name][1]), datatype=_FIELD_TYPES[layout[name][0]], count=1)
         for name in POINT_DTYPE.names or ()
     ]
     msg.is_bigendian = False

@@ -32,7 +32,7 @@ WORLD = "ipa_Freiburg52_scan"
 
 @pytest.fixture(scope="module")
 def bundle(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    from mntf_bringup.commands.bundle import build_bundle
+    from mntf_planner.offline import build_bundle
 
     out = tmp_path_factory.mktemp("bundle") / "freiburg"
     rep = build_bundle(shared_world(WORLD), out, time_budget=4.0, jobs=2, progress=False)

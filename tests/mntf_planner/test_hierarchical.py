@@ -62,7 +62,7 @@ def test_random_pairs_plan_valid_neural_paths(freiburg) -> None:  # type: ignore
     cmap = ClearanceMap(grid, 0.30)
     from mntf_eval.core.pairs import sample_pairs
 
-    neural = fallback = segments = 0
+    neural = fallback = segments = timed = 0
     for a, g in sample_pairs(cmap, 40, 1, 1.0):
         out = planner.plan(tuple(a), tuple(g))
         assert path_is_safe(cmap, out.points)
@@ -73,7 +73,21 @@ def test_random_pairs_plan_valid_neural_paths(freiburg) -> None:  # type: ignore
         fallback += len(out.fallback_segments)
         segments += out.segment_count
         assert out.room_sequence and out.room_sequence[0] == rm.room_at(*a)
+        # The travel time is the networks' prediction along the neural segments and the
+        # length of the others (which the response names).
+        hp = plan_hierarchical(rm, cmap, tuple(a), tuple(g))
+        if out.planner != "fmm" or out.segment_count > 1:
+            want = sum(
+                sg.time if i not in hp.grid_timed_segments else polyline_length(sg.points)
+                for i, sg in enumerate(hp.segments)
+            )
+            assert out.travel_time == pytest.approx(want, rel=1e-6)
+            assert set(out.grid_timed_segments) == {i for i, sg in enumerate(hp.segments) if not sg.neural}
+            neural_times = [sg.time for sg in hp.segments if sg.neural]
+            assert all(np.isfinite(neural_times)) and all(t > 0 for t in neural_times)
+            timed += bool(neural_times)
     assert neural >= 36 and fallback <= 0.3 * segments
+    assert timed >= 30
 
 
 def test_rollouts_enter_rooms_at_anchors(freiburg) -> None:  # type: ignore[no-untyped-def]
@@ -184,6 +198,8 @@ def test_failed_rollouts_fall_back_and_are_reported(freiburg) -> None:  # type: 
         assert all(not s.neural for s in hp.segments)
         assert hp.fallback_segments == tuple(range(len(hp.segments)))
         assert hp.planner == "fmm"
+        assert hp.grid_timed_segments == hp.fallback_segments
+        assert hp.travel_cost == pytest.approx(polyline_length(hp.points), rel=1e-6)
 
 
 def test_disconnected_rooms_have_no_route() -> None:

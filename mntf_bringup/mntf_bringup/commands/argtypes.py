@@ -8,12 +8,16 @@ from __future__ import annotations
 import argparse
 import math
 from collections.abc import Callable
+from typing import TypeAlias
+
+# What ``ArgumentParser.add_subparsers`` returns, as every command's ``add_parser`` receives it.
+SubParsers: TypeAlias = "argparse._SubParsersAction[argparse.ArgumentParser]"
 
 
-def _number(kind: type, lo: float | None, lo_open: bool, what: str) -> Callable[[str], float | int]:
+def _number(kind: type[float] | type[int], lo: float | None, lo_open: bool, what: str) -> Callable[[str], float | int]:
     def parse(text: str) -> float | int:
         try:
-            value = kind(text)
+            value: float | int = kind(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"'{text}' is not {'an integer' if kind is int else 'a number'}") from None
         if not math.isfinite(value):

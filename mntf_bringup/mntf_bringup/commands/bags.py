@@ -6,7 +6,7 @@ import argparse
 import sys
 import time
 
-from mntf_bringup.commands.argtypes import non_negative, positive
+from mntf_bringup.commands.argtypes import SubParsers, non_negative, positive
 from mntf_bringup.commands.launch import add_launch_arguments, options_from_args
 from mntf_bringup.launcher import Launch
 
@@ -15,7 +15,7 @@ def _yaml_list(items: list[str]) -> str:
     return "[" + ",".join(f"'{i}'" for i in items) + "]" if items else "['']"
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def add_parser(sub: SubParsers) -> None:
     fmt = argparse.ArgumentDefaultsHelpFormatter
     s = sub.add_parser(
         "sim",

@@ -26,13 +26,13 @@ from typing import Any
 import numpy as np
 
 from mntf_bringup import paths
-from mntf_bringup.commands.argtypes import non_negative_int
+from mntf_bringup.commands.argtypes import SubParsers, non_negative_int
 from mntf_bringup.commands.explore import add_explore_arguments, run_exploration
 from mntf_bringup.errors import NodeDied
 from mntf_bringup.launcher import Launch, LaunchOptions
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def add_parser(sub: SubParsers) -> None:
     p = sub.add_parser(
         "demo",
         help="explore, learn and plan on the default world and write a visual report",
@@ -61,13 +61,14 @@ def _routes(args: argparse.Namespace, out: Path, bundle: Path, domain_id: int | 
     launch = Launch(opts)
     os.environ.update({k: launch.env[k] for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID")})
     import rclpy
+    from rclpy.utilities import ok, try_shutdown
 
     from mntf_client import PlanClient
     from mntf_common.conversions import path_from_msg
 
     routes: list[dict[str, Any]] = []
     with launch:
-        if not rclpy.ok():
+        if not ok():
             rclpy.init()
         node = rclpy.create_node("mntf_demo")
         try:
@@ -114,12 +115,12 @@ def _routes(args: argparse.Namespace, out: Path, bundle: Path, domain_id: int | 
                     launch.supervisor.wait()
         finally:
             node.destroy_node()
-            rclpy.try_shutdown()
+            try_shutdown()
     return routes
 
 
 def run(args: argparse.Namespace) -> int:
-    from mntf_bringup.commands import report
+    from mntf_eval import figures as report
     from mntf_planner.core.bundle import load_bundle
     from mntf_planner.core.models import planner_from_bundle
     from mntf_planner.core.planner import PlannerOptions

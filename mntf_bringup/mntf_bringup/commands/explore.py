@@ -29,13 +29,14 @@ import math
 import os
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from mntf_bringup.commands.argtypes import non_negative, non_negative_int, positive, positive_int
+from mntf_bringup.commands.argtypes import SubParsers, non_negative, non_negative_int, positive, positive_int
 from mntf_bringup.errors import NodeDied
 from mntf_bringup.launcher import Launch, LaunchOptions
 
@@ -56,7 +57,7 @@ RECORDED = (
 )
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def add_parser(sub: SubParsers) -> None:
     p = sub.add_parser(
         "explore",
         help="explore a simulated world with the whole stack and evaluate (Table I)",
@@ -187,6 +188,7 @@ def run_exploration(args: argparse.Namespace, world_yaml: str) -> dict[str, Any]
     os.environ.update({k: launch.env[k] for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID")})
     import rclpy
     from nav_msgs.msg import OccupancyGrid
+    from rclpy.utilities import try_shutdown
 
     from mntf_common.conversions import grid_from_msg
     from mntf_common.qos import LATCHED, RELIABLE, SERVICE
@@ -244,7 +246,7 @@ def run_exploration(args: argparse.Namespace, world_yaml: str) -> dict[str, Any]
             node.create_subscription(OccupancyGrid, "/map", on_map, LATCHED)
             last_say = [0.0]
 
-            def spin_until(end: float, done) -> bool:  # type: ignore[no-untyped-def]
+            def spin_until(end: float, done: Callable[[], bool]) -> bool:
                 """Spin, watch the processes and refresh the status line until ``done()`` or ``end``."""
                 while time.monotonic() < end:
                     rclpy.spin_once(node, timeout_sec=0.05)
@@ -288,7 +290,7 @@ def run_exploration(args: argparse.Namespace, world_yaml: str) -> dict[str, Any]
             raise
         finally:
             node.destroy_node()
-            rclpy.try_shutdown()
+            try_shutdown()
     mapped = grid_from_msg(m.last_map) if m.last_map is not None else None
     nets = list(m.nets.subnetworks) if m.nets is not None else []
     total_train = float(sum(x.train_time for x in nets))
@@ -299,6 +301,8 @@ def run_exploration(args: argparse.Namespace, world_yaml: str) -> dict[str, Any]
         "reachable_free_area_m2": reach_area,
         "collisions": int(m.sim.collision_count) if m.sim is not None else -1,
         "distance_m": float(m.status.distance_travelled) if m.status is not None else 0.0,
+        "view_choices": int(m.status.view_choices) if m.status is not None else 0,
+        "view_choices_time_not_length": int(m.status.view_choices_time_not_length) if m.status is not None else 0,
         "mapping_time_s": explore_sim,
         "mapping_wall_s": explore_wall,
         "map_frames": m.map_frames,

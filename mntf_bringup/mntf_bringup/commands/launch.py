@@ -7,13 +7,13 @@ import sys
 import time
 from pathlib import Path
 
-from mntf_bringup.commands.argtypes import non_negative
+from mntf_bringup.commands.argtypes import SubParsers, non_negative
 from mntf_bringup.core.ros_env import DISCOVERY_RANGES
 from mntf_bringup.errors import NodeDied
 from mntf_bringup.launcher import Launch, LaunchOptions, parse_assignments, parse_remaps
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def add_parser(sub: SubParsers) -> None:
     p = sub.add_parser(
         "launch",
         help="start stack nodes as separate processes",

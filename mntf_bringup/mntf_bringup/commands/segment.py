@@ -5,14 +5,14 @@ from __future__ import annotations
 import argparse
 import time
 
-from mntf_bringup.commands.argtypes import positive
+from mntf_bringup.commands.argtypes import SubParsers, positive
 from mntf_common.core.world import load_world, save_labels
 from mntf_mapping.core.graph import GraphOptions
 from mntf_mapping.core.pipeline import RoomGraphBuilder
 from mntf_mapping.core.rooms import SegmentationOptions
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def add_parser(sub: SubParsers) -> None:
     d = SegmentationOptions()
     p = sub.add_parser(
         "segment",

@@ -5,13 +5,13 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from mntf_bringup.commands.argtypes import non_negative_int, positive, positive_int
+from mntf_bringup.commands.argtypes import SubParsers, non_negative_int, positive, positive_int
 from mntf_common.core.world import load_world, save_world
 from mntf_sim.core.building import BuildingOptions, generate_building
 from mntf_sim.core.heights import save_heights
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def add_parser(sub: SubParsers) -> None:
     p = sub.add_parser("world", help="generate or inspect map_server worlds", description=__doc__)
     wsub = p.add_subparsers(dest="world_command", metavar="ACTION", required=True)
     g = wsub.add_parser(

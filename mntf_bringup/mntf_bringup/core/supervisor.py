@@ -20,8 +20,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, TextIO
 
-from mntf_bringup.core.lifetime import child_preexec
 from mntf_bringup.errors import NodeDied
+from mntf_common.core.lifetime import child_preexec
 
 
 @dataclass

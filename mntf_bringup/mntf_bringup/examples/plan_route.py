@@ -35,7 +35,7 @@ def _parse(argv: list[str]) -> argparse.Namespace:
 def main(args: list[str] | None = None) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException
-    from rclpy.utilities import remove_ros_args
+    from rclpy.utilities import remove_ros_args, try_shutdown
 
     from mntf_client import PlanClient
 
@@ -69,7 +69,7 @@ def main(args: list[str] | None = None) -> int:
         return 130
     finally:
         node.destroy_node()
-        rclpy.try_shutdown()
+        try_shutdown()
 
 
 if __name__ == "__main__":

@@ -187,9 +187,10 @@ class SubnetTrainer:
         todo = self.pending()
         if not todo:
             return None
-        # Confirmed networks first, the one closest to its budget first: only finished networks
-        # are planned on, and training all of them in turn left none finished when exploration
-        # ended. Unconfirmed rooms (still growing) get what is left, least-trained first.
+        # Confirmed networks first, the one closest to its budget first: a finished network is
+        # final (its rooms no longer change), and training all of them in turn left none
+        # finished when exploration ended. Unconfirmed rooms (still growing) get what is left,
+        # least-trained first.
         net = min(todo, key=lambda n: (0, -n.since_change) if n.confirmed else (1, n.since_change))
         assert net.domain is not None
         if net.state is None:

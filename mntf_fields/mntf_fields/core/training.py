@@ -105,6 +105,16 @@ def _to_torch(batch: PairBatch, idx: np.ndarray, device: torch.device) -> dict[s
     return {k: torch.from_numpy(getattr(batch, k)[idx]).to(device) for k in ("qs", "qg", "ss", "sg", "ns", "ng")}
 
 
+def best_so_far(state: TrainState) -> TimeField:
+    """A copy of the model holding the weights that scored best on the validation rollouts so
+    far (the current ones when they are at least as good, or before any validation): what the
+    planner uses of a network still learning."""
+    model = copy.deepcopy(state.model)
+    if state.best_weights is not None and state.best_validation > state.validation:
+        model.load_state_dict(state.best_weights)
+    return model
+
+
 def restore_best(state: TrainState) -> None:
     """Keep the weights that scored best on the validation rollouts (if better than the last)."""
     if state.best_weights is not None and state.best_validation > state.validation:
@@ -178,7 +188,7 @@ def train(
             state.rollbacks += 1
             continue
         state.optimiser.zero_grad(set_to_none=True)
-        loss.backward()  # type: ignore[no-untyped-call]
+        loss.backward()
         state.optimiser.step()
         state.iterations += 1
         ema = value if not math.isfinite(ema) else 0.9 * ema + 0.1 * value

@@ -4,9 +4,11 @@ Wiring only (mntf_fields.core.trainer): ``map``, ``rooms``, ``room_labels`` and 
 feed :class:`SubnetTrainer`; a worker thread trains one slice at a time (networks holding
 unconfirmed rooms keep training as the map grows; a network is finished once all its rooms are
 confirmed and its budget is spent; a confirmed room whose cells change is trained again).
-Publishes ``subnetwork_status`` after every slice, ``edge_weights`` (predicted travel times
+Publishes ``subnetwork_status`` after every slice (and every second while idle), ``edge_weights`` (predicted travel times
 between entry points, which become the graph's weights), and writes each finished network's
-checkpoint to ``model_dir`` (temp file, fsync, rename); a restarted trainer resumes from the
+checkpoint to ``model_dir`` (temp file, fsync, rename), and a learning network's best weights so
+far every ``checkpoint_period`` while they improve (the planner plans on them, Sec. IV.D); a
+restarted trainer resumes from the
 checkpoints it finds there. Only talks DDS, so it can run on another
 machine with a GPU (``device: cuda``).
 """
@@ -14,12 +16,13 @@ machine with a GPU (``device: cuda``).
 from __future__ import annotations
 
 import threading
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
-import rclpy
 from nav_msgs.msg import OccupancyGrid
 from rclpy.node import Node
+from rclpy.utilities import ok
 from visualization_msgs.msg import MarkerArray
 
 from mntf_common.conversions import grid_from_msg
@@ -32,8 +35,8 @@ from mntf_fields.conversions import subnetwork_markers
 from mntf_fields.core.checkpoint import SUFFIX as CHECKPOINT_SUFFIX
 from mntf_fields.core.checkpoint import load_checkpoint, save_checkpoint
 from mntf_fields.core.config import FieldConfig, ModelConfig, SpeedConfig, TrainConfig
-from mntf_fields.core.trainer import EdgeQuery, SubnetTrainer
-from mntf_fields.core.training import checkpoint_extra
+from mntf_fields.core.trainer import EdgeQuery, Subnet, SubnetTrainer
+from mntf_fields.core.training import best_so_far, checkpoint_extra
 from mntf_fields.errors import CheckpointError
 from mntf_msgs.msg import (
     EdgeWeights,
@@ -74,6 +77,12 @@ class TrainerConfig:
     fourier_features: int = param(64, "Random Fourier frequencies", lo=4, hi=4096)
     device: str = param("cpu", "Torch device: cpu or cuda (used only when present)")
     model_dir: str = param("", "Directory for checkpoints (empty: none are written)")
+    checkpoint_period: float = param(
+        10.0,
+        "A learning network's best weights so far are written at most this often, for the planner (0: only finished networks) [s]",
+        lo=0.0,
+        hi=3600.0,
+    )
     nominal_speed: float = param(1.0, "Converts predicted times to seconds [m/s]", lo=0.01, hi=10.0)
     seed: int = param(0, "Seed of every network (plus its id)", lo=0, hi=2**31 - 1)
     map_frame: str = param("map", "Frame of the outputs")
@@ -117,6 +126,8 @@ class TrainerNode(Node):
         self.create_subscription(NavGraph, "nav_graph", lambda m: self._take("_graph", m), LATCHED)
         self._checkpoints: dict[int, str] = {}  # published: finished networks' checkpoints
         self._paths: dict[int, str] = {}  # checkpoints found at start, published once resumed
+        self._status_at = 0.0  # [s monotonic] of the last subnetwork_status
+        self._written: dict[int, tuple[float, float]] = {}  # net -> (monotonic time, validation) of its last checkpoint
         self._resume_from_model_dir()
         self._worker = threading.Thread(target=self._run, name="trainer", daemon=True)
         self._worker.start()
@@ -190,7 +201,7 @@ class TrainerNode(Node):
         self.core.update(grid, lab, room_info, entries)
 
     def _run(self) -> None:
-        while not self._stop.is_set() and rclpy.ok(context=self.context):
+        while not self._stop.is_set() and ok(context=self.context):
             if self._fresh.is_set():
                 self._fresh.clear()
                 try:
@@ -206,6 +217,10 @@ class TrainerNode(Node):
                 )
                 net = None
             if net is None:
+                # Idle (all finished, or waiting for rooms): the status again every second, for
+                # subscribers that joined after the last change (a restarted planner).
+                if self.core.nets and time.monotonic() - self._status_at >= 1.0:
+                    self._publish_status()
                 self._fresh.wait(0.2)
                 continue
             if net.status == 2:  # finished: checkpoint and predicted weights
@@ -213,11 +228,23 @@ class TrainerNode(Node):
                 # Only a finished network's predictions: rolling out every edge of a network
                 # after each slice would take more of the trainer's time than training does.
                 self._publish_weights(net.id)
+            elif net.status == 1 and self._checkpoint_due(net):
+                # Still learning: its best weights so far, which the planner plans on.
+                self._checkpoint(net)
             self._publish_status()
 
-    def _checkpoint(self, net) -> None:  # type: ignore[no-untyped-def]
+    def _checkpoint_due(self, net: Subnet) -> bool:
+        period = self.config.checkpoint_period
+        if period <= 0 or net.state is None:
+            return False
+        last = self._written.get(net.id)
+        # Not when written lately, nor when nothing scored better since.
+        return last is None or (time.monotonic() - last[0] >= period and last[1] != net.state.best_validation)
+
+    def _checkpoint(self, net: Subnet) -> None:
         if not self.config.model_dir or net.state is None or net.domain is None:
             return
+        self._written[net.id] = (time.monotonic(), net.state.best_validation)
         path = Path(self.config.model_dir).resolve() / f"subnetwork_{net.id:03d}{CHECKPOINT_SUFFIX}"
         extra = {
             **checkpoint_extra(net.id, list(net.rooms), net.domain, net.state),
@@ -226,7 +253,8 @@ class TrainerNode(Node):
             "since_change": net.since_change,
             "time_since_change": net.time_since_change,
         }
-        self._checkpoints[net.id] = str(save_checkpoint(path, net.state.model, self.field_config, extra))
+        model = net.state.model if net.status == 2 else best_so_far(net.state)  # finished: best restored
+        self._checkpoints[net.id] = str(save_checkpoint(path, model, self.field_config, extra))
 
     def _publish_weights(self, nid: int) -> None:
         with self._lock:
@@ -260,6 +288,7 @@ class TrainerNode(Node):
         self._weights_pub.publish(msg)
 
     def _publish_status(self) -> None:
+        self._status_at = time.monotonic()
         msg = SubnetworkStatusArray()
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.header.frame_id = self.config.map_frame

@@ -41,6 +41,8 @@ from mntf_common.spinning import run_node
 from mntf_mapping.core.occupancy import Extrinsics, OccupancyMapper, OccupancyOptions, Pose2D, interpolate_pose
 from mntf_mapping.errors import MapTooLarge
 
+PENDING_CLOUDS = 20  # clouds held back at most while odometry catches up
+
 
 @dataclass(frozen=True)
 class OccupancyMapperConfig:
@@ -97,7 +99,7 @@ class OccupancyMapperNode(Node):
         self._poses: deque[tuple[float, Pose2D]] = deque(maxlen=2000)
         # Clouds wait here until odometry covers their stamp (like a tf message filter), so
         # that a pose is interpolated, never extrapolated, whatever order DDS delivers in.
-        self._pending: deque[PointCloud2] = deque(maxlen=20)
+        self._pending: deque[PointCloud2] = deque(maxlen=PENDING_CLOUDS)
         self._pub = self.create_publisher(OccupancyGrid, "map", LATCHED)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", RELIABLE)
         self.create_subscription(Odometry, "odom", self._guard("odom", self._on_odom), SENSOR)
@@ -184,7 +186,7 @@ class OccupancyMapperNode(Node):
         while self._pending:
             msg = self._pending[0]
             t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-            if t > latest and t - latest < self.config.max_odom_gap and len(self._pending) < self._pending.maxlen:
+            if t > latest and t - latest < self.config.max_odom_gap and len(self._pending) < PENDING_CLOUDS:
                 return  # odometry for this stamp is still on its way
             self._pending.popleft()
             self._integrate(msg)

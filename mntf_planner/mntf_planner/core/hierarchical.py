@@ -123,6 +123,14 @@ class Segment:
     neural: bool  # False: planned on the grid (no network, or the rollout failed the check)
     fallback: bool  # a neural rollout failed the check and FMM replaced it
     cost: float = 0.0  # [m at unit speed] predicted time (neural) or length (grid), for edges
+    # [m at unit speed] the network's predicted arrival time along the segment (its rollout's
+    # time plus the stubs' lengths); NaN for a grid segment.
+    time: float = math.nan
+
+    @property
+    def travel_cost(self) -> float:
+        """[m at unit speed] the network's prediction where there is one, else the length."""
+        return self.time if self.neural and math.isfinite(self.time) else polyline_length(self.points)
 
 
 @dataclass(frozen=True, eq=False)
@@ -135,6 +143,17 @@ class HierarchicalPlan:
     @property
     def fallback_segments(self) -> tuple[int, ...]:
         return tuple(i for i, s in enumerate(self.segments) if s.fallback)
+
+    @property
+    def grid_timed_segments(self) -> tuple[int, ...]:
+        """Segments whose share of :attr:`travel_cost` is their length (no network's time)."""
+        return tuple(i for i, s in enumerate(self.segments) if not (s.neural and math.isfinite(s.time)))
+
+    @property
+    def travel_cost(self) -> float:
+        """[m at unit speed] the route's predicted arrival time: the networks' predictions of
+        the neural segments plus the length of the grid segments."""
+        return float(sum(s.travel_cost for s in self.segments))
 
     @property
     def planner(self) -> str:
@@ -433,8 +452,11 @@ def _segment(
             pts = _finish(rm, cmap, _with_stubs(head, path, tail), a, b)
             if pts is not None:
                 stubs = polyline_length(head) + polyline_length(tail)
+                # As a graph weight the prediction is floored at the path's length (no route
+                # is shorter in time than in length at unit speed); as the travel time it is
+                # the network's own.
                 cost = max(t + stubs, polyline_length(pts))
-                return Segment(pts, room, neural=True, fallback=False, cost=cost), cost
+                return Segment(pts, room, neural=True, fallback=False, cost=cost, time=t + stubs), cost
     pts_g = _grid_segment(rm, cmap, room, a, b)
     if pts_g is None:
         return None, math.inf
@@ -562,9 +584,9 @@ def _middle(rm: Roadmap, cmap: ClearanceMap, i: int, j: int) -> list[Segment] | 
             regrid = _grid_segment(rm, cmap, seg.room, _door_xy(rm, u), _door_xy(rm, v))
             if regrid is None:
                 return None
-            out.append(Segment(regrid, seg.room, neural=False, fallback=seg.neural))
+            out.append(Segment(regrid, seg.room, neural=False, fallback=seg.neural, cost=polyline_length(regrid)))
         else:
-            out.append(Segment(pts, seg.room, seg.neural, seg.fallback))
+            out.append(replace(seg, points=pts))
     return out
 
 

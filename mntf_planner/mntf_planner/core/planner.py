@@ -62,12 +62,15 @@ class PlannerOptions:
 class PlanOutcome:
     points: npt.NDArray[np.float64]  # [m] (N, 2) frame map, start first
     length: float  # [m]
-    travel_time: float  # [s] at nominal speed
+    # [s] predicted arrival time at nominal speed: the networks' predictions along the neural
+    # segments, the length of the grid segments (``grid_timed_segments``)
+    travel_time: float
     planner: str  # "fmm" | "mntf" | "mntf+fmm"
     segment_count: int = 1
     fallback_segments: tuple[int, ...] = ()
     room_sequence: tuple[int, ...] = ()
     planning_time: float = 0.0  # [s]
+    grid_timed_segments: tuple[int, ...] = ()  # segments timed by their length, not by a network
 
 
 @dataclass(frozen=True, eq=False)
@@ -201,11 +204,12 @@ class Planner:
                     outcome = PlanOutcome(
                         points=hp.points,
                         length=polyline_length(hp.points),
-                        travel_time=0.0,
+                        travel_time=hp.travel_cost / self._options.nominal_speed,
                         planner=hp.planner,
                         segment_count=len(hp.segments),
                         fallback_segments=hp.fallback_segments,
                         room_sequence=hp.room_sequence,
+                        grid_timed_segments=hp.grid_timed_segments,
                     )
                 else:
                     graph_error = NoValidPath("the concatenated route failed the clearance check")
@@ -221,13 +225,14 @@ class Planner:
             outcome = PlanOutcome(
                 points=gp.points,
                 length=gp.length,
-                travel_time=0.0,
+                travel_time=gp.length / self._options.nominal_speed,
                 planner="fmm",
                 fallback_segments=(0,) if rm is not None else (),
+                grid_timed_segments=(0,),
             )
         elapsed = time.perf_counter() - t0
         if elapsed > limit:
             raise PlanTimeout(f"planning took {elapsed:.2f} s, over the {limit:.2f} s limit")
         if not path_is_safe(cmap, outcome.points):
             raise NoValidPath("the path failed the clearance check")
-        return replace(outcome, travel_time=outcome.length / self._options.nominal_speed, planning_time=elapsed)
+        return replace(outcome, planning_time=elapsed)

@@ -5,7 +5,8 @@ Wiring only. Two sources of rooms and networks:
 - a map bundle (parameter ``bundle`` at start, or the ``load_map`` service): the bundle's map,
   rooms, graph and checkpoints; live ``map`` messages are then ignored;
 - live (no bundle): ``map``, ``room_labels``, ``rooms``, ``nav_graph`` from the segmenter and
-  ``subnetwork_status`` from the trainer (checkpoints of trained subnetworks). A background
+  ``subnetwork_status`` from the trainer (checkpoints of learning and trained subnetworks: the
+  best weights so far, reloaded when the trainer writes better ones). A background
   thread rebuilds the roadmap at most every ``rebuild_period`` seconds when an input changed.
 
 Either way the core's state is swapped in one assignment; requests in flight keep the state
@@ -18,11 +19,15 @@ from __future__ import annotations
 import os
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, replace
+from functools import partial
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
+from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import OccupancyGrid
 from nav_msgs.msg import Path as PathMsg
 from nav_msgs.srv import GetPlan
@@ -32,6 +37,7 @@ from rclpy.node import Node
 
 from mntf_common.conversions import grid_digest, grid_from_msg, map_digest, path_to_msg
 from mntf_common.core.files import inside
+from mntf_common.core.grid import GridMap
 from mntf_common.core.robot import ROBOT_RADIUS
 from mntf_common.errors import GridError, PathError
 from mntf_common.params import declare_config, param, watch_config
@@ -47,7 +53,9 @@ from mntf_planner.core.models import load_field, load_fields
 from mntf_planner.core.planner import Planner, PlannerOptions, PlanOutcome
 from mntf_planner.errors import BundleError, BundleNotFound, IncompatibleModel, PlanningError, RefusedPath
 
-_TRAINED = 2  # SubnetworkStatus.STATE_TRAINED
+# SubnetworkStatus.STATE_TRAINING and STATE_TRAINED: networks are planned on while they learn
+# (their best weights so far, Sec. IV.D); finished ones are those that stopped improving.
+_USABLE = (1, 2)
 
 
 @dataclass(frozen=True)
@@ -82,12 +90,18 @@ class PlannerNodeConfig:
 NODE_CONFIG = PlannerNodeConfig
 
 
-def _input_signature(key: str, msg: Any) -> object:
+def _input_signature(key: str, msg: Any, checkpoint_stamp: Callable[[str], int | None]) -> object:
     """What of an input the roadmap is built from (``_rebuild_live``, ``layout_from_msgs``)."""
     if key == "map":
         return map_digest(msg)
     if key == "subnetwork_status":
-        return tuple((s.id, s.state, s.checkpoint) for s in msg.subnetworks if s.state == _TRAINED)
+        # A learning network's checkpoint keeps its name as its weights improve: its file's
+        # time tells a new one.
+        return tuple(
+            (s.id, s.checkpoint, checkpoint_stamp(s.checkpoint))
+            for s in msg.subnetworks
+            if s.state in _USABLE and s.checkpoint
+        )
     if key == "room_labels":
         return grid_digest(msg.info, msg.data, np.uint16)
     if key == "rooms":
@@ -137,9 +151,7 @@ class PlannerNode(Node):
             ("rooms", RoomArray),
             ("nav_graph", NavGraph),
         ):
-            self.create_subscription(
-                mtype, topic, lambda m, k=topic: self._take(k, m), LATCHED, callback_group=self._map_group
-            )
+            self.create_subscription(mtype, topic, partial(self._take, topic), LATCHED, callback_group=self._map_group)
         self.create_subscription(
             SubnetworkStatusArray,
             "subnetwork_status",
@@ -187,14 +199,14 @@ class PlannerNode(Node):
             return
         # Only what the roadmap is built from counts: the same map again, or a status whose
         # losses moved but whose trained networks did not, needs no rebuild.
-        sig = _input_signature(key, msg)
+        sig = _input_signature(key, msg, self._checkpoint_stamp)
         with self._lock:
             self._inputs[key] = msg
             if sig is not None and self._signatures.get(key) == sig:
                 return
             self._signatures[key] = sig
         if key == "map" and self._planner.roadmap is None:
-            self._set_plain_map(msg)  # type: ignore[arg-type]
+            self._set_plain_map(msg)
         self._fresh.set()
 
     def _set_plain_map(self, msg: OccupancyGrid) -> None:
@@ -238,7 +250,7 @@ class PlannerNode(Node):
         fields: list[SubnetField] = []
         checkpoints: dict[int, Path] = {}
         for s in status.subnetworks if status is not None else []:
-            if s.state != _TRAINED or not s.checkpoint:
+            if s.state not in _USABLE or not s.checkpoint:
                 continue
             try:
                 path = self._live_checkpoint(s.checkpoint)
@@ -257,9 +269,15 @@ class PlannerNode(Node):
         self._checkpoints = checkpoints
         self.get_logger().info(
             f"roadmap: {len(set(layout.room_subnet))} rooms, {len(layout.doors)} entry points, "
-            f"{rm.subnetworks} trained subnetworks",
+            f"{rm.subnetworks} subnetworks (trained or learning)",
             throttle_duration_sec=30.0,
         )
+
+    def _checkpoint_stamp(self, name: str) -> int | None:
+        try:
+            return self._live_checkpoint(name).stat().st_mtime_ns
+        except (PathError, OSError):
+            return None
 
     def _live_checkpoint(self, name: str) -> Path:
         """A checkpoint named by a subnetwork_status message, only inside ``model_dir``: any
@@ -268,7 +286,7 @@ class PlannerNode(Node):
             raise PathError(f"{name}: the planner's model_dir is not set, live checkpoints are not loaded")
         return inside(self.config.model_dir, name)
 
-    def _field(self, path: Path, grid, labels) -> SubnetField:  # type: ignore[no-untyped-def]
+    def _field(self, path: Path, grid: GridMap, labels: npt.NDArray[np.int32]) -> SubnetField:
         st = path.stat()
         rooms = tuple(sorted(int(r) for r in np.unique(labels) if r))
         key = (str(path), st.st_mtime_ns, rooms)
@@ -290,7 +308,7 @@ class PlannerNode(Node):
         return len(set(b.room_subnet)), len(fields)
 
     # -- services ----------------------------------------------------------------------------
-    def _plan(self, start_msg, goal_msg, radius: float, timeout: float) -> PlanOutcome:  # type: ignore[no-untyped-def]
+    def _plan(self, start_msg: PoseStamped, goal_msg: PoseStamped, radius: float, timeout: float) -> PlanOutcome:
         start = request_xy(start_msg, self.config.frame_id, "start")
         goal = request_xy(goal_msg, self.config.frame_id, "goal")
         return self._planner.plan(start, goal, radius, timeout)
@@ -319,6 +337,7 @@ class PlannerNode(Node):
         response.room_sequence = [int(r) for r in out.room_sequence]
         response.segment_count = int(out.segment_count)
         response.fallback_segments = [int(i) for i in out.fallback_segments]
+        response.grid_timed_segments = [int(i) for i in out.grid_timed_segments]
         response.planner = out.planner
         if self._path_pub.get_subscription_count():  # serialising a path nobody reads costs every request
             self._path_pub.publish(response.path)

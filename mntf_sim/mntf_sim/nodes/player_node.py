@@ -18,7 +18,9 @@ import rclpy
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.publisher import Publisher
 from rclpy.signals import SignalHandlerOptions
+from rclpy.utilities import ok, try_shutdown
 from rosgraph_msgs.msg import Clock
 
 from mntf_common.errors import ConfigError
@@ -67,8 +69,8 @@ def parse_remaps(items: tuple[str, ...]) -> dict[str, str]:
 
 
 class PlayerNode(Node):
-    def __init__(self, **kw: object) -> None:
-        super().__init__("player", **kw)  # type: ignore[arg-type]
+    def __init__(self) -> None:
+        super().__init__("player")
         self.config = c = declare_config(self, PlayerConfig)
         if not c.bag:
             raise BagError("player needs a bag path")
@@ -80,7 +82,7 @@ class PlayerNode(Node):
                 "playing up to its last complete chunk"
             )
         wanted = {t if t.startswith("/") else "/" + t for t in c.topics if t}
-        self._pubs: dict[str, object] = {}
+        self._pubs: dict[str, Publisher] = {}
         for info in self.reader.topics:
             if wanted and info.name not in wanted:
                 continue
@@ -91,7 +93,8 @@ class PlayerNode(Node):
                 continue
             out = self.remaps.get(info.name, info.name)
             self._pubs[info.name] = self.create_publisher(cls, out, qos_from_rosbags(info.qos))
-        self._clock = self.create_publisher(Clock, "/clock", RELIABLE) if c.publish_clock else None
+        # Not ``_clock``: rclpy's Node keeps its ROSClock under that name.
+        self._clock_pub = self.create_publisher(Clock, "/clock", RELIABLE) if c.publish_clock else None
         self.finished = threading.Event()
         self.published = 0
         self.error = ""
@@ -99,8 +102,8 @@ class PlayerNode(Node):
         self._thread.start()
 
     def _publish_clock(self, t_ns: int) -> None:
-        if self._clock is not None:
-            self._clock.publish(Clock(clock=stamp_from_seconds(t_ns * 1e-9)))
+        if self._clock_pub is not None:
+            self._clock_pub.publish(Clock(clock=stamp_from_seconds(t_ns * 1e-9)))
 
     def _play(self) -> None:
         c = self.config
@@ -110,7 +113,7 @@ class PlayerNode(Node):
                 time.sleep(0.05)
             # Matching is seen here before the subscriber has seen us; give it a moment more.
             time.sleep(min(0.5, c.wait_for_subscribers))
-            while rclpy.ok(context=self.context):
+            while ok(context=self.context):
                 self._play_once()
                 if not c.loop:
                     break
@@ -125,8 +128,8 @@ class PlayerNode(Node):
         # Ending the process right after the last publish drops what reliable readers have not
         # acknowledged yet (the last ~0.1 s of /odom was lost that way).
         timeout = Duration(seconds=self.config.ack_timeout)
-        pubs = [*self._pubs.values(), *([self._clock] if self._clock is not None else [])]
-        late = [p.topic_name for p in pubs if not p.wait_for_all_acked(timeout)]  # type: ignore[attr-defined]
+        pubs = [*self._pubs.values(), *([self._clock_pub] if self._clock_pub is not None else [])]
+        late = [p.topic_name for p in pubs if not p.wait_for_all_acked(timeout)]
         if late:
             self.get_logger().warn(f"not every subscriber acknowledged the end of {', '.join(late)}")
 
@@ -136,7 +139,7 @@ class PlayerNode(Node):
         wall0 = 0.0
         period = 1.0 / c.clock_rate
         for msg in self.reader.messages(list(self._pubs)):
-            if not rclpy.ok(context=self.context):
+            if not ok(context=self.context):
                 return
             if t_first is None:
                 t_first = msg.timestamp + int(c.start_offset * 1e9)
@@ -149,7 +152,7 @@ class PlayerNode(Node):
                 self._publish_clock(t_first + int((now - wall0) * c.rate * 1e9))
                 time.sleep(min(period, target - now))
             self._publish_clock(msg.timestamp)
-            self._pubs[msg.topic].publish(msg.data)  # type: ignore[attr-defined]
+            self._pubs[msg.topic].publish(msg.data)
             self.published += 1
 
 
@@ -161,17 +164,17 @@ def main(args: list[str] | None = None) -> None:
         node = PlayerNode()
     except BagError as exc:
         rclpy.logging.get_logger("player").fatal(str(exc))
-        rclpy.try_shutdown()
+        try_shutdown()
         raise SystemExit(2) from None
     try:
-        while rclpy.ok() and not node.finished.is_set():
+        while ok() and not node.finished.is_set():
             rclpy.spin_once(node, timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         print(f"[player] published {node.published} messages", flush=True)
         node.destroy_node()
-        rclpy.try_shutdown()
+        try_shutdown()
     if node.error:
         raise SystemExit(1)
 

@@ -10,11 +10,13 @@ from __future__ import annotations
 
 import signal
 from dataclasses import dataclass
+from functools import partial
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
+from rclpy.utilities import try_shutdown
 
 from mntf_common.errors import ConfigError
 from mntf_common.params import declare_config, param
@@ -39,8 +41,8 @@ SKIP = ("/rosout", "/parameter_events")
 
 
 class RecorderNode(Node):
-    def __init__(self, **kw: object) -> None:
-        super().__init__("recorder", **kw)  # type: ignore[arg-type]
+    def __init__(self) -> None:
+        super().__init__("recorder")
         self.config = c = declare_config(self, RecorderConfig)
         if not c.output:
             raise BagError("recorder needs an output bag path")
@@ -77,9 +79,7 @@ class RecorderNode(Node):
                 self.get_logger().warn(f"not recording {topic}: {exc}")
                 self._skipped.add(topic)
                 continue
-            self._subs[topic] = self.create_subscription(
-                cls, topic, lambda data, t=topic: self._on_message(t, data), qos, raw=True
-            )
+            self._subs[topic] = self.create_subscription(cls, topic, partial(self._on_message, topic), qos, raw=True)
             self.get_logger().info(f"recording {topic} [{msgtype}]")
 
     def _on_message(self, topic: str, data: bytes) -> None:
@@ -108,7 +108,7 @@ def main(args: list[str] | None = None) -> None:
         node = RecorderNode()
     except (BagError, ConfigError) as exc:
         rclpy.logging.get_logger("recorder").fatal(str(exc))
-        rclpy.try_shutdown()
+        try_shutdown()
         raise SystemExit(2) from None
     try:
         signal.pthread_sigmask(signal.SIG_UNBLOCK, stop_signals)
@@ -122,7 +122,7 @@ def main(args: list[str] | None = None) -> None:
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
         node.close()
         node.destroy_node()
-        rclpy.try_shutdown()
+        try_shutdown()
 
 
 if __name__ == "__main__":

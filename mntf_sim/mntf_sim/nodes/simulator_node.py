@@ -15,10 +15,11 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-import rclpy
+from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
+from rclpy.utilities import ok
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import PointCloud2
 
@@ -183,7 +184,7 @@ class SimulatorNode(Node):
         # largest CPU cost of the idle planner and explorer. gazebo_ros publishes 10 Hz.
         clock_period = 1.0 / c.clock_rate
         next_clock = -math.inf
-        while not self._stop.is_set() and rclpy.ok(context=self.context):
+        while not self._stop.is_set() and ok(context=self.context):
             with self._lock:
                 sweep_due = sim.step()
                 now = sim.time
@@ -215,7 +216,7 @@ class SimulatorNode(Node):
                     self._cloud_pub.publish(cloud_to_msg(pts, stamp, c.lidar_frame))
                     self._publish_status(stamp, state)
             except Exception as exc:  # noqa: BLE001 - shutting down while publishing
-                if not rclpy.ok(context=self.context):
+                if not ok(context=self.context):
                     return
                 self.get_logger().error(f"simulation step failed: {exc}", throttle_duration_sec=2.0)
             wall = time.monotonic()
@@ -227,7 +228,7 @@ class SimulatorNode(Node):
                 if delay > 0:
                     self._stop.wait(delay)
 
-    def _publish_status(self, stamp, state: BodyState) -> None:  # type: ignore[no-untyped-def]
+    def _publish_status(self, stamp: Time, state: BodyState) -> None:
         msg = SimStatus()
         msg.header.stamp = stamp
         msg.header.frame_id = self.config.map_frame

@@ -1,8 +1,8 @@
-"""Run OMPL's RRTConnect or LazyPRM on benchmark pairs, in a child process of ``mntf bench``.
+"""Run OMPL's RRTConnect or LazyPRM on benchmark pairs, in a child process of the Table II runner.
 
 Isolated in its own process because the ompl 1.7.0 wheel aborts the interpreter at exit
 ("double free or corruption"); the parent reads the result file, written atomically before
-the exit. Usage: ``python -m mntf_bringup.commands.ompl_worker IN.npz OUT.json``.
+the exit. Usage: ``python -m mntf_eval.ompl_worker IN.npz OUT.json``.
 
 State validity: the state's cell is safe for the robot (the benchmark's ClearanceMap);
 motions are checked every quarter cell. Solutions are simplified by OMPL's path simplifier
@@ -15,8 +15,10 @@ import json
 import os
 import sys
 import time
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 
 def main(argv: list[str]) -> int:
@@ -45,7 +47,7 @@ def main(argv: list[str]) -> int:
     space.setBounds(bounds)
     ss = og.SimpleSetup(space)
 
-    def valid(state) -> bool:  # type: ignore[no-untyped-def]
+    def valid(state: Any) -> bool:
         c = int((state[0] - ox) / res)
         r = int((state[1] - oy) / res)
         return 0 <= r < rows and 0 <= c < cols and bool(safe[r, c])
@@ -57,7 +59,7 @@ def main(argv: list[str]) -> int:
     ss.setPlanner(planner)
     ss.setup()
 
-    def solve(a, b):  # type: ignore[no-untyped-def]
+    def solve(a: npt.NDArray[np.float64], b: npt.NDArray[np.float64]) -> tuple[bool, float, list[list[float]]]:
         s, g = ob.State(space), ob.State(space)
         s()[0], s()[1] = float(a[0]), float(a[1])
         g()[0], g()[1] = float(b[0]), float(b[1])

@@ -1,9 +1,10 @@
-"""The demo's visual report: figures (matplotlib, axes in metres) and report.md / report.html.
+"""Figures of the evaluation (matplotlib, Agg, axes in metres) and the report's HTML.
 
-Figures: the map with rooms coloured, entry points and graph edges with their weights; each
-subnetwork's travel-time contour lines from one of its entry points (as the paper's Fig. 1);
-planner paths beside FMM's on the same pairs; exploration over time (coverage and rooms
-confirmed against time) and the robot's trajectory.
+The demo's report: the map with rooms coloured, entry points and graph edges with their
+weights; each subnetwork's travel-time contour lines from one of its entry points (as the
+paper's Fig. 1); planner paths beside FMM's on the same pairs; exploration over time (coverage
+and rooms confirmed against time) and the robot's trajectory. Table II: example pairs with
+every planner's path.
 """
 
 from __future__ import annotations
@@ -11,12 +12,20 @@ from __future__ import annotations
 import html
 import re
 from pathlib import Path
+from types import ModuleType
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
+
+from mntf_common.core.grid import GridMap
+from mntf_planner.core.bundle import BundleContent
+from mntf_planner.core.planner import Planner
+
+Polyline = npt.NDArray[np.float64]  # (n, 2) [m]
 
 
-def _plt():  # type: ignore[no-untyped-def]
+def _plt() -> ModuleType:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -25,7 +34,7 @@ def _plt():  # type: ignore[no-untyped-def]
     return plt
 
 
-def _base(ax, grid) -> None:  # type: ignore[no-untyped-def]
+def _base(ax: Any, grid: GridMap) -> None:
     img = np.where(grid.data >= 50, 0.0, np.where(grid.data < 0, 0.75, 1.0))
     ext = [grid.origin_x, grid.origin_x + grid.width_m, grid.origin_y, grid.origin_y + grid.height_m]
     ax.imshow(img, cmap="gray", origin="lower", extent=ext, vmin=0, vmax=1, interpolation="nearest")
@@ -34,11 +43,11 @@ def _base(ax, grid) -> None:  # type: ignore[no-untyped-def]
     ax.set_aspect("equal")
 
 
-def _figsize(grid, width: float = 10.0) -> tuple[float, float]:  # type: ignore[no-untyped-def]
+def _figsize(grid: GridMap, width: float = 10.0) -> tuple[float, float]:
     return width, max(3.0, width * grid.height_m / max(grid.width_m, 1e-6) + 0.6)
 
 
-def rooms_figure(path: Path, bundle) -> None:  # type: ignore[no-untyped-def]
+def rooms_figure(path: Path, bundle: BundleContent) -> None:
     plt = _plt()
     grid, labels = bundle.grid, bundle.labels
     fig, ax = plt.subplots(figsize=_figsize(grid))
@@ -75,7 +84,7 @@ def rooms_figure(path: Path, bundle) -> None:  # type: ignore[no-untyped-def]
     plt.close(fig)
 
 
-def fields_figure(path: Path, bundle, planner) -> int:  # type: ignore[no-untyped-def]
+def fields_figure(path: Path, bundle: BundleContent, planner: Planner) -> int:
     """Contours of each trained subnetwork's arrival time from one of its entry points."""
     plt = _plt()
     rm = planner.roadmap
@@ -115,7 +124,7 @@ def fields_figure(path: Path, bundle, planner) -> int:  # type: ignore[no-untype
     return drawn
 
 
-def routes_figure(path: Path, grid, routes: list[dict[str, Any]]) -> None:  # type: ignore[no-untyped-def]
+def routes_figure(path: Path, grid: GridMap, routes: list[dict[str, Any]]) -> None:
     plt = _plt()
     fig, ax = plt.subplots(figsize=_figsize(grid))
     _base(ax, grid)
@@ -136,7 +145,9 @@ def routes_figure(path: Path, grid, routes: list[dict[str, Any]]) -> None:  # ty
     plt.close(fig)
 
 
-def exploration_figure(path: Path, grid, timeline: list[dict[str, float]], trajectory) -> None:  # type: ignore[no-untyped-def]
+def exploration_figure(
+    path: Path, grid: GridMap, timeline: list[dict[str, float]], trajectory: list[list[float]]
+) -> None:
     plt = _plt()
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(13, 5.5))
     if timeline:
@@ -217,3 +228,56 @@ def markdown_to_html(md: str, title: str) -> str:
         i += 1
     body = "\n".join(out)
     return f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title></head><body style='font-family:sans-serif;max-width:1100px;margin:auto'>{body}</body></html>\n"
+
+
+def paths_figure(
+    path: Path,
+    grid: GridMap,
+    pairs: npt.NDArray[np.float64],
+    paths: dict[str, list[Polyline | None]],
+    planners: list[str],
+    k: int,
+    seed: int,
+) -> None:
+    """Table II: ``k`` of the pairs (seeded pick) with every planner's path."""
+    from mntf_eval.core.table2 import LABELS
+
+    plt = _plt()
+
+    rng = np.random.default_rng(seed + 7)
+    pick = rng.choice(len(pairs), size=min(k, len(pairs)), replace=False)
+    img = np.where(grid.data >= 50, 0.0, np.where(grid.data < 0, 0.6, 1.0))
+    ext = (grid.origin_x, grid.origin_x + grid.width_m, grid.origin_y, grid.origin_y + grid.height_m)
+    colours = {
+        "mntf": "tab:red",
+        "fmm": "tab:blue",
+        "astar": "tab:green",
+        "rrtconnect": "tab:orange",
+        "lazyprm": "tab:purple",
+    }
+    fig, ax = plt.subplots(figsize=(10, 10 * grid.height_m / max(grid.width_m, 1e-6) + 0.8))
+    ax.imshow(img, cmap="gray", origin="lower", extent=ext, vmin=0, vmax=1)
+    for name in planners:
+        first = True
+        for i in pick:
+            p = paths[name][i]
+            if p is None:
+                continue
+            ax.plot(
+                p[:, 0],
+                p[:, 1],
+                color=colours[name],
+                lw=1.6 if name == "mntf" else 1.0,
+                label=LABELS[name] if first else None,
+                alpha=0.9,
+            )
+            first = False
+    ax.scatter(pairs[pick, 0, 0], pairs[pick, 0, 1], marker="o", c="k", s=25, label="start", zorder=5)
+    ax.scatter(pairs[pick, 1, 0], pairs[pick, 1, 1], marker="*", c="k", s=60, label="goal", zorder=5)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(f"{len(pick)} example pairs, every planner")
+    ax.legend(loc="best", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

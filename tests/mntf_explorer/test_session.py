@@ -1,0 +1,233 @@
+"""The explorer's decisions as a pure, event-driven session (no DDS, no node).
+
+Each test feeds a session events (map, pose, pause/resume, arrival) and drives
+``decide(now)`` with the planner's answers, as the node does, checking the commands.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+import pytest
+
+from mntf_common.core.grid import OCCUPIED, UNKNOWN, GridMap
+from mntf_explorer.core.session import (
+    Command,
+    ExplorationSession,
+    Follow,
+    Log,
+    Phase,
+    PlanAnswer,
+    PlanRequest,
+    SessionOptions,
+    Stop,
+)
+from mntf_planner.core.codes import PlanErrorCode as Code
+
+Answer = Callable[[PlanRequest], PlanAnswer | None]
+
+
+def _half_known() -> GridMap:
+    """A 6 x 4 m room, its right part unknown: one frontier at x = 3.5 m."""
+    data = np.zeros((80, 120), np.int8)
+    data[0, :] = data[-1, :] = data[:, 0] = data[:, -1] = OCCUPIED
+    data[1:-1, 70:-1] = UNKNOWN
+    return GridMap(data, 0.05, 0.0, 0.0)
+
+
+def _known() -> GridMap:
+    data = np.zeros((80, 120), np.int8)
+    data[0, :] = data[-1, :] = data[:, 0] = data[:, -1] = OCCUPIED
+    return GridMap(data, 0.05, 0.0, 0.0)
+
+
+def straight(req: PlanRequest) -> PlanAnswer:
+    """A planner that answers the straight line (the room has no obstacle inside)."""
+    path = np.array([req.start, req.goal], dtype=np.float64)
+    return PlanAnswer(Code.NONE, "", path, float(np.hypot(*(path[1] - path[0]))))
+
+
+def refuse(req: PlanRequest) -> PlanAnswer:
+    return PlanAnswer(Code.NO_VALID_PATH, "no path")
+
+
+def decide(
+    session: ExplorationSession, now: float, answer: Answer, between: Callable[[], None] | None = None
+) -> tuple[list[Command], list[PlanRequest]]:
+    """Run one decision to its end; ``between`` runs while the first request is in flight."""
+    asked: list[PlanRequest] = []
+    gen = session.decide(now)
+    try:
+        req = gen.send(None)
+        while True:
+            asked.append(req)
+            if between is not None and len(asked) == 1:
+                between()
+            req = gen.send(answer(req))
+    except StopIteration as end:
+        return list(end.value), asked
+
+
+def _session(grid: GridMap, pose: tuple[float, float, float] = (1.0, 2.0, 0.0)) -> ExplorationSession:
+    s = ExplorationSession(SessionOptions())
+    s.on_map(grid)
+    s.on_pose(*pose)
+    return s
+
+
+def _follows(cmds: list[Command]) -> list[Follow]:
+    return [c for c in cmds if isinstance(c, Follow)]
+
+
+def test_the_least_time_view_is_driven_to() -> None:
+    s = _session(_half_known())
+    cmds, asked = decide(s, 0.0, straight)
+    (f,) = _follows(cmds)
+    assert asked and s.target is not None and f.goal == s.target.xy
+    assert 3.0 < f.goal[0] < 3.5  # the view sits before the frontier at x = 3.5 m
+    assert s.following and s.phase == Phase.EXPLORING
+
+
+def test_a_pause_while_a_plan_is_in_flight_moves_nothing_until_resume() -> None:
+    s = _session(_half_known())
+    paused: list[list[Command]] = []
+
+    def pause() -> None:
+        ok, _msg, cmds = s.pause()
+        assert ok
+        paused.append(cmds)
+
+    cmds, asked = decide(s, 0.0, straight, between=pause)
+    assert len(asked) == 1  # the decision stops at the first answer after the pause
+    assert cmds == [] and not s.following and s.phase == Phase.PAUSED
+    assert any(isinstance(c, Stop) for c in paused[0])
+    assert decide(s, 1.0, straight) == ([], [])  # paused: no decision at all
+    assert s.resume() == (True, "resumed")
+    cmds, _ = decide(s, 2.0, straight)
+    assert _follows(cmds)
+
+
+def test_a_resume_during_a_paused_plan_voids_it_too() -> None:
+    s = _session(_half_known())
+
+    def pause_and_resume() -> None:
+        s.pause()
+        s.resume()
+
+    cmds, asked = decide(s, 0.0, straight, between=pause_and_resume)
+    assert cmds == [] and len(asked) == 1
+
+
+def test_an_unreachable_view_backtracks_to_where_it_was_observed_then_tries_again() -> None:
+    s = _session(_half_known(), pose=(1.0, 2.0, 0.0))
+    decide(s, 0.0, straight)  # the view is first seen from (1, 2)
+    view = s.target
+    assert view is not None and view.observed_from == (1.0, 2.0)
+    s.on_arrived()
+    # Elsewhere now, the view is unreachable: a backtrack to (1, 2).
+    s.target = None
+    s.on_pose(2.5, 1.0, 0.0)
+    s.memory.views[view.id].retry_at = 0.0
+
+    def only_home(req: PlanRequest) -> PlanAnswer:
+        return straight(req) if math.dist(req.goal, (1.0, 2.0)) < 0.1 else refuse(req)
+
+    cmds, _ = decide(s, 20.0, only_home)
+    (f,) = _follows(cmds)
+    assert f.goal == (1.0, 2.0)
+    assert s.phase == Phase.BACKTRACKING and s.backtracking and s.target is view
+    assert view.attempts == 1
+    # Arrived where it was observed: the view is asked for again, and driven to.
+    s.on_pose(1.0, 2.0, 0.0)
+    s.on_arrived()
+    cmds, asked = decide(s, 21.0, straight)
+    assert math.dist(asked[0].goal, view.xy) < 0.35
+    assert _follows(cmds) and s.phase == Phase.EXPLORING and not s.backtracking
+
+
+def test_a_view_that_fails_max_attempts_times_is_given_up() -> None:
+    s = _session(_half_known(), pose=(1.0, 2.0, 0.0))
+    now = 0.0
+    for _ in range(3):
+        decide(s, now, refuse)
+        now += 100.0  # past retry_period
+    assert all(v.abandoned for v in s.memory.views.values())
+
+
+def test_no_progress_for_stuck_time_of_node_time_backs_out() -> None:
+    s = _session(_half_known(), pose=(2.0, 2.0, 0.0))
+    decide(s, 100.0, straight)
+    assert s.following
+    decide(s, 101.0, straight)  # the first decision while following marks the position
+    cmds, _ = decide(s, 104.0, straight)  # 3 s without moving: not yet
+    assert not any(isinstance(c, Stop) for c in cmds)
+    cmds, _ = decide(s, 107.5, straight)  # 6.5 s on the node's (sim) clock
+    assert isinstance(cmds[0], Stop) and "stuck" in cmds[0].reason
+    assert any(isinstance(c, Log) and c.key == "stuck" for c in cmds)
+    (back,) = _follows(cmds)
+    assert back.goal == pytest.approx((1.7, 2.0))  # 0.3 m back along the heading
+    assert back.options == s.opts.recover
+
+
+def test_finish_waits_finish_patience_of_node_time() -> None:
+    s = _session(_known())
+    for now in (50.0, 60.0, 64.9):
+        cmds, asked = decide(s, now, straight)
+        assert asked == [] and s.phase == Phase.EXPLORING
+        assert s.message == "no reachable view: waiting for the map"
+    cmds, _ = decide(s, 65.0, straight)
+    assert s.phase == Phase.FINISHED
+    assert any(isinstance(c, Stop) for c in cmds) and s.message == "no frontier left"
+
+
+def test_a_robot_inside_the_margin_backs_out_by_the_escape_rule() -> None:
+    s = _session(_half_known(), pose=(0.3, 2.0, math.pi))  # 0.25 m from the wall at x = 0.05
+    assert s.cmap is not None
+    need = s.opts.robot_radius + s.opts.monitor_margin
+    assert float(s.cmap.clearance_at(np.array([[0.3, 2.0]]))[0]) < need
+    cmds, asked = decide(s, 0.0, straight)
+    (f,) = _follows(cmds)
+    assert asked == [] and f.options == s.opts.recover and s.message.startswith("recovering")
+    assert float(s.cmap.clearance_at(np.array([f.goal]))[0]) >= need
+    assert math.dist(f.goal, (0.3, 2.0)) <= s.opts.recovery_reach
+
+
+def test_the_margin_ladder_asks_smaller_radii_only_after_a_refusal() -> None:
+    s = _session(_half_known())
+    _, asked = decide(s, 0.0, refuse)
+    radii = sorted({round(r.radius, 3) for r in asked}, reverse=True)
+    o = s.opts
+    assert radii == [
+        round(o.robot_radius + o.plan_margin, 3),
+        round(o.robot_radius + o.monitor_margin, 3),
+        round(o.robot_radius, 3),
+    ]
+    s2 = _session(_half_known())
+    _, asked2 = decide(s2, 0.0, straight)
+    assert {r.radius for r in asked2} == {o.robot_radius + o.plan_margin}
+
+
+def test_transient_answers_do_not_count_against_a_view() -> None:
+    s = _session(_half_known())
+    cmds, _ = decide(s, 0.0, lambda req: PlanAnswer(Code.TIMEOUT, "busy"))
+    assert not _follows(cmds) and all(v.attempts == 0 for v in s.memory.views.values())
+    assert s.message == "waiting for the planner: busy"
+    cmds, _ = decide(s, 1.0, lambda req: None)
+    assert s.message == "waiting for the planner: planner timeout"
+
+
+def test_a_map_change_under_the_path_re_plans() -> None:
+    s = _session(_half_known(), pose=(1.0, 2.0, 0.0))
+    decide(s, 0.0, straight)
+    assert s.path is not None and s.goal is not None
+    assert s.grid is not None
+    data = s.grid.data.copy()
+    data[30:50, 40] = OCCUPIED  # a wall across the straight path
+    s.on_map(GridMap(data, 0.05, 0.0, 0.0))
+    s.on_pose(1.05, 2.0, 0.0)
+    goal = s.goal
+    cmds, asked = decide(s, 1.0, refuse)
+    assert asked and math.dist(asked[0].goal, goal) < 0.35
+    assert any(isinstance(c, Stop) and c.reason.startswith("re-planning failed") for c in cmds)
