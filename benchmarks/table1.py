@@ -1,18 +1,28 @@
 #!/usr/bin/env python3
-"""The paper's Table I on map_server worlds: ``mntf explore`` on each, one table of the results.
+"""The paper's Table I on map_server worlds: SR / FT / MT for three systems, one table.
 
-Runs ``mntf explore WORLD --out OUT/NAME`` for every world in turn (never two at once: they
-share the cores), then reads each ``OUT/NAME/metrics.json`` and prints one Markdown table:
-coverage of the reachable free area, collisions, planning success on the random pairs (any
-valid answer, and neural only: no segment fell back to FMM), the single-network comparison's
-success on the same pairs, training time per map frame (FT), mapping time (MT, simulated and
-wall) and distance. Arguments after ``--`` go to every ``mntf explore``.
+For every world (never two runs at once: they share the cores) and every system of
+``--systems`` it runs ``mntf explore WORLD --out OUT/NAME/SYSTEM --system SYSTEM``:
+
+- ``modular`` (ours): one network per subnetwork, trained online, driving the explorer;
+- ``antfields``: one network over the whole growing map, trained online during its own
+  exploration and used for its views and backtracking (the segmenter's ``single_room``);
+- ``tdm`` is no run of its own: one network trained offline on the modular run's final map for
+  as long as all modular networks together (``mntf explore``'s single-network comparison).
+
+Columns: SR strictly neural (a pair counts only when every segment is a network rollout that
+passed the clearance check; what joins rollouts to entry points are anchors and their straight
+or grid stubs), SR lenient (any valid answer), FT (training time per incoming map frame while
+exploring), MT (simulated time until exploration finished and every network converged; TDM:
+the modular exploration's time plus its offline training), coverage of the reachable free
+area, collisions, distance, backtracks. Arguments after ``--`` go to every ``mntf explore``.
 
 ``--replan`` explores nothing: it plans the same random pairs again with the current planner
-on each run's saved bundle (the networks as that run trained them) and prints the planning
-columns next to the ones the run recorded, to measure a planner change without exploring again.
+on each modular run's saved bundle and prints the planning columns next to the ones the run
+recorded, to measure a planner change without exploring again.
 
-    python benchmarks/table1.py --out /tmp/table1 [WORLD.yaml ...] [--collect | --replan] [-- --time-limit 2400]
+    python benchmarks/table1.py --out /tmp/table1 [WORLD.yaml ...] [--systems modular antfields]
+        [--collect | --replan] [-- --time-limit 2400]
 """
 
 from __future__ import annotations
@@ -22,26 +32,41 @@ import json
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 DEFAULT = ["ipa_Freiburg52_scan", "ipa_lab_c_scan", "ipa_office_d", "kth_50052751"]
 
 
-def row(m: dict) -> str:  # type: ignore[type-arg]
-    single = m.get("single_network", {})
-    return (
-        f"| {m['world']} | {m['reachable_free_area_m2']:.0f} | {'yes' if m['finished'] else 'no'} "
-        f"| {100 * m['coverage']:.1f} % | {m['collisions']} | {m['rooms_confirmed']}/{m['rooms_found']} "
-        f"| {m['subnetworks_trained']}/{m['subnetworks']} | {100 * m['success_rate']:.1f} % "
-        f"| {100 * m['neural_success_rate']:.1f} % | {100 * single.get('success_rate', float('nan')):.1f} % "
-        f"| {m['frame_train_s_mean']:.3f} | {m['mapping_time_s']:.0f} / {m['mapping_wall_s']:.0f} "
-        f"| {m['distance_m']:.0f} |"
-    )
+def _pct(v: float | None) -> str:
+    return "-" if v is None else f"{100 * v:.1f} %"
+
+
+def _num(v: float | None, fmt: str = ".0f") -> str:
+    return "-" if v is None else format(v, fmt)
+
+
+def rows(m: dict[str, Any]) -> list[str]:
+    """The run's row, and for a modular run the TDM row from its offline comparison."""
+    name = {"modular": "mNTFields (ours)", "antfields": "ANTFields-style"}[m.get("system", "modular")]
+    out = [
+        f"| {m['world']} | {name} | {_pct(m['neural_success_rate'])} | {_pct(m['success_rate'])} "
+        f"| {_num(m.get('ft_s'), '.3f')} | {_num(m.get('mt_s'))} | {_pct(m['coverage'])} | {m['collisions']} "
+        f"| {m['distance_m']:.0f} | {m.get('backtracks', '-')} | {m['subnetworks_trained']}/{m['subnetworks']} |"
+    ]
+    single = m.get("single_network")
+    if single:
+        mt = m["mapping_time_s"] + single["train_s"]
+        out.append(
+            f"| {m['world']} | TDM-style (offline) | {_pct(single['success_rate'])} | - | - (offline, "
+            f"{single['train_s']:.0f} s) | {mt:.0f} | (modular's) | - | - | - | 1/1 |"
+        )
+    return out
 
 
 HEADER = (
-    "| world | reachable free [m^2] | finished | coverage | collisions | rooms confirmed | nets trained "
-    "| success (any) | success (neural) | single network | FT [s] | MT sim / wall [s] | distance [m] |\n"
-    "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
+    "| world | system | SR neural | SR any | FT [s] | MT [s sim] | coverage | collisions | distance [m] "
+    "| backtracks | nets converged |\n"
+    "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
 )
 
 
@@ -56,6 +81,9 @@ def main() -> int:
     ap.add_argument("--out", required=True, help="one folder per world under this")
     ap.add_argument("--collect", action="store_true", help="only read the existing results")
     ap.add_argument("--replan", action="store_true", help="plan the pairs again on the saved bundles")
+    ap.add_argument(
+        "--systems", nargs="+", default=["modular", "antfields"], choices=["modular", "antfields"], help="systems run"
+    )
     args = ap.parse_args(argv)
     worlds = args.worlds or [
         str(Path(__file__).resolve().parents[2] / "shared" / "worlds" / f"{n}.yaml") for n in DEFAULT
@@ -63,21 +91,22 @@ def main() -> int:
     out = Path(args.out)
     if args.replan:
         return replan(out, worlds)
-    rows = []
+    lines: list[str] = []
     for w in worlds:
-        d = out / Path(w).stem
-        if not args.collect:
-            cmd = ["mntf", "explore", w, "--out", str(d), "--quiet", *extra]
-            print("$", " ".join(cmd), flush=True)
-            rc = subprocess.call(cmd)
-            if rc:
-                print(f"[table1] {Path(w).stem}: mntf explore exited with {rc}", flush=True)
-        f = d / "metrics.json"
-        if f.exists():
-            rows.append(row(json.loads(f.read_text())))
-        else:
-            print(f"[table1] {Path(w).stem}: no metrics.json", flush=True)
-    table = HEADER + "\n" + "\n".join(rows)
+        for system in args.systems:
+            d = out / Path(w).stem / system
+            if not args.collect:
+                cmd = ["mntf", "explore", w, "--out", str(d), "--system", system, "--quiet", *extra]
+                print("$", " ".join(cmd), flush=True)
+                rc = subprocess.call(cmd)
+                if rc:
+                    print(f"[table1] {Path(w).stem} {system}: mntf explore exited with {rc}", flush=True)
+            f = d / "metrics.json"
+            if f.exists():
+                lines += rows(json.loads(f.read_text()))
+            else:
+                print(f"[table1] {Path(w).stem} {system}: no metrics.json", flush=True)
+    table = HEADER + "\n" + "\n".join(lines)
     print(table)
     out.mkdir(parents=True, exist_ok=True)
     (out / "table1.md").write_text(table + "\n")
@@ -92,7 +121,7 @@ def replan(out: Path, worlds: list[str]) -> int:
         "| --- | --- | --- | --- | --- | --- |",
     ]
     for w in worlds:
-        d = out / Path(w).stem
+        d = out / Path(w).stem / "modular"
         f = d / "metrics.json"
         if not f.exists() or not (d / "bundle").exists():
             print(f"[table1] {Path(w).stem}: no metrics.json or bundle in {d}", flush=True)

@@ -59,9 +59,10 @@ class PlanClient:
         frame_id: str = "map",
         robot_radius: float = 0.0,
         timeout: float = 0.0,
+        neural_only: bool = False,
     ) -> PlanPath.Request:
         """A request from ``start`` to ``goal`` [m] in ``frame_id``; 0 radius / timeout: the
-        planner's parameters."""
+        planner's parameters; ``neural_only``: no grid fallback for a network's failure."""
         req = PlanPath.Request()
         for ps, (x, y) in ((req.start, start), (req.goal, goal)):
             ps.header.frame_id = frame_id
@@ -70,6 +71,7 @@ class PlanClient:
             ps.pose.orientation.w = 1.0
         req.robot_radius = float(robot_radius)
         req.timeout = float(timeout)
+        req.neural_only = bool(neural_only)
         return req
 
     def call(

@@ -31,3 +31,4 @@
     plan_timeout: 5.0           # [s]
     reference_free_area: 0.0    # [m^2] 0: unknown
     autostart: true
+    neural_only: true       # views from the networks alone; a rollout that does not arrive: backtrack

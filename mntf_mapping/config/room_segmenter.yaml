@@ -9,6 +9,7 @@
     max_open_gap: 0.5          # [m] sensor holes on a room's boundary
     max_room_length: 20.0      # [m] corridors longer than this are cut into pieces
     min_unknown_width: 0.4     # [m] thinner unknown space (wall insides, wall holes) keeps no room open
+    single_room: false         # true: one room, one network over the whole map (ANTFields baseline)
     estimate: grid
     nominal_speed: 1.0         # [m/s]
     min_overlap: 0.5

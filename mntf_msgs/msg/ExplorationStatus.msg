@@ -22,3 +22,8 @@ float64 elapsed                     # [s] since exploration started (sim time wh
 string message                      # human-readable detail
 uint32 view_choices                 # next-view choices among two or more reachable views
 uint32 view_choices_time_not_length # of them: the least predicted travel time chose another view than the shortest path
+uint32 neural_only_plans            # neural-only plan answers with a path (views)
+uint32 neural_failures              # neural-only answers NO_NEURAL_PATH: a rollout did not arrive
+uint32 backtracks                   # drives back to where an unreachable view was first observed
+uint32 views_given_up               # views abandoned after max_attempts
+uint32 views_to_grid                # views the networks gave up after max_attempts (then planned with the grid)

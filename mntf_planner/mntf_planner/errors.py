@@ -62,6 +62,13 @@ class EmptyGraph(PlanningError):
     code = PlanErrorCode.EMPTY_GRAPH
 
 
+class NoNeuralPath(PlanningError):
+    """A neural-only request whose route needs a network's rollout that did not arrive within
+    the step budget or failed the clearance check (the grid would have replaced it)."""
+
+    code = PlanErrorCode.NO_NEURAL_PATH
+
+
 class BundleError(MntfError):
     """A map bundle cannot be written or read; subclasses say why (LoadMap error codes)."""
 

@@ -231,3 +231,53 @@ def test_a_map_change_under_the_path_re_plans() -> None:
     cmds, asked = decide(s, 1.0, refuse)
     assert asked and math.dist(asked[0].goal, goal) < 0.35
     assert any(isinstance(c, Stop) and c.reason.startswith("re-planning failed") for c in cmds)
+
+
+def test_views_are_asked_neural_only_and_a_failed_rollout_backtracks() -> None:
+    s = _session(_half_known(), pose=(1.0, 2.0, 0.0))
+    _, asked = decide(s, 0.0, straight)
+    assert asked and all(r.neural_only for r in asked)
+    assert s.neural_only_plans == len(asked)
+    view = s.target
+    assert view is not None
+    s.on_arrived()
+    s.target = None
+    s.on_pose(2.5, 1.0, 0.0)
+    s.memory.views[view.id].retry_at = 0.0
+
+    def networks_fail(req: PlanRequest) -> PlanAnswer:
+        if req.neural_only:
+            return PlanAnswer(Code.NO_NEURAL_PATH, "segment 0 (room 1): the network's rollout did not arrive")
+        return straight(req)
+
+    cmds, asked = decide(s, 20.0, networks_fail)
+    # One neural-only request for the view (no margin ladder for a network's failure), then a
+    # grid-backed plan back to where the view was observed.
+    assert [r.neural_only for r in asked] == [True, False]
+    (f,) = _follows(cmds)
+    assert f.goal == (1.0, 2.0) and s.backtracking and s.backtracks == 1 and s.neural_failures == 1
+
+
+def test_with_neural_only_off_views_keep_the_grid_fallback() -> None:
+    s = ExplorationSession(SessionOptions(neural_only=False))
+    s.on_map(_half_known())
+    s.on_pose(1.0, 2.0, 0.0)
+    _, asked = decide(s, 0.0, straight)
+    assert asked and not any(r.neural_only for r in asked) and s.neural_only_plans == 0
+
+
+def test_a_view_the_networks_keep_failing_is_handed_to_the_grid_not_abandoned() -> None:
+    s = _session(_half_known(), pose=(1.0, 2.0, 0.0))
+
+    def networks_fail(req: PlanRequest) -> PlanAnswer:
+        return PlanAnswer(Code.NO_NEURAL_PATH, "did not arrive") if req.neural_only else straight(req)
+
+    now = 0.0
+    for _ in range(3):  # max_attempts neural failures, waiting retry_period in between
+        cmds, asked = decide(s, now, networks_fail)
+        assert asked and all(r.neural_only for r in asked) and not _follows(cmds)
+        now += 11.0
+    (view,) = s.memory.views.values()
+    assert view.grid and not view.abandoned and s.to_grid == 1 and s.given_up == 0
+    cmds, asked = decide(s, now, networks_fail)
+    assert asked and not asked[0].neural_only and _follows(cmds)

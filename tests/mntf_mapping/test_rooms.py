@@ -208,3 +208,22 @@ def test_open_bays_along_a_corridor_become_rooms_of_their_own() -> None:
 
     assert bay_rooms(SegmentationOptions(max_grown_area=0.0)) == 1
     assert bay_rooms(SegmentationOptions()) == 4
+
+
+def test_single_room_mode_makes_one_room_and_no_doorways() -> None:
+    """The one-network baseline (ANTFields): all free space one room, one subnetwork."""
+    b = generate_building(BuildingOptions(rooms=6, seed=1, furniture_per_room=(0, 0)))
+    rg = RoomGraphBuilder(SegmentationOptions(single_room=True), GraphOptions()).update(b.grid)
+    assert len(rg.segmentation.rooms) == 1 and not rg.doors and not rg.edges
+    (room,) = rg.segmentation.rooms.values()
+    free = (b.grid.data == FREE).sum()
+    assert len(room.cells) >= 0.95 * free and room.confirmed  # a finished plan has no opening
+    assert set(rg.subnetworks) == {room.id}
+    # While the map grows, the one room stays unconfirmed and keeps its id.
+    data = b.grid.data.copy()
+    data[:, data.shape[1] // 2 :] = UNKNOWN
+    seg = RoomSegmenter(SegmentationOptions(single_room=True))
+    first = seg.segment(GridMap(data, b.grid.resolution, b.grid.origin_x, b.grid.origin_y))
+    assert len(first.rooms) == 1 and not next(iter(first.rooms.values())).confirmed
+    again = seg.segment(b.grid)
+    assert set(again.rooms) == set(first.rooms)

@@ -27,7 +27,7 @@ from mntf_planner.core.fmm import plan_fmm
 from mntf_planner.core.hierarchical import DoorNode, RoadmapOptions, RoomLayout, align_labels, plan_hierarchical
 from mntf_planner.core.models import load_fields, planner_from_bundle
 from mntf_planner.core.planner import Planner, PlannerOptions
-from mntf_planner.errors import BundleError, BundleNotFound, InvalidBundle, NoRouteInGraph
+from mntf_planner.errors import BundleError, BundleNotFound, InvalidBundle, NoNeuralPath, NoRouteInGraph
 
 
 @pytest.fixture(scope="module")
@@ -73,6 +73,8 @@ def test_random_pairs_plan_valid_neural_paths(freiburg) -> None:  # type: ignore
         fallback += len(out.fallback_segments)
         segments += out.segment_count
         assert out.room_sequence and out.room_sequence[0] == rm.room_at(*a)
+        if not out.fallback_segments:  # all neural: the same answer when asked neural-only
+            assert np.allclose(planner.plan(tuple(a), tuple(g), neural_only=True).points, out.points)
         # The travel time is the networks' prediction along the neural segments and the
         # length of the others (which the response names).
         hp = plan_hierarchical(rm, cmap, tuple(a), tuple(g))
@@ -200,6 +202,10 @@ def test_failed_rollouts_fall_back_and_are_reported(freiburg) -> None:  # type: 
         assert hp.planner == "fmm"
         assert hp.grid_timed_segments == hp.fallback_segments
         assert hp.travel_cost == pytest.approx(polyline_length(hp.points), rel=1e-6)
+        # Asked neural-only, the same failures are refused instead of replaced by FMM.
+        assert planner.plan(tuple(a), tuple(g)).planner == "fmm"
+        with pytest.raises(NoNeuralPath, match="did not arrive"):
+            planner.plan(tuple(a), tuple(g), neural_only=True)
 
 
 def test_disconnected_rooms_have_no_route() -> None:

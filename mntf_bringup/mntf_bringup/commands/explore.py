@@ -12,11 +12,17 @@ command only runs the stack and collects what it reports:
 - coverage of the reachable free area (ground-truth free cells connected to the start,
   compared cell by cell with the final map; the simulator's odometry frame is the world's),
 - collisions the simulator reported, distance travelled, mapping time (simulated and wall),
-  training time per map frame (FT: the trainer's total training time over the map frames),
+  FT (the networks' training time per incoming map frame while exploring), MT (simulated time
+  until exploration finished and every network converged),
 - planning success on ``--pairs`` random free start-goal pairs of the explored map with the
   saved bundle (as in Table I): any valid answer, and "neural" (no segment fell back to FMM),
-- the non-modular comparison (ANTFields/TDM): one network for the whole explored map, trained
-  on the same map for as long as all modular networks together, rolled out on the same pairs.
+- the offline non-modular comparison (TDM-style): one network for the whole explored map,
+  trained on the final map for as long as all modular networks together, rolled out on the
+  same pairs.
+
+``--system antfields`` runs the online non-modular baseline instead: the room segmenter makes
+one room of all free space (``single_room``), so one network learns the whole growing map
+online and drives the same explorer (views, neural-only plans, backtracking).
 
 Writes OUT/metrics.json, OUT/report.md, OUT/bundle/ and the MCAP bag OUT/bag/.
 """
@@ -93,6 +99,12 @@ def add_explore_arguments(p: argparse.ArgumentParser, out_default: str | None = 
     p.add_argument("--max-vx", type=positive, default=0.5, help="[m/s] explorer speed limit")
     p.add_argument("--record-lidar", action="store_true", help="also record /lidar_points in the bag (large)")
     p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: one picked for this run)")
+    p.add_argument(
+        "--system",
+        choices=("modular", "antfields"),
+        default="modular",
+        help="modular: one network per subnetwork (mNTFields); antfields: one network over the whole map, online",
+    )
     p.add_argument("--quiet", action="store_true", help="no live status line")
 
 
@@ -173,6 +185,7 @@ def run_exploration(args: argparse.Namespace, world_yaml: str) -> dict[str, Any]
         "recorder": {"output": str(bag), "topics": "[" + ",".join(f"'{t}'" for t in topics) + "]"},
         "trainer": {"time_budget": str(args.train_budget), "seed": str(args.seed)},
         "explorer": {"reference_free_area": str(reach_area), "max_vx": str(args.max_vx)},
+        "room_segmenter": {"single_room": "true" if args.system == "antfields" else "false"},
     }
     opts = LaunchOptions(
         nodes=("explore",),
@@ -201,8 +214,9 @@ def run_exploration(args: argparse.Namespace, world_yaml: str) -> dict[str, Any]
         flush=True,
     )
     m = Monitor()
-    finished = False
-    explore_wall = explore_sim = 0.0
+    finished = converged = False
+    explore_wall = explore_sim = explore_train = converged_sim = converged_wall = 0.0
+    explore_frames = 0
     with launch:
         rclpy.init()
         node = rclpy.create_node("mntf_explore")
@@ -263,8 +277,11 @@ def run_exploration(args: argparse.Namespace, world_yaml: str) -> dict[str, Any]
             finished = m.status is not None and m.status.state == ExplorationStatus.STATE_FINISHED
             explore_wall = time.monotonic() - t_start
             explore_sim = float(m.status.elapsed) if m.status is not None else 0.0
+            # FT counts the training done while exploring, over the map frames that came in.
+            explore_train = float(sum(x.train_time for x in m.nets.subnetworks)) if m.nets is not None else 0.0
+            explore_frames = m.map_frames
             # Let the trainer finish the confirmed rooms' networks (trained or failed: 2, 3).
-            spin_until(
+            converged = spin_until(
                 time.monotonic() + args.train_wait,
                 lambda: (
                     m.nets is not None
@@ -272,6 +289,9 @@ def run_exploration(args: argparse.Namespace, world_yaml: str) -> dict[str, Any]
                     and all(x.state in (2, 3) for x in m.nets.subnetworks)
                 ),
             )
+            # MT: until exploration finished and every network converged (the explorer's clock).
+            converged_sim = float(m.status.elapsed) if m.status is not None else 0.0
+            converged_wall = time.monotonic() - t_start
             # The planner rebuilds its roadmap from the trainer's status within its period.
             spin_until(time.monotonic() + 4.0, lambda: False)
             saver = node.create_client(SaveMap, "/mntf/save_map", qos_profile=SERVICE)
@@ -303,9 +323,21 @@ def run_exploration(args: argparse.Namespace, world_yaml: str) -> dict[str, Any]
         "distance_m": float(m.status.distance_travelled) if m.status is not None else 0.0,
         "view_choices": int(m.status.view_choices) if m.status is not None else 0,
         "view_choices_time_not_length": int(m.status.view_choices_time_not_length) if m.status is not None else 0,
+        "neural_only_plans": int(m.status.neural_only_plans) if m.status is not None else 0,
+        "neural_failures": int(m.status.neural_failures) if m.status is not None else 0,
+        "backtracks": int(m.status.backtracks) if m.status is not None else 0,
+        "views_given_up": int(m.status.views_given_up) if m.status is not None else 0,
+        "views_to_grid": int(m.status.views_to_grid) if m.status is not None else 0,
         "mapping_time_s": explore_sim,
         "mapping_wall_s": explore_wall,
+        "system": args.system,
         "map_frames": m.map_frames,
+        "map_frames_exploring": explore_frames,
+        "train_time_exploring_s": explore_train,
+        "ft_s": explore_train / max(explore_frames, 1),
+        "converged": converged,
+        "mt_s": converged_sim if converged else None,
+        "mt_wall_s": converged_wall if converged else None,
         "frame_train_s_mean": total_train / max(m.map_frames, 1),
         "train_time_total_s": total_train,
         "rooms_found": len(m.rooms.rooms) if m.rooms is not None else 0,
@@ -316,7 +348,11 @@ def run_exploration(args: argparse.Namespace, world_yaml: str) -> dict[str, Any]
         "azimuth_step_deg": args.azimuth_step,
         "seed": args.seed,
     }
-    metrics.update(evaluate_bundle(out / "bundle", args.pairs, args.seed, total_train, args.single_budget))
+    metrics.update(
+        evaluate_bundle(
+            out / "bundle", args.pairs, args.seed, total_train, args.single_budget, single=args.system == "modular"
+        )
+    )
     metrics["wall_s"] = time.monotonic() - t_start
     (out / "timeline.json").write_text(json.dumps({"timeline": m.timeline, "trajectory": m.trajectory}))
     (out / "metrics.json").write_text(json.dumps(metrics, indent=1))

@@ -97,35 +97,52 @@ def single_network_success(grid: GridMap, pairs: int, seed: int, budget: float) 
 
 
 def evaluate_bundle(
-    bundle: str | os.PathLike[str], pairs: int, seed: int, modular_train_s: float, single_budget: float = 0.0
+    bundle: str | os.PathLike[str],
+    pairs: int,
+    seed: int,
+    modular_train_s: float,
+    single_budget: float = 0.0,
+    single: bool = True,
 ) -> dict[str, Any]:
-    """Both columns: the bundle, and one network trained as long as all of the bundle's
-    networks together (``modular_train_s``, clipped to 20-600 s) unless ``single_budget`` [s]."""
+    """Both columns: the bundle, and (``single``) one network trained as long as all of the
+    bundle's networks together (``modular_train_s``, clipped to 20-600 s) unless
+    ``single_budget`` [s]."""
     from mntf_planner.core.bundle import load_bundle
 
     modular = modular_success(bundle, pairs, seed)
+    if not single:
+        return {**modular, "single_network": None}
     budget = single_budget or min(max(modular_train_s, 20.0), 600.0)
-    single = single_network_success(load_bundle(bundle).grid, pairs, seed, budget)
-    return {**modular, "single_network": single}
+    return {**modular, "single_network": single_network_success(load_bundle(bundle).grid, pairs, seed, budget)}
 
 
 def report_markdown(m: dict[str, Any]) -> str:
     """The run's metrics as the Markdown report ``mntf explore`` writes."""
-    s = m["single_network"]
+    s = m.get("single_network")
+    system = "one network, online (ANTFields-style)" if m.get("system") == "antfields" else "modular (mNTFields)"
+    mt = m.get("mt_s")
+    head = f"| | {system} |" + (" one network, offline (TDM-style) |" if s else "")
+    sep = "| --- | --- |" + (" --- |" if s else "")
     lines = [
         f"# Exploration of {m['world']}",
         "",
         f"Finished: {m['finished']}. Coverage of the reachable free area {100 * m['coverage']:.1f} % "
-        f"({m['reachable_free_area_m2']:.0f} m²), {m['collisions']} collisions, {m['distance_m']:.1f} m travelled.",
+        f"({m['reachable_free_area_m2']:.0f} m²), {m['collisions']} collisions, {m['distance_m']:.1f} m travelled, "
+        f"{m.get('backtracks', 0)} backtracks, {m.get('views_given_up', 0)} views given up.",
         "",
-        "| | modular (mNTFields) | single network |",
-        "| --- | --- | --- |",
-        f"| planning success, any valid answer | {100 * m['success_rate']:.1f} % | - |",
-        f"| planning success, neural only (no fallback) | {100 * m['neural_success_rate']:.1f} % | {100 * s['success_rate']:.1f} % |",
-        f"| training | {m['train_time_total_s']:.0f} s over {m['subnetworks']} nets ({m['subnetworks_trained']} finished) | {s['train_s']:.0f} s, {s['iterations']} steps |",
-        f"| FT (training time per map frame) | {m['frame_train_s_mean']:.2f} s | - |",
+        head,
+        sep,
+        f"| planning success, neural only (every segment a network rollout that passed the check) | "
+        f"{100 * m['neural_success_rate']:.1f} % |" + (f" {100 * s['success_rate']:.1f} % |" if s else ""),
+        f"| planning success, any valid answer | {100 * m['success_rate']:.1f} % |" + (" - |" if s else ""),
+        f"| training | {m['train_time_total_s']:.0f} s over {m['subnetworks']} nets ({m['subnetworks_trained']} finished) |"
+        + (f" {s['train_s']:.0f} s, {s['iterations']} steps |" if s else ""),
+        f"| FT (training per map frame while exploring) | {m.get('ft_s', m['frame_train_s_mean']):.2f} s |"
+        + (" - (offline) |" if s else ""),
+        f"| MT (until explored and converged, simulated) | {'-' if mt is None else f'{mt:.0f} s'} |"
+        + (f" {m['mapping_time_s'] + s['train_s']:.0f} s (exploring + offline training) |" if s else ""),
         "",
-        f"Mapping time (MT): {m['mapping_time_s']:.0f} s simulated, {m['mapping_wall_s']:.0f} s wall "
+        f"Mapping time: {m['mapping_time_s']:.0f} s simulated, {m['mapping_wall_s']:.0f} s wall "
         f"(simulator at RTF {m['rtf']}, LiDAR azimuth step {m['azimuth_step_deg']}°); rooms found "
         f"{m['rooms_found']}, confirmed {m['rooms_confirmed']}; {m['pairs']} evaluation pairs.",
         "",

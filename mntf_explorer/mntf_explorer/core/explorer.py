@@ -9,7 +9,9 @@ planner's answer; ``ViewMemory`` only ranks and records). A view is *unreachable
 planner refuses it or returns a path of more than ``max_path_points`` poses (the paper's step
 budget: a rollout through a field not yet trained wanders). Then, as the paper prescribes, the
 robot backtracks: it first drives to the position from which the view was observed and tries
-the view again from there; a view that fails ``max_attempts`` times is abandoned.
+the view again from there; a view that fails ``max_attempts`` times is abandoned. A view whose
+neural-only plan did not arrive backtracks the same way; after ``max_attempts`` such failures
+the networks give it up and it is planned with the grid fallback.
 """
 
 from __future__ import annotations
@@ -37,11 +39,13 @@ class View:
     attempts: int = 0
     abandoned: bool = False
     retry_at: float = 0.0  # [s] (the caller's clock) earliest time to try it again
+    neural_attempts: int = 0  # neural-only plans to it that did not arrive
+    grid: bool = False  # the networks gave it up: planned with the grid fallback from now on
 
 
 @dataclass(frozen=True)
 class Decision:
-    kind: str  # "backtrack" | "wait" | "abandon"
+    kind: str  # "backtrack" | "wait" | "abandon" | "grid"
     view: View
     goal: tuple[float, float] | None  # [m] where to drive (None for "abandon")
 
@@ -97,6 +101,21 @@ class ViewMemory:
         view.retry_at = now + self.opts.retry_period
         view.abandoned = view.attempts >= self.opts.max_attempts
         return view.abandoned
+
+    def neural_failed(self, view: View, robot: tuple[float, float], now: float) -> Decision:
+        """A neural-only plan to ``view`` did not arrive (a network's rollout failed the step
+        budget or the check): backtrack to where it was observed, or wait there, as
+        :meth:`failed`; after ``max_attempts`` the networks give it up and it is planned with the
+        grid fallback ("grid"), so that a network still learning cannot end the exploration of
+        a reachable frontier."""
+        view.neural_attempts += 1
+        view.retry_at = now + self.opts.retry_period
+        if view.neural_attempts >= self.opts.max_attempts:
+            view.grid = True
+            return Decision("grid", view, None)
+        if _dist(robot, view.observed_from) > self.opts.reached_tolerance:
+            return Decision("backtrack", view, view.observed_from)
+        return Decision("wait", view, None)
 
     def failed(self, view: View, robot: tuple[float, float], now: float) -> Decision:
         """The view was unreachable from ``robot``: backtrack to where it was observed (when

@@ -40,6 +40,7 @@ import numpy.typing as npt
 
 from mntf_common.core.grid import GridMap
 from mntf_common.core.robot import ROBOT_RADIUS
+from mntf_explorer.core.explorer import Decision as ViewDecision
 from mntf_explorer.core.explorer import ExplorerOptions, View, ViewMemory
 from mntf_explorer.core.follower import FollowerOptions
 from mntf_explorer.core.frontiers import (
@@ -109,6 +110,9 @@ class SessionOptions:
     stuck_distance: float = 0.05  # [m]
     back_out: float = 0.3  # [m] a stuck robot backs out this far along its heading
     view_done_radius: float = 1.5  # [m] a target with no frontier view this near is explored
+    # Views are asked neural-only: a network's rollout that does not arrive makes the view
+    # unreachable for now (backtracking); backtracking goals and recoveries keep the grid.
+    neural_only: bool = True
     frontier: FrontierOptions = field(default_factory=FrontierOptions)
     views: ExplorerOptions = field(default_factory=ExplorerOptions)
     follow: FollowerOptions = field(default_factory=FollowerOptions)
@@ -120,6 +124,7 @@ class PlanRequest:
     start: XY  # [m]
     goal: XY  # [m]
     radius: float  # [m] robot radius asked of the plan
+    neural_only: bool = False  # no grid fallback for a network's failure (views, Sec. IV.C)
 
 
 @dataclass(frozen=True)
@@ -187,6 +192,11 @@ class ExplorationSession:
         # predicted travel time picked another view than the shortest path would have.
         self.view_choices = 0
         self.view_choices_time_not_length = 0
+        self.neural_only_plans = 0  # neural-only answers with a path
+        self.neural_failures = 0  # views refused because a network's rollout did not arrive
+        self.backtracks = 0
+        self.given_up = 0  # views abandoned after max_attempts
+        self.to_grid = 0  # views the networks gave up after max_attempts: planned with the grid since
         self._epoch = 0  # bumped by pause and resume: a decision in flight is void
         self._moved_at: tuple[float, float, float] | None = None  # (x, y, time) of the last progress
         self._idle_since: float | None = None  # [s] since when no view is live
@@ -255,7 +265,7 @@ class ExplorationSession:
         return escape_point(cmap, p, radius, o.robot_radius, o.escape_reach)
 
     def _plan_to(
-        self, cmap: ClearanceMap, start: XY, goal: XY
+        self, cmap: ClearanceMap, start: XY, goal: XY, neural_only: bool = False
     ) -> Generator[PlanRequest, PlanAnswer | None, PlanAnswer | None]:
         """The margin ladder: ``plan_margin``, then the monitor's margin (a path hugging a
         corner at the bare radius makes the monitor stop), then the bare radius, for a doorway
@@ -266,12 +276,15 @@ class ExplorationSession:
         ans: PlanAnswer | None = None
         for radius in (o.robot_radius + o.plan_margin, o.robot_radius + o.monitor_margin, o.robot_radius):
             escape = self._moved(cmap, start, radius)
-            ans = yield PlanRequest(escape or start, self._moved(cmap, goal, radius) or goal, radius)
+            ans = yield PlanRequest(escape or start, self._moved(cmap, goal, radius) or goal, radius, neural_only)
             if self._epoch != epoch:
                 return None
             if ans is not None and escape is not None and ans.ok and ans.path is not None:
                 ans = replace(ans, path=np.vstack([np.array([start], dtype=np.float64), ans.path]))
             if ans is None or ans.code not in MARGIN_RETRY or o.plan_margin <= 0:
+                if neural_only and ans is not None:
+                    self.neural_only_plans += ans.ok
+                    self.neural_failures += ans.code == Code.NO_NEURAL_PATH
                 return ans
         return ans
 
@@ -313,7 +326,8 @@ class ExplorationSession:
             path = self.path
             if not path_is_safe(cmap, path[_progress(path, robot) :]):
                 goal = self.goal
-                ans = (yield from self._plan_to(cmap, robot, goal)) if goal is not None else None
+                neural = target is not None and not self.backtracking and self._neural(target)
+                ans = (yield from self._plan_to(cmap, robot, goal, neural)) if goal is not None else None
                 if self._epoch != epoch:
                     return []
                 if goal is None or ans is None or not ans.ok or ans.path is None:
@@ -335,18 +349,19 @@ class ExplorationSession:
             # Reached the point the view was observed from: try the view again.
             self.backtracking = False
             self._set_phase(Phase.EXPLORING)
-            ans = yield from self._plan_to(cmap, robot, target.xy)
+            ans = yield from self._plan_to(cmap, robot, target.xy, self._neural(target))
             if self._epoch != epoch:
                 return []
             if ans is not None and ans.ok and ans.path is not None and self.memory.reachable(len(ans.path)):
                 return [*out, self._follow(ans.path, target.xy, o.follow)]
             if ans is not None and ans.code not in TRANSIENT:
-                self.memory.failed(target, robot, now)
+                self._failure(target, ans, robot, now)
             self.target = None
             return out
         if target is not None:
             # Arrived at the view (the follower finished) and its frontier is still offered.
             if self.memory.visited(target, now):
+                self.given_up += 1
                 out.append(Log("info", f"view {target.id} given up: visited {target.attempts} times", "visited"))
             self.target = None
         need = o.robot_radius + o.monitor_margin
@@ -381,9 +396,9 @@ class ExplorationSession:
         best: tuple[PlanAnswer, View] | None = None
         shortest: tuple[float, View] | None = None
         reachable = 0
-        failed: list[View] = []
+        failed: list[tuple[View, PlanAnswer]] = []
         for v in self.memory.candidates(live, robot, now):
-            ans = yield from self._plan_to(cmap, robot, v.xy)
+            ans = yield from self._plan_to(cmap, robot, v.xy, self._neural(v))
             if self._epoch != epoch:
                 return []
             if ans is None or ans.code in TRANSIENT:
@@ -396,7 +411,7 @@ class ExplorationSession:
             if not ans.ok or not self.memory.reachable(n):
                 why = ans.message or f"{n} poses, over the budget"
                 out.append(Log("info", f"view {v.id} unreachable: {why}", "unreachable"))
-                failed.append(v)
+                failed.append((v, ans))
                 continue
             reachable += 1
             if best is None or ans.travel_time < best[0].travel_time:
@@ -415,20 +430,36 @@ class ExplorationSession:
         if not failed:
             return out  # nothing ready to try (views waiting, or the planner was not ready)
         # Every candidate is unreachable from here: backtrack for the nearest one.
-        decision = self.memory.failed(failed[0], robot, now)
-        for v in failed[1:]:
-            self.memory.failed(v, robot, now)
+        decision = [self._failure(v, ans, robot, now) for v, ans in failed][0]
         if decision.kind == "backtrack" and decision.goal is not None:
             ans = yield from self._plan_to(cmap, robot, decision.goal)
             if self._epoch != epoch:
                 return []
             if ans is not None and ans.ok and ans.path is not None:
                 self.target, self.backtracking = decision.view, True
+                self.backtracks += 1
                 self._set_phase(Phase.BACKTRACKING)
                 self.message = f"backtracking to where view {decision.view.id} was observed"
                 return [*out, self._follow(ans.path, decision.goal, o.follow)]
-        self.message = f"view {decision.view.id}: {decision.kind} after {decision.view.attempts} failed tries"
+        tries = max(decision.view.attempts, decision.view.neural_attempts)
+        self.message = f"view {decision.view.id}: {decision.kind} after {tries} failed tries"
         return out
+
+    def _neural(self, view: View) -> bool:
+        """Whether ``view`` is asked of the networks alone."""
+        return self.opts.neural_only and not view.grid
+
+    def _failure(self, view: View, ans: PlanAnswer, robot: XY, now: float) -> ViewDecision:
+        """Record a plan to ``view`` that failed: a network's rollout (backtrack, and after
+        ``max_attempts`` the grid), or the view itself (backtrack, and after ``max_attempts``
+        give it up)."""
+        if ans.code == Code.NO_NEURAL_PATH:
+            d = self.memory.neural_failed(view, robot, now)
+            self.to_grid += d.kind == "grid"
+        else:
+            d = self.memory.failed(view, robot, now)
+            self.given_up += d.kind == "abandon"
+        return d
 
     def _unstick(self, cmap: ClearanceMap, pose: tuple[float, float, float]) -> list[Command]:
         """No progress (the body refuses a move, or the follower dithers): drop the path and

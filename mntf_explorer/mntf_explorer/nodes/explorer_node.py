@@ -131,6 +131,10 @@ class ExplorerNodeConfig:
         0.0, "Reachable free area for the coverage figure [m^2]; 0: unknown (coverage = -1)", lo=0.0, hi=1e7
     )
     autostart: bool = param(True, "Start exploring at once (else wait for resume)")
+    neural_only: bool = param(
+        True,
+        "Ask views of the networks alone: a rollout that does not arrive makes the view unreachable (backtracking)",
+    )
 
 
 NODE_CONFIG = ExplorerNodeConfig
@@ -169,6 +173,7 @@ def session_options(c: ExplorerNodeConfig) -> SessionOptions:
             turn_in_place=c.turn_in_place,
         ),
         recover=replace(base.recover, max_wz=c.max_wz),
+        neural_only=c.neural_only,
     )
 
 
@@ -303,7 +308,9 @@ class ExplorerNode(Node):
                 return None
 
     def _call(self, req: PlanRequest) -> PlanAnswer | None:
-        msg = PlanClient.request(req.start, req.goal, self.config.frame_id, robot_radius=req.radius)
+        msg = PlanClient.request(
+            req.start, req.goal, self.config.frame_id, robot_radius=req.radius, neural_only=req.neural_only
+        )
         try:
             # The node's executor spins on its own thread: the call only waits.
             resp = self._plan.call(msg, self.config.plan_timeout, spinning=True, cancelled=self._stop.is_set)
@@ -344,6 +351,11 @@ class ExplorerNode(Node):
             msg.message = s.message
             msg.view_choices = s.view_choices
             msg.view_choices_time_not_length = s.view_choices_time_not_length
+            msg.neural_only_plans = s.neural_only_plans
+            msg.neural_failures = s.neural_failures
+            msg.backtracks = s.backtracks
+            msg.views_given_up = s.given_up
+            msg.views_to_grid = s.to_grid
         msg.has_goal = bool(goal is not None and following)
         if goal is not None:
             ps = PoseStamped()

@@ -59,6 +59,9 @@ class SegmentationOptions:
     min_unknown_width: float = (
         0.4  # [m] thinner unknown space (wall insides, wall holes) opens no room (the explorer's rule)
     )
+    # One room over all free space, no doorways: the non-modular baseline (ANTFields, one network
+    # over the whole growing map, Table I). Confirmed like any room, when no opening is left.
+    single_room: bool = False
 
 
 @dataclass(frozen=True, eq=False)
@@ -279,6 +282,18 @@ class RoomSegmenter:
             tiny[0] = False
             free = free & ~tiny[comps]
         open_free = free & (fixed == 0)
+        cut_from: dict[int, int] = {}
+        if o.single_room:
+            labels = open_free.astype(np.int32)
+        else:
+            labels, cut_from = self._rooms(open_free, o, res)
+        return self._identify(grid, labels, cut_from, fixed, complete)
+
+    def _rooms(
+        self, open_free: npt.NDArray[np.bool_], o: SegmentationOptions, res: float
+    ) -> tuple[npt.NDArray[np.int32], dict[int, int]]:
+        """Candidate rooms on the free space outside the frozen ones (steps 1-2)."""
+        rows, cols = open_free.shape
         # 1. erosion -> seeds, at half resolution (a cell of the coarse grid is free only if its
         #    four fine cells are): seeds need not be exact, and it is four times cheaper.
         r2, c2 = rows // 2 * 2, cols // 2 * 2
@@ -301,7 +316,21 @@ class RoomSegmenter:
             remap = np.zeros(k + 1, np.int32)
             remap[big] = np.arange(base, base + len(big), dtype=np.int32)
             labels = np.where(labels == 0, remap[pockets], labels)
-        labels, cut_from = _split_long(labels, o, res)
+        return _split_long(labels, o, res)
+
+    def _identify(
+        self,
+        grid: GridMap,
+        labels: npt.NDArray[np.int32],
+        cut_from: dict[int, int],
+        fixed: npt.NDArray[np.int32],
+        complete: bool,
+    ) -> Segmentation:
+        """Step 3: stable ids for the candidates, confirmation, freezing."""
+        o = self.opts
+        res = grid.resolution
+        off = anchor_offset(grid)
+        rows, cols = grid.rows, grid.cols
         # 3. ids: match to the previous unconfirmed rooms by overlap, else new; confirmation
         # Room cells 8-adjacent to unknown space: a room holding any is not confirmed. Unknown
         # space too thin to see into is left out, as the explorer leaves it out of frontiers:

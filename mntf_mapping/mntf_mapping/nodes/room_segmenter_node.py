@@ -57,6 +57,9 @@ class RoomSegmenterConfig:
         lo=0.0,
         hi=5.0,
     )
+    single_room: bool = param(
+        False, "One room over all free space, no doorways: the one-network baseline (ANTFields, Table I)"
+    )
     estimate: str = param("grid", "Edge estimate before training: grid (FMM in the room) or euclidean")
     nominal_speed: float = param(1.0, "Converts distances to travel times [m/s]", lo=0.01, hi=10.0)
     min_overlap: float = param(0.5, "Share of a room's box inside a subnetwork's box to join it [1]", lo=0.0, hi=1.0)
@@ -83,6 +86,7 @@ class RoomSegmenterNode(Node):
                 max_open_gap=c.max_open_gap,
                 max_room_length=c.max_room_length,
                 min_unknown_width=c.min_unknown_width,
+                single_room=c.single_room,
             ),
             GraphOptions(
                 estimate=c.estimate, nominal_speed=c.nominal_speed, min_overlap=c.min_overlap, max_size=c.max_size

@@ -24,3 +24,4 @@ class PlanErrorCode(IntEnum):
     INVALID_REQUEST = 211
     NO_ROUTE_IN_GRAPH = 212
     EMPTY_GRAPH = 213
+    NO_NEURAL_PATH = 214

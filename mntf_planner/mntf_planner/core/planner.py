@@ -38,6 +38,7 @@ from mntf_planner.errors import (
     GoalUnknown,
     InvalidRequest,
     NoMap,
+    NoNeuralPath,
     NoRouteInGraph,
     NoValidPath,
     PlanTimeout,
@@ -175,7 +176,12 @@ class Planner:
         goal: tuple[float, float],
         robot_radius: float = 0.0,
         timeout: float = 0.0,
+        neural_only: bool = False,
     ) -> PlanOutcome:
+        """Plan ``start`` -> ``goal`` [m]. ``neural_only``: a segment whose network's rollout
+        failed is not replaced by FMM: :class:`NoNeuralPath` instead (the explorer's
+        backtracking rule, Sec. IV.C). What no network was asked about is planned on the grid
+        either way: rooms without a network yet, and a route the graph does not have."""
         t0 = time.perf_counter()
         if not math.isfinite(robot_radius) or robot_radius < 0.0:
             raise InvalidRequest(f"robot_radius must be a finite non-negative number, got {robot_radius}")
@@ -200,6 +206,14 @@ class Planner:
             except (NoRouteInGraph, NoValidPath) as exc:
                 graph_error = exc
             else:
+                failed = [i for i, sg in enumerate(hp.segments) if sg.fallback]
+                if neural_only and failed:
+                    sg = hp.segments[failed[0]]
+                    raise NoNeuralPath(
+                        f"segment {failed[0]} (room {sg.room}): the network's rollout did not arrive "
+                        f"within the step budget or failed the clearance check"
+                        + (f", and {len(failed) - 1} more" if len(failed) > 1 else "")
+                    )
                 if path_is_safe(cmap, hp.points):
                     outcome = PlanOutcome(
                         points=hp.points,

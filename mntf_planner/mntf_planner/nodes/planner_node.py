@@ -308,17 +308,19 @@ class PlannerNode(Node):
         return len(set(b.room_subnet)), len(fields)
 
     # -- services ----------------------------------------------------------------------------
-    def _plan(self, start_msg: PoseStamped, goal_msg: PoseStamped, radius: float, timeout: float) -> PlanOutcome:
+    def _plan(
+        self, start_msg: PoseStamped, goal_msg: PoseStamped, radius: float, timeout: float, neural_only: bool = False
+    ) -> PlanOutcome:
         start = request_xy(start_msg, self.config.frame_id, "start")
         goal = request_xy(goal_msg, self.config.frame_id, "goal")
-        return self._planner.plan(start, goal, radius, timeout)
+        return self._planner.plan(start, goal, radius, timeout, neural_only)
 
     def _on_plan_path(self, request: PlanPath.Request, response: PlanPath.Response) -> PlanPath.Response:
         stamp = self.get_clock().now().to_msg()
         response.path.header.frame_id = self.config.frame_id
         response.path.header.stamp = stamp
         try:
-            out = self._plan(request.start, request.goal, request.robot_radius, request.timeout)
+            out = self._plan(request.start, request.goal, request.robot_radius, request.timeout, request.neural_only)
         except PlanningError as exc:
             response.error_code = int(exc.code)
             response.error_msg = str(exc)
