@@ -113,9 +113,7 @@ class ViewMemory:
         if view.neural_attempts >= self.opts.max_attempts:
             view.grid = True
             return Decision("grid", view, None)
-        if _dist(robot, view.observed_from) > self.opts.reached_tolerance:
-            return Decision("backtrack", view, view.observed_from)
-        return Decision("wait", view, None)
+        return self._back_or_wait(view, robot)
 
     def failed(self, view: View, robot: tuple[float, float], now: float) -> Decision:
         """The view was unreachable from ``robot``: backtrack to where it was observed (when
@@ -126,6 +124,10 @@ class ViewMemory:
         if view.attempts >= self.opts.max_attempts:
             view.abandoned = True
             return Decision("abandon", view, None)
+        return self._back_or_wait(view, robot)
+
+    def _back_or_wait(self, view: View, robot: tuple[float, float]) -> Decision:
+        """Backtrack to where ``view`` was observed, unless the robot is there already."""
         if _dist(robot, view.observed_from) > self.opts.reached_tolerance:
             return Decision("backtrack", view, view.observed_from)
         return Decision("wait", view, None)
