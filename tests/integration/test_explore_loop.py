@@ -41,6 +41,10 @@ def test_explore_small_building(tmp_path: Path) -> None:
     # With 2 s of training per network the neural-only share varies from run to run (0.4-1.0
     # measured): the test asks that networks planned at all; every answer stays valid.
     assert m["success_rate"] >= 0.9 and m["neural_success_rate"] > 0.0, m
+    # No node failed a callback or a decision on the way (each is logged, never fatal).
+    for log in (out / "logs").glob("*.log"):
+        text = log.read_text()
+        assert "decision failed" not in text and "Traceback" not in text, (log.name, text[-3000:])
     assert (out / "bag" / "metadata.yaml").exists()
     assert "exploration" in (out / "report.md").read_text().lower()
 

@@ -277,8 +277,11 @@ class ExplorerNode(Node):
                 now = time.monotonic()
                 if now - self._logged.get(cmd.key, -math.inf) >= 2.0:
                     self._logged[cmd.key] = now
-                    log = self.get_logger()
-                    (log.warn if cmd.level == "warn" else log.info)(cmd.text)
+                    # One call site per severity: rclpy refuses a call site whose severity changes.
+                    if cmd.level == "warn":
+                        self.get_logger().warn(cmd.text)
+                    else:
+                        self.get_logger().info(cmd.text)
 
     def _control(self) -> None:
         with self._lock:
