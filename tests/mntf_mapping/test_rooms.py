@@ -227,3 +227,11 @@ def test_single_room_mode_makes_one_room_and_no_doorways() -> None:
     assert len(first.rooms) == 1 and not next(iter(first.rooms.values())).confirmed
     again = seg.segment(b.grid)
     assert set(again.rooms) == set(first.rooms)
+    # Confirmed while a closed part is all that is known, it still takes what is seen later.
+    closed = b.grid.data.copy()
+    closed[:, closed.shape[1] // 2 :] = 100
+    seg2 = RoomSegmenter(SegmentationOptions(single_room=True))
+    part = seg2.segment(GridMap(closed, b.grid.resolution, b.grid.origin_x, b.grid.origin_y))
+    assert len(part.rooms) == 1 and next(iter(part.rooms.values())).confirmed
+    whole = seg2.segment(b.grid)
+    assert set(whole.rooms) == set(part.rooms) and len(next(iter(whole.rooms.values())).cells) >= 0.95 * free

@@ -60,7 +60,8 @@ class SegmentationOptions:
         0.4  # [m] thinner unknown space (wall insides, wall holes) opens no room (the explorer's rule)
     )
     # One room over all free space, no doorways: the non-modular baseline (ANTFields, one network
-    # over the whole growing map, Table I). Confirmed like any room, when no opening is left.
+    # over the whole growing map, Table I). Confirmed when no opening is left, never frozen:
+    # free space seen later joins it.
     single_room: bool = False
 
 
@@ -386,7 +387,8 @@ class RoomSegmenter:
             for rid in ids:
                 rooms[rid] = replace(rooms[rid], part_of=min(ids))
         for rid, room in rooms.items():
-            if room.confirmed and rid not in self._frozen:
+            # The single room is never frozen: new free space joins it, not a second room.
+            if room.confirmed and rid not in self._frozen and not o.single_room:
                 self._frozen[rid] = room
         self._previous = rooms
         return Segmentation(grid=grid, labels=out, rooms=rooms, offset=off)
