@@ -31,4 +31,5 @@
     plan_timeout: 5.0           # [s]
     reference_free_area: 0.0    # [m^2] 0: unknown
     autostart: true
+    rank_views: time        # time: least predicted travel time (the paper's); length: shortest path
     neural_only: true       # views from the networks alone; a rollout that does not arrive: backtrack

@@ -51,6 +51,7 @@ def _special(tmp: Path) -> dict[tuple[str, str], Any]:
         ("trainer", "model_dir"): str(tmp / "models"),
         ("trainer", "device"): "cpu:0",
         ("room_segmenter", "estimate"): "euclidean",
+        ("explorer", "rank_views"): "length",
     }
 
 

@@ -281,3 +281,27 @@ def test_a_view_the_networks_keep_failing_is_handed_to_the_grid_not_abandoned() 
     assert view.grid and not view.abandoned and s.to_grid == 1 and s.given_up == 0
     cmds, asked = decide(s, now, networks_fail)
     assert asked and not asked[0].neural_only and _follows(cmds)
+
+
+def test_views_can_be_ranked_by_path_length_instead_of_time() -> None:
+    """Two views: the nearer one predicted slower. Time ranking takes the far one, length the near."""
+    grid = _half_known()
+    data = grid.data.copy()
+    data[1:30, 20:-1] = UNKNOWN  # a second frontier, to the lower right of the robot
+    grid = GridMap(data, 0.05, 0.0, 0.0)
+
+    def slow_near(req: PlanRequest) -> PlanAnswer:
+        ans = straight(req)
+        near = math.dist(req.start, req.goal) < 2.0
+        return PlanAnswer(ans.code, "", ans.path, ans.travel_time * (10.0 if near else 1.0))
+
+    picked = {}
+    for rank in ("time", "length"):
+        s = ExplorationSession(SessionOptions(rank_views=rank))
+        s.on_map(grid)
+        s.on_pose(0.6, 2.0, 0.0)
+        _, asked = decide(s, 0.0, slow_near)
+        assert s.target is not None and len({r.goal for r in asked}) >= 2
+        picked[rank] = math.dist((0.6, 2.0), s.target.xy)
+        assert s.view_choices == 1
+    assert picked["length"] < 2.0 <= picked["time"]

@@ -113,6 +113,9 @@ class SessionOptions:
     # Views are asked neural-only: a network's rollout that does not arrive makes the view
     # unreachable for now (backtracking); backtracking goals and recoveries keep the grid.
     neural_only: bool = True
+    # "time": the least predicted travel time wins (Sec. IV.C); "length": the shortest path, the
+    # comparison the MT goal is measured against.
+    rank_views: str = "time"
     frontier: FrontierOptions = field(default_factory=FrontierOptions)
     views: ExplorerOptions = field(default_factory=ExplorerOptions)
     follow: FollowerOptions = field(default_factory=FollowerOptions)
@@ -393,7 +396,7 @@ class ExplorationSession:
             out.append(Log("info", f"exploration finished: {self.message}", "finished"))
             return out
         self._idle_since = None
-        best: tuple[PlanAnswer, View] | None = None
+        best: tuple[PlanAnswer, float, View] | None = None
         shortest: tuple[float, View] | None = None
         reachable = 0
         failed: list[tuple[View, PlanAnswer]] = []
@@ -414,13 +417,14 @@ class ExplorationSession:
                 failed.append((v, ans))
                 continue
             reachable += 1
-            if best is None or ans.travel_time < best[0].travel_time:
-                best = (ans, v)
             length = _length(ans.path) if ans.path is not None else math.inf
+            key = length if o.rank_views == "length" else ans.travel_time
+            if best is None or key < best[1]:
+                best = (ans, key, v)
             if shortest is None or length < shortest[0]:
                 shortest = (length, v)
         if best is not None and best[0].path is not None:
-            ans, v = best
+            ans, _, v = best
             if reachable >= 2 and shortest is not None:
                 self.view_choices += 1
                 self.view_choices_time_not_length += shortest[1] is not v

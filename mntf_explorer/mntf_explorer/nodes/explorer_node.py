@@ -131,6 +131,9 @@ class ExplorerNodeConfig:
         0.0, "Reachable free area for the coverage figure [m^2]; 0: unknown (coverage = -1)", lo=0.0, hi=1e7
     )
     autostart: bool = param(True, "Start exploring at once (else wait for resume)")
+    rank_views: str = param(
+        "time", "Next view: time (least predicted travel time, the paper's) or length (shortest path)"
+    )
     neural_only: bool = param(
         True,
         "Ask views of the networks alone: a rollout that does not arrive makes the view unreachable (backtracking)",
@@ -138,6 +141,7 @@ class ExplorerNodeConfig:
 
 
 NODE_CONFIG = ExplorerNodeConfig
+RANKINGS = ("time", "length")
 
 
 def session_options(c: ExplorerNodeConfig) -> SessionOptions:
@@ -174,6 +178,7 @@ def session_options(c: ExplorerNodeConfig) -> SessionOptions:
         ),
         recover=replace(base.recover, max_wz=c.max_wz),
         neural_only=c.neural_only,
+        rank_views=c.rank_views if c.rank_views in RANKINGS else "time",
     )
 
 
@@ -191,6 +196,8 @@ class ExplorerNode(Node):
     def __init__(self) -> None:
         super().__init__("explorer")
         self.config = c = declare_config(self, ExplorerNodeConfig)
+        if c.rank_views not in RANKINGS:
+            self.get_logger().error(f"rank_views '{c.rank_views}' is not one of {', '.join(RANKINGS)}: using time")
         self._lock = threading.Lock()  # guards the session and the follower
         self.session = ExplorationSession(session_options(c), autostart=c.autostart)
         self._monitor = monitor_options(c)
