@@ -58,11 +58,11 @@ rng = np.random.default_rng(seed)
 def req():
     a, g = pairs[int(rng.integers(len(pairs)))]
     return PlanClient.request(tuple(a), tuple(g))
-pending = {}  # future -> (client index, first sent, last sent, request)
+pending = {}  # future -> (client index, first sent, last sent, request, resends of it)
 sent = resends = 0
-def send(i, r, first=None):
+def send(i, r, first=None, k=0):
     now = time.monotonic()
-    pending[clients[i].call_async(r)] = (i, now if first is None else first, now, r)
+    pending[clients[i].call_async(r)] = (i, now if first is None else first, now, r, k)
 if burst:
     for i in range(burst):
         send(i % n_clients, req())
@@ -77,13 +77,14 @@ while pending and time.monotonic() - last_progress < give_up:
     rclpy.spin_once(node, timeout_sec=0.01)
     if resend:
         now = time.monotonic()
-        for fut in [f for f, v in pending.items() if not f.done() and now - v[2] > resend]:
-            i, first, _, r = pending.pop(fut)
+        # As PlanClient: each resend of a request waits twice as long as the one before.
+        for fut in [f for f, v in pending.items() if not f.done() and now - v[2] > resend * 2 ** v[4]]:
+            i, first, _, r, k = pending.pop(fut)
             clients[i].remove_pending_request(fut)
-            send(i, r, first)
+            send(i, r, first, k + 1)
             resends += 1
     for fut in [f for f in pending if f.done()]:
-        i, t0, _, _ = pending.pop(fut)
+        i, t0, _, _, _ = pending.pop(fut)
         lat.append(time.monotonic() - t0)
         errors += fut.result().error_code != 0
         server.append(fut.result().planning_time)

@@ -84,8 +84,8 @@ class PlanClient:
     ) -> PlanPath.Response:
         """Send ``request`` and wait up to ``timeout`` [s] for the answer (TimeoutError).
 
-        ``resend_after`` [s] (at least twice the request's own timeout): send it again when
-        no answer came. ``spinning``: another thread spins the node, only wait. ``cancelled``:
+        ``resend_after`` [s] (at least twice the request's own timeout, doubling after each
+        resend): send it again when no answer came. ``spinning``: another thread spins the node, only wait. ``cancelled``:
         polled while waiting; when it returns True the call gives up (TimeoutError)."""
         import rclpy
 
@@ -101,6 +101,9 @@ class PlanClient:
             if now - sent >= resend:
                 self._client.remove_pending_request(future)
                 future, sent = self._client.call_async(request), now
+                # Twice as long each time: a planner slow under a burst is not helped by
+                # every client sending everything again.
+                resend *= 2.0
             if spinning:
                 time.sleep(0.005)
             else:
