@@ -10,8 +10,10 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
+import threading
 import time
 from pathlib import Path
+from typing import Any
 
 import pytest
 from conftest import generated_world
@@ -116,3 +118,40 @@ def test_sigterm_of_mntf_bundle_ends_its_workers(tmp_path: Path) -> None:
     assert not _gone(kids), f"workers still running after SIGTERM of mntf bundle: {_alive(kids)}\n{out}"
     assert not (tmp_path / "b").exists()  # never a half-written bundle
     assert "Traceback" not in out, out
+
+
+def _flood(pub: Any, msg_type: Any, flooding: threading.Event) -> None:
+    msg = msg_type()
+    msg.header.frame_id = "odom"
+    while flooding.is_set():
+        pub.publish(msg)
+
+
+@pytest.mark.parametrize("node", ["occupancy_mapper", "explorer"])
+def test_sigint_while_messages_pour_in_stops_the_node_cleanly(launch_stack, ros_node, node: str) -> None:  # type: ignore[no-untyped-def]
+    """A stop signal that arrives while rclpy builds a received message must not kill the node
+    with a traceback: Python runs signal handlers inside the message's constructor, and an
+    exception raised there leaves ``take_message`` as a RuntimeError instead of a clean stop.
+    Each node is stopped several times while odometry floods it."""
+    from nav_msgs.msg import Odometry
+
+    pub = ros_node.create_publisher(Odometry, "/odom", 10)
+    for attempt in range(6):
+        launch = launch_stack((node,))
+        end = time.monotonic() + 30
+        while pub.get_subscription_count() == 0 and time.monotonic() < end:
+            time.sleep(0.05)
+        assert pub.get_subscription_count() > 0, f"{node} never subscribed to /odom"
+        flooding = threading.Event()
+        flooding.set()
+
+        t = threading.Thread(target=_flood, args=(pub, Odometry, flooding), daemon=True)
+        t.start()
+        time.sleep(1.0 + 0.3 * attempt)
+        codes = launch.supervisor.stop()
+        flooding.clear()
+        t.join(timeout=5)
+        log = Path(launch.options.log_dir) / f"{node}.log"
+        text = log.read_text() if log.exists() else ""
+        assert codes == {node: 0}, (attempt, codes, text[-3000:])
+        assert "Traceback" not in text, (attempt, text[-3000:])

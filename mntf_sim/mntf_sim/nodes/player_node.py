@@ -26,6 +26,7 @@ from rosgraph_msgs.msg import Clock
 from mntf_common.errors import ConfigError
 from mntf_common.params import declare_config, param
 from mntf_common.qos import RELIABLE
+from mntf_common.spinning import StopSignals
 from mntf_sim.conversions import stamp_from_seconds
 from mntf_sim.core.bag import BagReader
 from mntf_sim.errors import BagError
@@ -157,9 +158,9 @@ class PlayerNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    # SIGINT raises KeyboardInterrupt here instead of shutting the context down under the
-    # executor (which rclpy reports as an RCLError during a clean stop).
+    # SIGINT and SIGTERM end the loop below (see mntf_common.spinning for why not rclpy's).
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = StopSignals().install()
     try:
         node = PlayerNode()
     except BagError as exc:
@@ -167,7 +168,7 @@ def main(args: list[str] | None = None) -> None:
         try_shutdown()
         raise SystemExit(2) from None
     try:
-        while ok() and not node.finished.is_set():
+        while ok() and not node.finished.is_set() and stop.requested is None:
             rclpy.spin_once(node, timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -20,7 +20,7 @@ from rclpy.utilities import try_shutdown
 
 from mntf_common.errors import ConfigError
 from mntf_common.params import declare_config, param
-from mntf_common.spinning import spin
+from mntf_common.spinning import StopSignals, spin
 from mntf_sim.core.bag import BagWriter, typestore_with
 from mntf_sim.errors import BagError
 from mntf_sim.ros_types import installed_msg_dirs, message_class, qos_to_rosbags, subscription_qos
@@ -99,11 +99,9 @@ def main(args: list[str] | None = None) -> None:
     # temporary name, unclosed: both wait (blocked) until the node exists and are taken then.
     stop_signals = {signal.SIGINT, signal.SIGTERM}
     signal.pthread_sigmask(signal.SIG_BLOCK, stop_signals)
-    # SIGINT raises KeyboardInterrupt here instead of shutting the context down under the
-    # executor (which rclpy reports as an RCLError during a clean stop).
+    # SIGINT and SIGTERM (a supervisor, docker stop) end the spin loop and close the bag.
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    # SIGTERM (a supervisor losing patience, docker stop) closes the bag like Ctrl-C does.
-    signal.signal(signal.SIGTERM, signal.default_int_handler)
+    stop = StopSignals().install(stop_signals)
     try:
         node = RecorderNode()
     except (BagError, ConfigError) as exc:
@@ -112,7 +110,7 @@ def main(args: list[str] | None = None) -> None:
         raise SystemExit(2) from None
     try:
         signal.pthread_sigmask(signal.SIG_UNBLOCK, stop_signals)
-        spin(node)
+        spin(node, stop=stop)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
