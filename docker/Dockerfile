@@ -16,7 +16,8 @@ RUN apt-get update && apt-get install -y --no-install-recommends \
 ARG TORCH_PIP_ARGS=""
 COPY requirements.in constraints.txt /opt/mntf/
 RUN pip3 install --break-system-packages --no-cache-dir ${TORCH_PIP_ARGS} \
-      torch==2.13.0 scikit-fmm==2025.6.23 rosbags==0.11.9 mcap==1.6.0 mcap-ros2-support==0.6.0 tqdm==4.70.1
+      torch==2.13.0 safetensors==0.8.0 scikit-fmm==2025.6.23 rosbags==0.11.9 mcap==1.6.0 \
+      mcap-ros2-support==0.6.0 tqdm==4.70.1 ompl==1.7.0
 
 COPY mntf_msgs /opt/mntf/mntf_msgs
 COPY mntf_client /opt/mntf/mntf_client

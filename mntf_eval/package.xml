@@ -17,6 +17,8 @@
   <exec_depend>python3-torch</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
 
+  <exec_depend>python3-ompl-pip</exec_depend>
+  <exec_depend>python3-scikit-fmm-pip</exec_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>

@@ -20,6 +20,8 @@
   <exec_depend>python3-sklearn</exec_depend>
   <exec_depend>python3-opencv</exec_depend>
 
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>

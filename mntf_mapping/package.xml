@@ -17,6 +17,11 @@
   <exec_depend>python3-opencv</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
 
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>python3-scikit-fmm-pip</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>
