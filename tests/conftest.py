@@ -58,6 +58,26 @@ def building(name: str) -> Path:
     return _BUILT[name]
 
 
+def rewrite_mcap(bag: Path, schemaless: bool = False, chunked: bool = True) -> None:
+    """Write the bag's MCAP again with the mcap library (another writer than rosbags')."""
+    from mcap.reader import make_reader
+    from mcap.writer import Writer
+
+    mcap = next(bag.glob("*.mcap"))
+    with open(mcap, "rb") as f:
+        recs = list(make_reader(f).iter_messages())
+    with open(mcap, "wb") as f:
+        w = Writer(f, use_chunking=chunked)
+        w.start(profile="ros2", library="another writer")
+        ids: dict[int, int] = {}
+        for schema, channel, msg in recs:
+            if channel.id not in ids:
+                sid = 0 if schemaless else w.register_schema(schema.name, schema.encoding, schema.data)
+                ids[channel.id] = w.register_channel(channel.topic, channel.message_encoding, sid, channel.metadata)
+            w.add_message(ids[channel.id], msg.log_time, msg.data, msg.publish_time, msg.sequence)
+        w.finish()
+
+
 def shared_world(name: str) -> Path:
     """A real floor plan of ../shared/worlds, for the tests that need a real scan (accuracy of
     mapping and segmentation, planning on real plans); skips without it."""

@@ -7,7 +7,7 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import building
+from conftest import building, rewrite_mcap
 
 pytestmark = pytest.mark.ros
 
@@ -128,3 +128,42 @@ def test_replay_skips_unknown_types_and_reads_unfinished_bags(tmp_path: Path) ->
     bad = subprocess.run(["mntf", "replay", str(tmp_path / "nothing_here")], capture_output=True, text=True, timeout=60)
     assert bad.returncode != 0
     assert "nothing_here: bag not found" in bad.stdout + bad.stderr
+
+
+def _chatter_bag(path: Path, n: int) -> None:
+    from mntf_sim.core.bag import BagWriter, typestore_with
+
+    store = typestore_with()
+    String = store.types["std_msgs/msg/String"]
+    w = BagWriter(path, store, flush_period=0.0)
+    w.add_topic("/chatter", "std_msgs/msg/String")
+    for i in range(n):
+        w.write("/chatter", 1_000_000 * i, bytes(store.serialize_cdr(String(data=f"hi {i}"), "std_msgs/msg/String")))
+    w.close()
+
+
+def test_replay_plays_an_mcap_without_schemas_and_refuses_a_short_bag(tmp_path: Path) -> None:
+    """Another writer's MCAP (channels without schemas) plays in full; a bag whose metadata counts
+    more messages than its storage holds ends with an error naming the topic, not exit 0."""
+    _chatter_bag(tmp_path / "other", 8)
+    rewrite_mcap(tmp_path / "other", schemaless=True)
+    info = subprocess.run(
+        ["mntf", "replay", "--info", str(tmp_path / "other")], capture_output=True, text=True, timeout=60
+    )
+    assert info.returncode == 0, info.stdout + info.stderr
+    assert "Topic: /chatter | Type: std_msgs/msg/String | Count: 8" in info.stdout
+    assert "Read with:         mcap" in info.stdout
+    out = subprocess.run(
+        ["mntf", "replay", str(tmp_path / "other"), "--rate", "10"], capture_output=True, text=True, timeout=60
+    )
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert "published 8 messages" in out.stdout
+
+    _chatter_bag(tmp_path / "short", 8)
+    meta = tmp_path / "short" / "metadata.yaml"
+    meta.write_text(meta.read_text().replace("message_count: 8", "message_count: 11"))
+    out = subprocess.run(
+        ["mntf", "replay", str(tmp_path / "short"), "--rate", "10"], capture_output=True, text=True, timeout=60
+    )
+    assert out.returncode != 0, out.stdout + out.stderr
+    assert "/chatter (8 of 11)" in out.stdout + out.stderr

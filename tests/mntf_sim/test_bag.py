@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 
 import pytest
+from conftest import rewrite_mcap
 from rosbags.typesys import Stores, get_typestore
 
 from mntf_sim.core.bag import RECORDING_SUFFIX, BagReader, BagWriter, typestore_with
@@ -170,3 +171,44 @@ def test_sample_bag_is_readable() -> None:
         assert topics["/lidar_points"].count > 300
         assert topics["/lidar_points"].msgtype == "sensor_msgs/msg/PointCloud2"
         assert {"/odom", "/tf", "/tf_static", "/sim/ground_truth", "/clock"} <= set(topics)
+
+
+@pytest.mark.parametrize(("schemaless", "chunked"), [(False, True), (False, False), (True, True), (True, False)])
+def test_an_mcap_from_another_writer_plays_every_message(tmp_path: Path, schemaless: bool, chunked: bool) -> None:
+    """Channels without a schema are legal MCAP; rosbags alone yields none of their messages."""
+    closed_bag(tmp_path / "b", n=30)
+    rewrite_mcap(tmp_path / "b", schemaless=schemaless, chunked=chunked)
+    with BagReader(tmp_path / "b") as r:
+        msgs = list(r.messages())
+        assert r.info().reader == ("mcap" if schemaless else "rosbags")
+    assert [m.timestamp for m in msgs] == [1_000 + i for i in range(30)]
+    assert {m.msgtype for m in msgs} == {"nav_msgs/msg/Odometry"}
+    assert msgs[3].data == odom(3)
+
+
+def test_a_topic_shorter_than_its_count_is_an_error_naming_it(tmp_path: Path) -> None:
+    closed_bag(tmp_path / "b", n=30)
+    meta = tmp_path / "b" / "metadata.yaml"
+    meta.write_text(meta.read_text().replace("message_count: 30", "message_count: 40"))
+    with BagReader(tmp_path / "b") as r, pytest.raises(BagError, match=r"/odom \(30 of 40\)"):
+        list(r.messages())
+
+
+def test_storage_files_outside_the_bag_are_refused(tmp_path: Path) -> None:
+    closed_bag(tmp_path / "b", n=5)
+    meta = tmp_path / "b" / "metadata.yaml"
+    meta.write_text(meta.read_text().replace("- b.mcap", "- ../../elsewhere.mcap"))
+    with pytest.raises(BagError, match="outside the bag directory"):
+        BagReader(tmp_path / "b")
+
+
+def test_info_reports_what_ros2_bag_info_shows(tmp_path: Path) -> None:
+    mcap = closed_bag(tmp_path / "b", n=12)
+    with BagReader(tmp_path / "b") as r:
+        info = r.info()
+    assert info.files == (mcap.resolve(),) and info.size == mcap.stat().st_size
+    assert (info.storage, info.start, info.end, info.message_count) == ("mcap", 1_000, 1_011, 12)
+    assert [(t.name, t.count) for t in info.topics] == [("/odom", 12)]
+    with BagReader(mcap) as r:  # a bare MCAP file, read record by record
+        info = r.info()
+    assert (info.reader, info.start, info.end, info.message_count) == ("recovery", 1_000, 1_011, 12)

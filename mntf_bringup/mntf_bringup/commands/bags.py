@@ -65,7 +65,11 @@ def add_parser(sub: SubParsers) -> None:
     p.add_argument("--topic-remap", action="append", default=[], metavar="FROM:=TO", help="publish FROM on TO")
     p.add_argument("--topics", nargs="*", default=[], help="only these topics")
     p.add_argument("--no-clock", action="store_true", help="do not publish /clock")
-    p.add_argument("--info", action="store_true", help="print the bag's topics and exit")
+    p.add_argument(
+        "--info",
+        action="store_true",
+        help="print the bag's files, size, duration, counts and QoS (like ros2 bag info) and exit",
+    )
     add_launch_arguments(p)
     p.set_defaults(func=run_replay)
 
@@ -128,17 +132,20 @@ def run_replay(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     if args.info:
-        from mntf_sim.core.bag import BagReader
+        from mntf_sim.core.bag import BagReader, format_info
+        from mntf_sim.errors import BagError
 
-        with BagReader(args.bag) as reader:
-            state = (
-                f" (unfinished or cut recording: {reader.recovery_reason}; read up to its last complete chunk)"
-                if reader.recovered
-                else ""
-            )
-            print(f"{args.bag}{state}")
-            for t in reader.topics:
-                print(f"  {t.name:30s} {t.msgtype:40s} {t.count:8d} messages")
+        try:
+            with BagReader(args.bag) as reader:
+                if reader.recovered:
+                    print(
+                        f"{args.bag}: unfinished or cut recording ({reader.recovery_reason}); "
+                        "read up to its last complete chunk"
+                    )
+                print(format_info(reader.info()))
+        except BagError as exc:
+            print(f"mntf replay: error: {exc}", file=sys.stderr)
+            return 2
         return 0
     bag = str(Path(args.bag).resolve())
     overrides = {

@@ -13,6 +13,14 @@ metadata.yaml survived but whose MCAP was cut (a full disk, a copy stopped half-
 the same way, record by record. Every failure is a :class:`BagError` that names the file and
 the problem.
 
+Any MCAP writer's output plays: rosbags reads a rosbag2 directory, but yields nothing for a
+channel without a schema (schema id 0, which the MCAP format allows and some writers use), so
+the MCAP files' summaries are looked at first and such a bag is read with the mcap library,
+the reference reader, with the types from metadata.yaml. Whichever reads it, a topic that
+yields fewer messages than the bag's metadata or index counts ends the iteration with a
+BagError naming the topic, never a silent short playback. Files named by metadata.yaml must lie
+inside the bag directory.
+
 A new recording never deletes anything: an unfinished ``BAG.recording/`` left by a crashed
 recorder (still playable) is renamed aside to ``BAG.recording.stale-<time>/``.
 """
@@ -45,6 +53,65 @@ class TopicInfo:
     msgtype: str  # e.g. sensor_msgs/msg/PointCloud2
     count: int
     qos: tuple[Qos, ...]  # offered QoS of the recorded publishers
+
+
+@dataclass(frozen=True)
+class BagInfo:
+    """What ``ros2 bag info`` shows."""
+
+    path: Path
+    files: tuple[Path, ...]
+    size: int  # [bytes] all storage files
+    storage: str  # mcap or sqlite3
+    ros_distro: str
+    start: int  # [ns] first message's receive time
+    end: int  # [ns] last message's receive time
+    message_count: int
+    topics: tuple[TopicInfo, ...]
+    reader: str  # "rosbags", "mcap" (the mcap library) or "recovery" (record by record)
+
+
+def _size(n: int) -> str:
+    if n < 1024:
+        return f"{n} B"
+    value, unit = n / 1024, "KiB"
+    for bigger in ("MiB", "GiB"):
+        if value < 1024:
+            break
+        value, unit = value / 1024, bigger
+    return f"{value:.1f} {unit}"
+
+
+def _stamp(ns: int) -> str:
+    t = time.strftime("%b %e %Y %H:%M:%S", time.gmtime(ns // 1_000_000_000))
+    return f"{t}.{ns % 1_000_000_000:09d} ({ns // 1_000_000_000}.{ns % 1_000_000_000:09d})"
+
+
+def _qos(q: Qos) -> str:
+    history = f"{q.history.name.lower()} {q.depth}" if q.history.name == "KEEP_LAST" else q.history.name.lower()
+    return f"{q.reliability.name.lower()}, {q.durability.name.lower()}, {history}"
+
+
+def format_info(info: BagInfo) -> str:
+    """``ros2 bag info``'s layout (times in UTC), plus each topic's offered QoS and the reader."""
+    pad = " " * 19
+    lines = [
+        f"Files:             {(',' + chr(10) + pad).join(f.name for f in info.files)}",
+        f"Bag size:          {_size(info.size)}",
+        f"Storage id:        {info.storage}",
+        f"ROS Distro:        {info.ros_distro or 'unknown'}",
+        f"Duration:          {(info.end - info.start) / 1e9:.9f}s",
+        f"Start:             {_stamp(info.start)}",
+        f"End:               {_stamp(info.end)}",
+        f"Messages:          {info.message_count}",
+    ]
+    for i, t in enumerate(info.topics):
+        head = "Topic information: " if i == 0 else pad
+        lines.append(f"{head}Topic: {t.name} | Type: {t.msgtype} | Count: {t.count} | Serialization Format: cdr")
+        for q in t.qos:
+            lines.append(f"{pad}  QoS: {_qos(q)}")
+    lines.append(f"Read with:         {info.reader}")
+    return "\n".join(lines)
 
 
 @dataclass(frozen=True)
@@ -136,6 +203,46 @@ class BagWriter:
         return self.final
 
 
+def _storage_files(path: Path) -> list[Path]:
+    """The storage files metadata.yaml names, each confined to the bag directory."""
+    import yaml
+
+    try:
+        meta = yaml.safe_load((path / "metadata.yaml").read_text(encoding="utf-8"))
+        names = meta["rosbag2_bagfile_information"]["relative_file_paths"]
+    except (OSError, yaml.YAMLError, KeyError, TypeError) as exc:
+        raise BagError(f"{path}/metadata.yaml: unreadable or without relative_file_paths ({exc})") from exc
+    if not isinstance(names, list) or not all(isinstance(n, str) and n for n in names):
+        raise BagError(f"{path}/metadata.yaml: relative_file_paths must be a list of file names")
+    root = path.resolve()
+    files = []
+    for name in names:
+        f = (path / name).resolve()
+        if not f.is_relative_to(root):
+            raise BagError(f"{path}/metadata.yaml: storage file '{name}' lies outside the bag directory")
+        files.append(f)
+    return files
+
+
+def _schemaless_channels(files: Sequence[Path]) -> list[str]:
+    """Topics of MCAP channels without a schema (rosbags yields none of their messages)."""
+    from mcap.exceptions import McapError
+    from mcap.reader import make_reader
+
+    topics = []
+    for f in files:
+        if f.suffix != ".mcap" or not f.is_file():
+            continue
+        try:
+            with open(f, "rb") as fh:
+                summary = make_reader(fh).get_summary()
+        except (McapError, OSError, ValueError, EOFError, struct.error):
+            continue  # no readable summary: rosbags decides, the count check still guards
+        if summary is not None:
+            topics += [ch.topic for ch in summary.channels.values() if ch.schema_id == 0]
+    return topics
+
+
 def _mcap_file(path: Path) -> Path:
     if path.is_file():
         return path
@@ -155,7 +262,10 @@ class BagReader:
         self.recovered = False
         self.recovery_reason = ""  # why the bag is read record by record, if it is
         self._reader: Reader | None = None
+        self.mcap_files: list[Path] = []  # set when the mcap library reads a rosbag2 directory
+        self._files: list[Path] = [self.path] if self.path.is_file() else []
         if self.path.is_dir() and (self.path / "metadata.yaml").exists():
+            self._files = _storage_files(self.path)
             try:
                 reader = Reader(self.path)
                 reader.open()
@@ -177,6 +287,8 @@ class BagReader:
                 for c in self._reader.connections
             ]
             self.msgdefs = {c.msgtype: c.msgdef.data for c in self._reader.connections}
+            if _schemaless_channels(self._files):
+                self.mcap_files = [f for f in self._files if f.suffix == ".mcap"]
         else:
             self._mcap = _mcap_file(self.path)
             self.recovered = True
@@ -205,6 +317,7 @@ class BagReader:
         channels: dict[int, Channel] = {}
         counts: dict[int, int] = {}
         n = 0
+        first, last = 2**63, 0
         for rec in self._records():
             n += 1
             if isinstance(rec, Schema):
@@ -213,6 +326,8 @@ class BagReader:
                 channels[rec.id] = rec
             elif isinstance(rec, Message):
                 counts[rec.channel_id] = counts.get(rec.channel_id, 0) + 1
+                first, last = min(first, rec.log_time), max(last, rec.log_time)
+        self._time_range = (first, last) if last else (0, 0)
         if n == 0:
             raise BagError(f"{self._mcap}: not an MCAP file or empty ({self.truncated or 'no records'})")
         self._channels = channels
@@ -225,7 +340,24 @@ class BagReader:
         return topics, defs
 
     def messages(self, topics: Sequence[str] | None = None) -> Iterator[BagMessage]:
+        """Every message (of ``topics``) in receive-time order; BagError if the bag is short."""
         wanted = set(topics) if topics is not None else None
+        expected = {t.name: t.count for t in self.topics if wanted is None or t.name in wanted}
+        got = dict.fromkeys(expected, 0)
+        for msg in self._messages(wanted):
+            got[msg.topic] = got.get(msg.topic, 0) + 1
+            yield msg
+        short = [f"{t} ({got[t]} of {n})" for t, n in expected.items() if got[t] < n]
+        if short:
+            raise BagError(
+                f"{self.path}: fewer messages than the bag counts on {', '.join(short)}; "
+                "the storage file is damaged or was written in a form this reader cannot read"
+            )
+
+    def _messages(self, wanted: set[str] | None) -> Iterator[BagMessage]:
+        if self._reader is not None and self.mcap_files:
+            yield from self._mcap_library_messages(wanted)
+            return
         if self._reader is not None:
             conns = [c for c in self._reader.connections if wanted is None or c.topic in wanted]
             try:
@@ -246,6 +378,42 @@ class BagReader:
                 pending.append(BagMessage(ch.topic, schema.name if schema else "", int(rec.log_time), bytes(rec.data)))
         pending.sort(key=lambda m: m.timestamp)
         yield from pending
+
+    def _mcap_library_messages(self, wanted: set[str] | None) -> Iterator[BagMessage]:
+        """The rosbag2 directory's MCAP files through the mcap library, types from metadata.yaml."""
+        from mcap.exceptions import McapError
+        from mcap.reader import make_reader
+
+        types = {t.name: t.msgtype for t in self.topics}
+        for f in self.mcap_files:  # a split bag's files follow each other in time
+            try:
+                with open(f, "rb") as fh:
+                    reader = make_reader(fh)
+                    for _, channel, message in reader.iter_messages(
+                        topics=sorted(wanted) if wanted is not None else None, log_time_order=True
+                    ):
+                        msgtype = types.get(channel.topic, "")
+                        if msgtype:
+                            yield BagMessage(channel.topic, msgtype, int(message.log_time), bytes(message.data))
+            except (McapError, OSError, ValueError, EOFError, struct.error) as exc:
+                raise BagError(f"{f}: MCAP file is truncated or corrupt ({exc})") from exc
+
+    def info(self) -> BagInfo:
+        """Files, size, duration, counts and QoS, like ``ros2 bag info``."""
+        files = tuple(self._files) if self._files else (self._mcap,)
+        size = sum(f.stat().st_size for f in files if f.is_file())
+        if self._reader is not None:
+            # rosbags' end_time is one past the last message (an exclusive bound).
+            start, end = self._reader.start_time, max(self._reader.start_time, self._reader.end_time - 1)
+            count = self._reader.message_count
+            storage = "mcap" if all(f.suffix == ".mcap" for f in files) else "sqlite3"
+            distro = self._reader.ros_distro or ""
+            how = "mcap" if self.mcap_files else "rosbags"
+        else:
+            start, end = self._time_range
+            count = sum(t.count for t in self.topics)
+            storage, distro, how = "mcap", "", "recovery"
+        return BagInfo(self.path, files, size, storage, distro, start, end, count, tuple(self.topics), how)
 
     def close(self) -> None:
         if self._reader is not None:
