@@ -28,7 +28,9 @@ from visualization_msgs.msg import MarkerArray
 
 from mntf_client import PlanClient
 from mntf_common.conversions import grid_from_msg, map_digest, yaw_from_quaternion
+from mntf_common.core.health import Health, Level, RateMeter, stream_health, summary
 from mntf_common.core.robot import ROBOT_RADIUS
+from mntf_common.diagnostics import Diagnostics
 from mntf_common.errors import GridError
 from mntf_common.params import declare_config, param, watch_config
 from mntf_common.qos import LATCHED, RELIABLE, SENSOR
@@ -39,11 +41,13 @@ from mntf_explorer.core.follower import FollowerOptions, PathFollower
 from mntf_explorer.core.frontiers import FrontierOptions
 from mntf_explorer.core.monitor import MonitorOptions, monitored_command
 from mntf_explorer.core.session import (
+    ACTIVE,
     Command,
     Decision,
     ExplorationSession,
     Follow,
     Log,
+    Phase,
     PlanAnswer,
     PlanRequest,
     SessionOptions,
@@ -220,6 +224,9 @@ class ExplorerNode(Node):
         self.create_service(Trigger, "resume", self._on_resume, callback_group=group)
         self.create_timer(1.0 / c.control_rate, self._control)
         self.create_timer(1.0, self._publish_status)
+        self.odom_rate, self.map_rate = RateMeter(), RateMeter()
+        self._last_status: ExplorationStatus | None = None
+        Diagnostics(self, self._health)
         self._worker = threading.Thread(target=self._run, name="explorer", daemon=True)
         self._worker.start()
         self.get_logger().info("explorer ready, waiting for map, odom and the plan_path service")
@@ -236,6 +243,7 @@ class ExplorerNode(Node):
 
     # -- inputs ------------------------------------------------------------------------------
     def _on_map(self, msg: OccupancyGrid) -> None:
+        self.map_rate.tick()
         digest = map_digest(msg)
         if digest == self._map_digest:
             return  # the same map again: its clearance map is the one we have
@@ -249,6 +257,7 @@ class ExplorerNode(Node):
             self.session.on_map(grid)
 
     def _on_odom(self, msg: Odometry) -> None:
+        self.odom_rate.tick()
         p = msg.pose.pose
         x, y, yaw = p.position.x, p.position.y, yaw_from_quaternion(p.orientation)
         if not all(math.isfinite(v) for v in (x, y, yaw)):
@@ -381,6 +390,38 @@ class ExplorerNode(Node):
         msg.elapsed = float((now - self._t0).nanoseconds * 1e-9)
         self._status_pub.publish(msg)
         self._marker_pub.publish(exploration_markers(msg))
+        self._last_status = msg
+
+    def _health(self) -> list[Health]:
+        """Thresholds (docs/diagnostics.md): ERROR when exploration failed or odometry stopped
+        for 1 s while exploring; WARN while map or odometry never came."""
+        st = self._last_status
+        phase = Phase(st.state) if st is not None else Phase.IDLE
+        active = phase in ACTIVE
+        parts = []
+        if phase == Phase.FAILED:
+            parts.append((Level.ERROR, f"exploration failed: {st.message if st is not None else ''}"))
+        odom_level, odom_msg = stream_health("odom", self.odom_rate, 0.0, 1.0)
+        if odom_level == Level.WARN or (active and odom_level == Level.ERROR):
+            parts.append((odom_level, odom_msg))
+        if self.map_rate.age() is None:
+            parts.append((Level.WARN, "waiting for map"))
+        level, message = summary(parts)
+        values: dict[str, object] = {"phase": phase.name.lower()}
+        if st is not None:
+            values.update(
+                coverage=st.coverage,
+                explored_area_m2=st.explored_area,
+                distance_m=st.distance_travelled,
+                rooms_found=st.rooms_found,
+                rooms_confirmed=st.rooms_confirmed,
+                neural_only_plans=st.neural_only_plans,
+                neural_failures=st.neural_failures,
+                backtracks=st.backtracks,
+                views_given_up=st.views_given_up,
+            )
+        values["odometry_per_s"] = self.odom_rate.rate()
+        return [Health.of("exploration", level, message, values)]
 
     def destroy_node(self) -> None:
         self._stop.set()

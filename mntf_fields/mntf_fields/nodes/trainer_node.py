@@ -26,7 +26,9 @@ from rclpy.utilities import ok
 from visualization_msgs.msg import MarkerArray
 
 from mntf_common.conversions import grid_from_msg
+from mntf_common.core.health import Health, Level, RateMeter
 from mntf_common.core.robot import ROBOT_RADIUS
+from mntf_common.diagnostics import Diagnostics
 from mntf_common.errors import GridError
 from mntf_common.params import declare_config, param
 from mntf_common.qos import LATCHED, RELIABLE
@@ -89,6 +91,7 @@ class TrainerConfig:
 
 
 NODE_CONFIG = TrainerConfig
+_STATE_NAMES = {0: "waiting", 1: "training", 2: "trained", 3: "failed"}  # SubnetworkStatus.STATE_*
 
 
 class TrainerNode(Node):
@@ -128,6 +131,8 @@ class TrainerNode(Node):
         self._paths: dict[int, str] = {}  # checkpoints found at start, published once resumed
         self._status_at = 0.0  # [s monotonic] of the last subnetwork_status
         self._written: dict[int, tuple[float, float]] = {}  # net -> (monotonic time, validation) of its last checkpoint
+        self.failure_rate = RateMeter(window=30.0)
+        Diagnostics(self, self._health)
         self._resume_from_model_dir()
         self._worker = threading.Thread(target=self._run, name="trainer", daemon=True)
         self._worker.start()
@@ -212,6 +217,7 @@ class TrainerNode(Node):
             try:
                 net = self.core.step()
             except Exception as exc:  # noqa: BLE001
+                self.failure_rate.tick()
                 self.get_logger().error(
                     f"training slice failed: {type(exc).__name__}: {exc}", throttle_duration_sec=5.0
                 )
@@ -286,6 +292,42 @@ class TrainerNode(Node):
                 )
             )
         self._weights_pub.publish(msg)
+
+    def _health(self) -> list[Health]:
+        """One item for the trainer, one per subnetwork (docs/diagnostics.md): ERROR for a failed
+        network or a failed training slice in the last 30 s, WARN while no rooms arrived."""
+        nets = sorted(list(self.core.nets.values()), key=lambda n: n.id)  # one C call: a snapshot
+        states = [_STATE_NAMES.get(n.status, str(n.status)) for n in nets]
+        failed = states.count("failed")
+        if failed:
+            level, message = Level.ERROR, f"{failed} subnetworks failed"
+        elif self.failure_rate.rate():
+            level, message = Level.ERROR, "a training slice failed in the last 30 s"
+        elif not nets:
+            level, message = Level.WARN, "waiting for map, rooms and room_labels"
+        else:
+            level, message = Level.OK, "ok"
+        values: dict[str, object] = {name: states.count(name) for name in _STATE_NAMES.values()}
+        values.update(device=self.field_config.train.device, slice_failures=self.failure_rate.total)
+        items = [Health.of("training", level, message, values)]
+        for net, state in zip(nets, states, strict=True):
+            st = net.state
+            items.append(
+                Health.of(
+                    f"subnetwork {net.id}",
+                    Level.ERROR if state == "failed" else Level.OK,
+                    net.message or state,
+                    {
+                        "state": state,
+                        "rooms": " ".join(str(r) for r in net.rooms),
+                        "iterations": st.iterations if st is not None else 0,
+                        "loss": float(st.loss) if st is not None else float("nan"),
+                        "train_time_s": float(st.train_time) if st is not None else 0.0,
+                        "checkpoint": self._checkpoints.get(net.id, ""),
+                    },
+                )
+            )
+        return items
 
     def _publish_status(self) -> None:
         self._status_at = time.monotonic()

@@ -15,7 +15,9 @@ from nav_msgs.srv import LoadMap
 from rclpy.node import Node
 
 from mntf_common.conversions import grid_to_msg
+from mntf_common.core.health import Health, Level
 from mntf_common.core.world import load_world
+from mntf_common.diagnostics import Diagnostics
 from mntf_common.errors import WorldError
 from mntf_common.params import declare_config, param
 from mntf_common.qos import LATCHED
@@ -36,6 +38,9 @@ class MapPublisherNode(Node):
         super().__init__("map_publisher")
         self.config = declare_config(self, MapPublisherConfig)
         self._pub = self.create_publisher(OccupancyGrid, "map", LATCHED)
+        self._world = ""  # what is published: "name: cols x rows cells at resolution"
+        self._error = ""  # why the last load failed
+        Diagnostics(self, self._health)
         self.create_service(LoadMap, "load_map", self._on_load_map)
         if self.config.yaml_filename:
             self._load(self.config.yaml_filename)
@@ -46,13 +51,26 @@ class MapPublisherNode(Node):
         try:
             world = load_world(path)
         except WorldError as exc:
+            self._error = str(exc)
             self.get_logger().error(str(exc))
             return None
+        self._error = ""
         msg = grid_to_msg(world.grid, self.get_clock().now().to_msg(), self.config.frame_id)
         self._pub.publish(msg)
         g = world.grid
-        self.get_logger().info(f"published {world.name}: {g.cols} x {g.rows} cells at {g.resolution} m")
+        self._world = f"{world.name}: {g.cols} x {g.rows} cells at {g.resolution} m"
+        self.get_logger().info(f"published {self._world}")
         return msg
+
+    def _health(self) -> list[Health]:
+        """ERROR when the last world failed to load; WARN while none is published."""
+        if self._error:
+            level, message = Level.ERROR, f"world not loaded: {self._error}"
+        elif not self._world:
+            level, message = Level.WARN, "no world published yet (yaml_filename or load_map)"
+        else:
+            level, message = Level.OK, "ok"
+        return [Health.of("map", level, message, {"world": self._world or "none"})]
 
     def _on_load_map(self, request: LoadMap.Request, response: LoadMap.Response) -> LoadMap.Response:
         msg = self._load(request.map_url.removeprefix("file://"))

@@ -27,21 +27,28 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import OccupancyGrid, Odometry
 from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
 
 from mntf_common.conversions import cloud_from_msg, grid_to_msg, yaw_from_quaternion
+from mntf_common.core.health import Health, Level, RateMeter, stream_health, summary
 from mntf_common.core.rejections import Rejections
+from mntf_common.diagnostics import Diagnostics
 from mntf_common.errors import MessageError
 from mntf_common.params import declare_config, param, watch_config
-from mntf_common.qos import LATCHED, RELIABLE, SENSOR
+from mntf_common.qos import LATCHED, SENSOR
 from mntf_common.spinning import run_node
 from mntf_mapping.core.occupancy import Extrinsics, OccupancyMapper, OccupancyOptions, Pose2D, interpolate_pose
 from mntf_mapping.errors import MapTooLarge
 
 PENDING_CLOUDS = 20  # clouds held back at most while odometry catches up
+# /diagnostics thresholds (docs/diagnostics.md): the PandarXT-16 sweeps at 10 Hz, odometry
+# at 50 Hz (the B1 and the simulator).
+MIN_CLOUD_RATE = 5.0  # [1/s] WARN below
+CLOUD_SILENCE = 3.0  # [s] ERROR when clouds stopped this long
+MIN_ODOM_RATE = 10.0  # [1/s] WARN below
+ODOM_SILENCE = 1.0  # [s] ERROR when odometry stopped this long
 
 
 @dataclass(frozen=True)
@@ -101,7 +108,6 @@ class OccupancyMapperNode(Node):
         # that a pose is interpolated, never extrapolated, whatever order DDS delivers in.
         self._pending: deque[PointCloud2] = deque(maxlen=PENDING_CLOUDS)
         self._pub = self.create_publisher(OccupancyGrid, "map", LATCHED)
-        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", RELIABLE)
         self.create_subscription(Odometry, "odom", self._guard("odom", self._on_odom), SENSOR)
         self.create_subscription(PointCloud2, "lidar_points", self._guard("cloud", self._on_cloud), SENSOR)
         self._dirty = False
@@ -109,8 +115,10 @@ class OccupancyMapperNode(Node):
         self.integrated = 0
         self.odometry = 0
         self.rejected = Rejections(self.get_logger().warn)
+        self.cloud_rate, self.odom_rate, self.reject_rate = RateMeter(), RateMeter(), RateMeter()
+        self.map_rate = RateMeter()
         self.create_timer(c.publish_period, self._guard("publish", self._publish))
-        self.create_timer(c.diagnostics_period, self._guard("diagnostics", self._diagnostics))
+        Diagnostics(self, self._health, c.diagnostics_period)
         self.get_logger().info("mapping: waiting for lidar_points and odom")
 
     @staticmethod
@@ -144,19 +152,24 @@ class OccupancyMapperNode(Node):
                 self.get_logger().error(
                     f"{what} callback failed: {type(exc).__name__}: {exc}", throttle_duration_sec=5.0
                 )
-                self.rejected.reject(f"{what}_internal_{type(exc).__name__}", f"{what}: {type(exc).__name__}")
+                self._reject(f"{what}_internal_{type(exc).__name__}", f"{what}: {type(exc).__name__}")
 
         return run
 
     def _skip(self, cause: str, why: str) -> None:
-        self.rejected.reject(cause, f"cloud skipped: {why}")
+        self._reject(cause, f"cloud skipped: {why}")
+
+    def _reject(self, cause: str, detail: str) -> None:
+        self.rejected.reject(cause, detail)
+        self.reject_rate.tick()
 
     def _on_odom(self, msg: Odometry) -> None:
+        self.odom_rate.tick()
         t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
         p = msg.pose.pose
         pose = Pose2D(p.position.x, p.position.y, yaw_from_quaternion(p.orientation))
         if not all(math.isfinite(v) for v in (t, pose.x, pose.y, pose.yaw)):
-            self.rejected.reject("odom_non_finite", "odometry with non-finite values skipped")
+            self._reject("odom_non_finite", "odometry with non-finite values skipped")
             return
         self.odometry += 1
         if self._poses:
@@ -164,12 +177,12 @@ class OccupancyMapperNode(Node):
             step = math.hypot(pose.x - last.x, pose.y - last.y)
             allowed = self.config.max_odom_speed * max(t - t_last, 0.0) + self.config.max_odom_jump
             if t < t_last:
-                self.rejected.reject(
+                self._reject(
                     "odom_backwards", f"odometry went back in time ({t_last:.3f} -> {t:.3f} s): history restarted"
                 )
                 self._poses.clear()
             elif step > allowed:
-                self.rejected.reject(
+                self._reject(
                     "odom_jump",
                     f"odometry jumped {step:.2f} m in {t - t_last:.3f} s (at most {allowed:.2f} m): history restarted",
                 )
@@ -178,6 +191,7 @@ class OccupancyMapperNode(Node):
         self._drain()
 
     def _on_cloud(self, msg: PointCloud2) -> None:
+        self.cloud_rate.tick()
         self._pending.append(msg)
         self._drain()
 
@@ -234,17 +248,31 @@ class OccupancyMapperNode(Node):
             return
         self._last = key
         self._pub.publish(grid_to_msg(grid, self.get_clock().now().to_msg(), self.config.map_frame))
+        self.map_rate.tick()
 
-    def _diagnostics(self) -> None:
-        st = DiagnosticStatus(name=f"{self.get_name()}: inputs", hardware_id=self.get_fully_qualified_name())
-        st.level = DiagnosticStatus.WARN if self.rejected.counts else DiagnosticStatus.OK
-        st.message = f"{self.rejected.total} inputs rejected" if self.rejected.counts else "ok"
-        values = {"clouds_integrated": self.integrated, "odometry_received": self.odometry}
+    def _health(self) -> list[Health]:
+        """Thresholds: docs/diagnostics.md (clouds >= 5/s, odometry >= 10/s, silent > 3 s / 1 s)."""
+        recent = self.reject_rate.rate() * self.reject_rate.window
+        level, message = summary(
+            [
+                stream_health("lidar_points", self.cloud_rate, MIN_CLOUD_RATE, CLOUD_SILENCE),
+                stream_health("odom", self.odom_rate, MIN_ODOM_RATE, ODOM_SILENCE),
+                (Level.WARN, f"{recent:.0f} inputs rejected in the last {self.reject_rate.window:g} s")
+                if recent
+                else (Level.OK, ""),
+            ]
+        )
+        map_age = self.map_rate.age()
+        values: dict[str, object] = {
+            "clouds_per_s": self.cloud_rate.rate(),
+            "odometry_per_s": self.odom_rate.rate(),
+            "clouds_integrated": self.integrated,
+            "odometry_received": self.odometry,
+            "clouds_pending": len(self._pending),
+            "map_age_s": "none yet" if map_age is None else map_age,
+        }
         values.update({f"rejected_{k}": v for k, v in sorted(self.rejected.counts.items())})
-        st.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
-        msg = DiagnosticArray(status=[st])
-        msg.header.stamp = self.get_clock().now().to_msg()
-        self._diag_pub.publish(msg)
+        return [Health.of("inputs", level, message, values)]
 
 
 def main(args: list[str] | None = None) -> None:

@@ -17,6 +17,8 @@ from rclpy.node import Node
 from visualization_msgs.msg import MarkerArray
 
 from mntf_common.conversions import grid_from_msg, map_digest
+from mntf_common.core.health import Health, Level, RateMeter
+from mntf_common.diagnostics import Diagnostics
 from mntf_common.errors import GridError
 from mntf_common.params import declare_config, param
 from mntf_common.qos import LATCHED, RELIABLE
@@ -105,8 +107,27 @@ class RoomSegmenterNode(Node):
         self.create_subscription(EdgeWeights, "edge_weights", self._on_weights, RELIABLE)
         self.create_subscription(ExplorationStatus, "exploration_status", self._on_status, RELIABLE)
         self.create_timer(c.period, self._update)
+        self.map_rate, self.error_rate = RateMeter(), RateMeter(window=30.0)
+        self._error = ""
+        self._summary: dict[str, object] = {}
+        Diagnostics(self, self._health)
+
+    def _health(self) -> list[Health]:
+        """WARN before the first map; ERROR when a map could not be segmented in the last 30 s."""
+        age = self.map_rate.age()
+        if age is None:
+            level, message = Level.WARN, "waiting for map"
+        elif self.error_rate.rate():
+            level, message = Level.ERROR, f"map skipped: {self._error}"
+        else:
+            level, message = Level.OK, "ok"
+        values: dict[str, object] = {"map_age_s": "none yet" if age is None else age, "maps": self.map_rate.total}
+        values.update(self._summary)
+        values["exploration_finished"] = self._complete
+        return [Health.of("segmentation", level, message, values)]
 
     def _on_map(self, msg: OccupancyGrid) -> None:
+        self.map_rate.tick()
         digest = map_digest(msg)
         if digest == self._digest:
             return  # the same map again (the robot stands still): nothing to re-segment
@@ -147,6 +168,8 @@ class RoomSegmenterNode(Node):
         try:
             grid = grid_from_msg(self._map)
         except GridError as exc:
+            self._error = str(exc)
+            self.error_rate.tick()
             self.get_logger().warn(f"map skipped: {exc}", throttle_duration_sec=5.0)
             return
         t0 = time.perf_counter()
@@ -156,6 +179,13 @@ class RoomSegmenterNode(Node):
         self._labels_pub.publish(labels_msg(rg, stamp, f))
         self._markers_pub.publish(markers_msg(rg, stamp, f))
         n_conf = sum(r.confirmed for r in rg.segmentation.rooms.values())
+        self._summary = {
+            "rooms": len(rg.segmentation.rooms),
+            "rooms_confirmed": n_conf,
+            "doorways": len(rg.doors),
+            "subnetworks": len(set(rg.subnetworks.values())),
+            "segmentation_s": time.perf_counter() - t0,
+        }
         self.get_logger().info(
             f"{len(rg.segmentation.rooms)} rooms ({n_conf} confirmed), {len(rg.doors)} doorways, "
             f"{len(set(rg.subnetworks.values()))} subnetworks in {time.perf_counter() - t0:.2f} s",

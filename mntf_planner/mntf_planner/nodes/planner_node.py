@@ -38,7 +38,9 @@ from rclpy.node import Node
 from mntf_common.conversions import grid_digest, grid_from_msg, map_digest, path_to_msg
 from mntf_common.core.files import inside
 from mntf_common.core.grid import GridMap
+from mntf_common.core.health import Health, Latencies, Level, RateMeter, summary
 from mntf_common.core.robot import ROBOT_RADIUS
+from mntf_common.diagnostics import Diagnostics
 from mntf_common.errors import GridError, PathError
 from mntf_common.params import declare_config, param, watch_config
 from mntf_common.qos import LATCHED, RELIABLE, SERVICE
@@ -178,6 +180,11 @@ class PlannerNode(Node):
                 self.get_logger().info(f"bundle {c.bundle}: {rooms} rooms, {nets} subnetworks, serving plans")
             except BundleError as exc:
                 self.get_logger().error(f"bundle not loaded: {exc}; following the live map instead")
+        self._stats_lock = threading.Lock()
+        self.latencies = Latencies()
+        self.outcomes: dict[str, int] = {}  # PlanErrorCode name -> answers
+        self.internal_errors = RateMeter(window=60.0)
+        Diagnostics(self, self._health)
         self._worker = threading.Thread(target=self._run, name="roadmap", daemon=True)
         self._worker.start()
         self.get_logger().info(
@@ -316,6 +323,49 @@ class PlannerNode(Node):
         return self._planner.plan(start, goal, radius, timeout, neural_only)
 
     def _on_plan_path(self, request: PlanPath.Request, response: PlanPath.Response) -> PlanPath.Response:
+        t0 = time.perf_counter()
+        self._answer_plan_path(request, response)
+        self._count(response.error_code, time.perf_counter() - t0)
+        return response
+
+    def _count(self, code: int, seconds: float) -> None:
+        """One answered request for /diagnostics: latency and outcome."""
+        with self._stats_lock:
+            self.latencies.add(seconds)
+            name = PlanErrorCode(code).name if code in PlanErrorCode._value2member_map_ else str(code)
+            self.outcomes[name] = self.outcomes.get(name, 0) + 1
+        if code == int(PlanErrorCode.UNKNOWN):
+            self.internal_errors.tick()
+
+    def _health(self) -> list[Health]:
+        """Thresholds (docs/diagnostics.md): WARN while there is no map to plan on or when the
+        p99 latency of the last 200 requests exceeds 80 % of ``timeout``; ERROR after an internal
+        error in the last 60 s."""
+        with self._stats_lock:
+            p50, p99, n = self.latencies.quantile(0.5), self.latencies.quantile(0.99), len(self.latencies)
+            outcomes = dict(self.outcomes)
+        rm = self._planner.roadmap
+        parts = []
+        if self._planner.grid is None:
+            parts.append((Level.WARN, "no map to plan on yet"))
+        if p99 is not None and p99 > 0.8 * self.config.timeout:
+            parts.append((Level.WARN, f"p99 latency {p99:.2f} s near the {self.config.timeout:g} s timeout"))
+        if self.internal_errors.rate():
+            parts.append((Level.ERROR, "internal error in the last 60 s"))
+        level, message = summary(parts)
+        values: dict[str, object] = {
+            "mode": "bundle" if self._bundle_mode else self.config.mode,
+            "rooms": len(rm.layout.room_subnet) if rm is not None else 0,
+            "subnetworks": len(rm.bank_index) if rm is not None else 0,
+            "requests": sum(outcomes.values()),
+            "latency_p50_s": "none yet" if p50 is None else p50,
+            "latency_p99_s": "none yet" if p99 is None else p99,
+            "latency_window": n,
+        }
+        values.update({f"answers_{k}": v for k, v in sorted(outcomes.items())})
+        return [Health.of("planning", level, message, values)]
+
+    def _answer_plan_path(self, request: PlanPath.Request, response: PlanPath.Response) -> PlanPath.Response:
         stamp = self.get_clock().now().to_msg()
         response.path.header.frame_id = self.config.frame_id
         response.path.header.stamp = stamp
@@ -346,7 +396,14 @@ class PlannerNode(Node):
         return response
 
     def _on_get_plan(self, request: GetPlan.Request, response: GetPlan.Response) -> GetPlan.Response:
-        # GetPlan has no error field: an empty path means failure (nav_msgs convention).
+        t0 = time.perf_counter()
+        code = self._answer_get_plan(request, response)
+        self._count(code, time.perf_counter() - t0)
+        return response
+
+    def _answer_get_plan(self, request: GetPlan.Request, response: GetPlan.Response) -> int:
+        """The PlanErrorCode of the answer (GetPlan itself has no error field: an empty path means
+        failure, the nav_msgs convention)."""
         stamp = self.get_clock().now().to_msg()
         response.plan.header.frame_id = self.config.frame_id
         response.plan.header.stamp = stamp
@@ -354,12 +411,12 @@ class PlannerNode(Node):
             out = self._plan(request.start, request.goal, 0.0, 0.0)
         except PlanningError as exc:
             self.get_logger().warn(f"GetPlan refused ({exc.code.name}): {exc}", throttle_duration_sec=1.0)
-            return response
+            return int(exc.code)
         except Exception as exc:  # noqa: BLE001
             self.get_logger().error(f"GetPlan internal error: {exc}", throttle_duration_sec=1.0)
-            return response
+            return int(PlanErrorCode.UNKNOWN)
         response.plan = path_to_msg(np.asarray(out.points), stamp, self.config.frame_id)
-        return response
+        return int(PlanErrorCode.NONE)
 
     def _on_load_map(self, request: LoadMap.Request, response: LoadMap.Response) -> LoadMap.Response:
         path = request.bundle_path.strip()

@@ -23,6 +23,8 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import ok, try_shutdown
 from rosgraph_msgs.msg import Clock
 
+from mntf_common.core.health import Health, Level
+from mntf_common.diagnostics import Diagnostics
 from mntf_common.errors import ConfigError
 from mntf_common.params import declare_config, param
 from mntf_common.qos import RELIABLE
@@ -99,8 +101,23 @@ class PlayerNode(Node):
         self.finished = threading.Event()
         self.published = 0
         self.error = ""
+        self._bag_time = 0  # [ns] receive time of the last message published
+        self._total = sum(t.count for t in self.reader.topics if t.name in self._pubs)
+        Diagnostics(self, self._health)
         self._thread = threading.Thread(target=self._play, name="player", daemon=True)
         self._thread.start()
+
+    def _health(self) -> list[Health]:
+        """ERROR once playback stopped on a bag error; OK otherwise."""
+        level, message = (Level.ERROR, self.error) if self.error else (Level.OK, "ok")
+        values = {
+            "bag": self.config.bag,
+            "published": self.published,
+            "messages_in_bag": self._total,
+            "bag_time_s": self._bag_time * 1e-9,
+            "finished": self.finished.is_set(),
+        }
+        return [Health.of("playback", level, message, values)]
 
     def _publish_clock(self, t_ns: int) -> None:
         if self._clock_pub is not None:
@@ -155,6 +172,7 @@ class PlayerNode(Node):
             self._publish_clock(msg.timestamp)
             self._pubs[msg.topic].publish(msg.data)
             self.published += 1
+            self._bag_time = msg.timestamp
 
 
 def main(args: list[str] | None = None) -> None:

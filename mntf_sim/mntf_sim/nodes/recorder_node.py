@@ -18,6 +18,8 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import try_shutdown
 
+from mntf_common.core.health import Health, Level, RateMeter
+from mntf_common.diagnostics import Diagnostics
 from mntf_common.errors import ConfigError
 from mntf_common.params import declare_config, param
 from mntf_common.spinning import StopSignals, spin
@@ -57,6 +59,8 @@ class RecorderNode(Node):
             )
         self._subs: dict[str, object] = {}
         self._skipped: set[str] = set()
+        self.message_rate, self.failure_rate = RateMeter(), RateMeter()
+        Diagnostics(self, self._health)
         self.create_timer(c.discovery_period, self._discover)
         self._discover()
         self.get_logger().info(f"recording to {self.writer.partial} (renamed to {self.writer.final} on close)")
@@ -83,10 +87,29 @@ class RecorderNode(Node):
             self.get_logger().info(f"recording {topic} [{msgtype}]")
 
     def _on_message(self, topic: str, data: bytes) -> None:
+        self.message_rate.tick()
         try:
             self.writer.write(topic, self.get_clock().now().nanoseconds, data)
         except Exception as exc:  # noqa: BLE001 - a full disk must not kill the node silently
+            self.failure_rate.tick()
             self.get_logger().error(f"cannot write {topic}: {exc}", throttle_duration_sec=2.0)
+
+    def _health(self) -> list[Health]:
+        """ERROR when a write failed in the last 5 s (a full disk); WARN while no topic records."""
+        if self.failure_rate.rate():
+            level, message = Level.ERROR, "writes failed in the last 5 s"
+        elif not self._subs:
+            level, message = Level.WARN, "no topic to record found yet"
+        else:
+            level, message = Level.OK, "ok"
+        values = {
+            "bag": str(self.writer.partial),
+            "topics": len(self._subs),
+            "messages_written": self.writer.count,
+            "messages_per_s": self.message_rate.rate(),
+            "write_failures": self.failure_rate.total,
+        }
+        return [Health.of("recording", level, message, values)]
 
     def close(self) -> None:
         path = self.writer.close()

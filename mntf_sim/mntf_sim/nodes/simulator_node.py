@@ -23,8 +23,10 @@ from rclpy.utilities import ok
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import PointCloud2
 
+from mntf_common.core.health import Health, Level, RateMeter, summary
 from mntf_common.core.robot import ROBOT_RADIUS
 from mntf_common.core.world import load_world
+from mntf_common.diagnostics import Diagnostics
 from mntf_common.errors import MntfError
 from mntf_common.params import declare_config, param
 from mntf_common.qos import LATCHED, RELIABLE, SENSOR
@@ -156,6 +158,8 @@ class SimulatorNode(Node):
         self.create_subscription(Twist, "cmd_vel", self._on_cmd, RELIABLE)
         self._stop = threading.Event()
         self._rtf = 0.0
+        self.collision_rate, self.failure_rate = RateMeter(), RateMeter()
+        Diagnostics(self, self._health)
         self._thread = threading.Thread(target=self._run, name="sim", daemon=True)
         b = self.sim.body.state
         self.get_logger().info(
@@ -193,6 +197,7 @@ class SimulatorNode(Node):
                 hits = sim.body.collisions
             if hits != seen:
                 seen = hits
+                self.collision_rate.tick()
                 self.get_logger().warn(
                     f"collision {hits}: a step into an obstacle was refused at ({state.x:.2f}, {state.y:.2f}) m, "
                     f"heading {math.degrees(state.yaw):.0f} deg",
@@ -218,6 +223,7 @@ class SimulatorNode(Node):
             except Exception as exc:  # noqa: BLE001 - shutting down while publishing
                 if not ok(context=self.context):
                     return
+                self.failure_rate.tick()
                 self.get_logger().error(f"simulation step failed: {exc}", throttle_duration_sec=2.0)
             wall = time.monotonic()
             if wall - rate_mark[0] >= 0.5:
@@ -227,6 +233,27 @@ class SimulatorNode(Node):
                 delay = wall0 + (now - sim0) / c.real_time_factor - wall
                 if delay > 0:
                     self._stop.wait(delay)
+
+    def _health(self) -> list[Health]:
+        """Thresholds (docs/diagnostics.md): WARN on a collision in the last 5 s or a real-time
+        factor below 80 % of the one asked for; ERROR when a step failed in the last 5 s."""
+        c = self.config
+        parts = []
+        if self.collision_rate.rate():
+            parts.append((Level.WARN, "collision in the last 5 s"))
+        if c.real_time_factor > 0 and self._rtf < 0.8 * c.real_time_factor:
+            parts.append((Level.WARN, f"real-time factor {self._rtf:.2f}, asked for {c.real_time_factor:g}"))
+        if self.failure_rate.rate():
+            parts.append((Level.ERROR, "a simulation step failed in the last 5 s"))
+        level, message = summary(parts)
+        values = {
+            "collisions": self.sim.body.collisions,
+            "real_time_factor": self._rtf,
+            "sim_time_s": self.sim.time,
+            "sweeps": self.sim.sweeps,
+            "step_failures": self.failure_rate.total,
+        }
+        return [Health.of("simulation", level, message, values)]
 
     def _publish_status(self, stamp: Time, state: BodyState) -> None:
         msg = SimStatus()
