@@ -7,7 +7,7 @@ RUN apt-get update && apt-get install -y --no-install-recommends \
       python3-pip python3-venv python3-colcon-common-extensions \
       python3-numpy python3-scipy python3-opencv python3-yaml python3-sklearn python3-matplotlib \
       ros-jazzy-launch-ros ros-jazzy-rosbag2-storage-mcap ros-jazzy-tf2-msgs \
-      ros-jazzy-nav-msgs ros-jazzy-sensor-msgs ros-jazzy-visualization-msgs \
+      ros-jazzy-nav-msgs ros-jazzy-sensor-msgs ros-jazzy-visualization-msgs ros-jazzy-nav2-msgs \
     && rm -rf /var/lib/apt/lists/*
 
 # Python packages Debian lacks (or has too old), at the versions pinned in the repository.

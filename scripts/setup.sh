@@ -79,6 +79,10 @@ PKGS=(mntf_msgs mntf_client mntf_common mntf_sim mntf_mapping mntf_fields mntf_p
 if ! "$VENV/bin/python" -c "import tf2_msgs.msg" >/dev/null 2>&1 || [ -d "$WS/install/tf2_msgs" ]; then
   PKGS+=(compat/tf2_msgs)
 fi
+# Nor is nav2_msgs: the planner serves Nav2's ComputePathToPose from a compatibility build.
+if ! "$VENV/bin/python" -c "import nav2_msgs.action" >/dev/null 2>&1 || [ -d "$WS/install/nav2_msgs" ]; then
+  PKGS+=(compat/nav2_msgs)
+fi
 src_hash="$fix_hash-$(cd "$ROOT" && find "${PKGS[@]}" -type f -not -path '*/__pycache__/*' \
   -not -name '*.pyc' -print0 | sort -z | xargs -0 sha256sum | sha256sum | cut -d' ' -f1)"
 if [ "$(cat "$WS/.mntf_build" 2>/dev/null)" != "$src_hash" ] || [ ! -f "$WS/install/setup.bash" ]; then

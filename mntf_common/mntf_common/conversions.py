@@ -8,12 +8,13 @@ import math
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Pose, PoseStamped, Quaternion
+from geometry_msgs.msg import Pose, PoseStamped, Quaternion, TransformStamped
 from nav_msgs.msg import MapMetaData, OccupancyGrid, Path
 from sensor_msgs.msg import PointCloud2, PointField
 
 from mntf_common.core.grid import GridMap
-from mntf_common.errors import GridError, MessageError
+from mntf_common.core.transforms import Planar
+from mntf_common.errors import GridError, MessageError, TransformError
 
 _NUMPY_TYPES = {
     PointField.INT8: "i1",
@@ -154,3 +155,32 @@ def cloud_from_msg(msg: PointCloud2, required: tuple[str, ...] = ("x", "y", "z")
     raw = msg.data
     buf = raw.tobytes() if isinstance(raw, array.array) else bytes(raw)
     return np.frombuffer(buf, dtype=dtype, count=n)
+
+
+def transform_from_msg(t: TransformStamped) -> tuple[str, str, float, Planar]:
+    """(parent, child, stamp [s], planar transform); TransformError for a rotation out of the
+    plane beyond 1 degree (the buffer keeps yaw only) or a quaternion that is not one."""
+    q = t.transform.rotation
+    norm = math.sqrt(q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w)
+    if not math.isfinite(norm) or abs(norm - 1.0) > 1e-3:
+        raise TransformError(f"{t.header.frame_id} -> {t.child_frame_id}: rotation is not a unit quaternion")
+    roll = math.atan2(2 * (q.w * q.x + q.y * q.z), 1 - 2 * (q.x * q.x + q.y * q.y))
+    pitch = math.asin(max(-1.0, min(1.0, 2 * (q.w * q.y - q.z * q.x))))
+    if abs(roll) > math.radians(1.0) or abs(pitch) > math.radians(1.0):
+        raise TransformError(
+            f"{t.header.frame_id} -> {t.child_frame_id}: roll {math.degrees(roll):.1f} deg, pitch "
+            f"{math.degrees(pitch):.1f} deg; only planar transforms are supported"
+        )
+    v = t.transform.translation
+    stamp = t.header.stamp.sec + 1e-9 * t.header.stamp.nanosec
+    return t.header.frame_id, t.child_frame_id, stamp, Planar(v.x, v.y, v.z, yaw_from_quaternion(q))
+
+
+def transform_to_msg(parent: str, child: str, stamp: Time, value: Planar) -> TransformStamped:
+    t = TransformStamped()
+    t.header.stamp = stamp
+    t.header.frame_id = parent
+    t.child_frame_id = child
+    t.transform.translation.x, t.transform.translation.y, t.transform.translation.z = value.x, value.y, value.z
+    t.transform.rotation = quaternion_from_yaw(value.yaw)
+    return t

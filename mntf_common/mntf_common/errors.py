@@ -34,3 +34,7 @@ class MessageError(MntfError):
 
 class PathError(MntfError):
     """A path named by a message, request or manifest leaves the directory it belongs to."""
+
+
+class TransformError(MntfError):
+    """A transform is missing, too old, or malformed (names the frames and the stamp)."""

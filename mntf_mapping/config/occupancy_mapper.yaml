@@ -15,6 +15,9 @@
     lidar_yaw: 0.0
     lidar_frame: hesai_lidar
     map_frame: map
+    odom_frame: odom
+    base_frame: base_link
+    publish_map_to_odom: true
     publish_period: 0.5     # [s]
     max_odom_gap: 0.5       # [s]
     max_odom_speed: 5.0     # [m/s]

@@ -15,3 +15,6 @@
     device: cpu
     model_dir: ""           # the trainer's checkpoint directory; live checkpoints only from there
     save_root: ""           # save_map only inside this directory; empty: anywhere
+    robot_base_frame: base_link   # ComputePathToPose with use_start false starts at its tf pose
+    transform_tolerance: 1.0      # [s]
+    planner_ids: ["mntf", "GridBased"]  # ComputePathToPose planner_id values served

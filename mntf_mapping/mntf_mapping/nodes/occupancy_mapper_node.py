@@ -5,7 +5,10 @@ paired with the odometry pose at its stamp (interpolated) and integrated; the ma
 latched (reliable, transient local, depth 1) every ``publish_period`` in which it changed (a
 robot standing still keeps integrating sweeps, but the same map again would cost every
 subscriber a 1-2 MB message to decode). The map frame is the odometry frame at start-up
-(``map -> odom`` is the identity).
+(``map -> odom`` is the identity, which the node publishes on ``/tf`` at 20 Hz; with
+``publish_map_to_odom`` false a localization node's ``map -> odom`` places each cloud instead).
+The LiDAR mount comes from ``/tf_static`` (``base_link -> hesai_lidar``) when it is there, from
+the ``lidar_*`` parameters until then.
 
 Points with NaN or infinite coordinates are no-returns (the Hesai driver marks a beam without
 echo with NaN): they clear space as the core describes, they are not obstacles. Bad input is
@@ -30,15 +33,18 @@ import numpy as np
 from nav_msgs.msg import OccupancyGrid, Odometry
 from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
+from tf2_msgs.msg import TFMessage
 
-from mntf_common.conversions import cloud_from_msg, grid_to_msg, yaw_from_quaternion
+from mntf_common.conversions import cloud_from_msg, grid_to_msg, transform_to_msg, yaw_from_quaternion
 from mntf_common.core.health import Health, Level, RateMeter, stream_health, summary
 from mntf_common.core.rejections import Rejections
+from mntf_common.core.transforms import Planar
 from mntf_common.diagnostics import Diagnostics
-from mntf_common.errors import MessageError
+from mntf_common.errors import MessageError, TransformError
 from mntf_common.params import declare_config, param, watch_config
 from mntf_common.qos import LATCHED, SENSOR
 from mntf_common.spinning import run_node
+from mntf_common.tf import TF_QOS, TfListener
 from mntf_mapping.core.occupancy import Extrinsics, OccupancyMapper, OccupancyOptions, Pose2D, interpolate_pose
 from mntf_mapping.errors import MapTooLarge
 
@@ -49,6 +55,7 @@ MIN_CLOUD_RATE = 5.0  # [1/s] WARN below
 CLOUD_SILENCE = 3.0  # [s] ERROR when clouds stopped this long
 MIN_ODOM_RATE = 10.0  # [1/s] WARN below
 ODOM_SILENCE = 1.0  # [s] ERROR when odometry stopped this long
+MAP_TO_ODOM_PERIOD = 0.05  # [s] tf consumers look a transform up within tens of milliseconds
 
 
 @dataclass(frozen=True)
@@ -64,12 +71,21 @@ class OccupancyMapperConfig:
     min_range: float = param(
         0.3, "Ignore returns closer than this (the robot itself) [m]", lo=0.0, hi=5.0, dynamic=True
     )
-    lidar_x: float = param(0.25, "LiDAR position in base_link [m]", lo=-5.0, hi=5.0)
-    lidar_y: float = param(0.0, "LiDAR position in base_link [m]", lo=-5.0, hi=5.0)
-    lidar_z: float = param(0.55, "LiDAR height above the floor [m]", lo=0.0, hi=5.0)
-    lidar_yaw: float = param(0.0, "LiDAR yaw in base_link [rad]", lo=-math.pi, hi=math.pi)
+    lidar_x: float = param(
+        0.25, "LiDAR position in base_link, used while /tf_static has no base_frame -> lidar_frame [m]", lo=-5.0, hi=5.0
+    )
+    lidar_y: float = param(0.0, "LiDAR position in base_link, as lidar_x [m]", lo=-5.0, hi=5.0)
+    lidar_z: float = param(0.55, "LiDAR height above the floor, as lidar_x [m]", lo=0.0, hi=5.0)
+    lidar_yaw: float = param(0.0, "LiDAR yaw in base_link, as lidar_x [rad]", lo=-math.pi, hi=math.pi)
     lidar_frame: str = param("hesai_lidar", "Frame id clouds must carry (empty: any)")
     map_frame: str = param("map", "Frame of the published map")
+    odom_frame: str = param("odom", "Frame of the odometry (REP 105)")
+    base_frame: str = param("base_link", "Robot body frame, on the floor (the LiDAR mount is looked up from it)")
+    publish_map_to_odom: bool = param(
+        True,
+        "Publish map -> odom (identity: the map is built in the odometry frame); false when a localization "
+        "node (AMCL, slam_toolbox) publishes it, whose map -> odom then places every cloud",
+    )
     publish_period: float = param(0.5, "Publish the map at most this often [s]", lo=0.05, hi=60.0)
     max_odom_gap: float = param(
         0.5, "Largest odometry gap a cloud's pose may be interpolated across [s]", lo=0.01, hi=5.0, dynamic=True
@@ -119,6 +135,10 @@ class OccupancyMapperNode(Node):
         self.map_rate = RateMeter()
         self.create_timer(c.publish_period, self._guard("publish", self._publish))
         Diagnostics(self, self._health, c.diagnostics_period)
+        self.tf = TfListener(self)
+        self._tf_pub = self.create_publisher(TFMessage, "/tf", TF_QOS)
+        self._mount_from_tf = False
+        self.create_timer(MAP_TO_ODOM_PERIOD, self._guard("map_to_odom", self._publish_map_to_odom))
         self.get_logger().info("mapping: waiting for lidar_points and odom")
 
     @staticmethod
@@ -155,6 +175,23 @@ class OccupancyMapperNode(Node):
                 self._reject(f"{what}_internal_{type(exc).__name__}", f"{what}: {type(exc).__name__}")
 
         return run
+
+    def _publish_map_to_odom(self) -> None:
+        c = self.config
+        if c.publish_map_to_odom:
+            stamp = self.get_clock().now().to_msg()
+            self._tf_pub.publish(TFMessage(transforms=[transform_to_msg(c.map_frame, c.odom_frame, stamp, Planar())]))
+
+    def _mount(self, frame: str) -> Extrinsics:
+        """The LiDAR mount from /tf_static (base_frame -> the cloud's frame), else the parameters."""
+        try:
+            m = self.tf.buffer.lookup(self.config.base_frame, frame or self.config.lidar_frame)
+        except TransformError:
+            return self.extrinsics
+        if not self._mount_from_tf:
+            self._mount_from_tf = True
+            self.get_logger().info(f"LiDAR mount from tf: ({m.x:.3f}, {m.y:.3f}, {m.z:.3f}) m, yaw {m.yaw:.3f} rad")
+        return Extrinsics(m.x, m.y, m.z, m.yaw)
 
     def _skip(self, cause: str, why: str) -> None:
         self._reject(cause, f"cloud skipped: {why}")
@@ -223,12 +260,20 @@ class OccupancyMapperNode(Node):
         if pose is None:
             self._skip("no_odometry", f"no odometry at the cloud's stamp {t:.3f} s")
             return
+        if not c.publish_map_to_odom:  # a localization node places the odometry frame in the map
+            try:
+                m = self.tf.buffer.lookup(c.map_frame, c.odom_frame, t)
+            except TransformError as exc:
+                self._skip("tf", str(exc))
+                return
+            x, y = m.apply(pose.x, pose.y)
+            pose = Pose2D(x, y, pose.yaw + m.yaw)
         xyz = np.column_stack([pts["x"], pts["y"], pts["z"]]).astype(np.float32)
         xyz[~np.all(np.isfinite(xyz), axis=1)] = np.nan  # inf is no better than a no-return
         rings = len(np.unique(pts["ring"])) if "ring" in (pts.dtype.names or ()) else 1
         columns = len(pts) // rings if rings and len(pts) % rings == 0 else len(pts)
         try:
-            self.mapper.integrate(xyz, columns, pose, self.extrinsics)
+            self.mapper.integrate(xyz, columns, pose, self._mount(msg.header.frame_id))
         except MapTooLarge as exc:
             self._skip("map_size", str(exc))
             return

@@ -25,3 +25,20 @@ class PlanErrorCode(IntEnum):
     NO_ROUTE_IN_GRAPH = 212
     EMPTY_GRAPH = 213
     NO_NEURAL_PATH = 214
+
+
+# nav2_msgs/action/ComputePathToPose knows the codes up to NO_VALID_PATH (208); the planner's
+# own refinements are reported there as the Nav2 code a behaviour tree reacts to the same way.
+_NAV2_FOR = {
+    PlanErrorCode.START_UNKNOWN: PlanErrorCode.START_OCCUPIED,
+    PlanErrorCode.GOAL_UNKNOWN: PlanErrorCode.GOAL_OCCUPIED,
+    PlanErrorCode.INVALID_REQUEST: PlanErrorCode.UNKNOWN,
+    PlanErrorCode.NO_ROUTE_IN_GRAPH: PlanErrorCode.NO_VALID_PATH,
+    PlanErrorCode.EMPTY_GRAPH: PlanErrorCode.INVALID_PLANNER,
+    PlanErrorCode.NO_NEURAL_PATH: PlanErrorCode.NO_VALID_PATH,
+}
+
+
+def nav2_code(code: PlanErrorCode) -> int:
+    """The ComputePathToPose error code for ``code`` (identical up to 208)."""
+    return int(_NAV2_FOR.get(code, code))

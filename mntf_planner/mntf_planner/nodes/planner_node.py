@@ -1,4 +1,5 @@
-"""planner: serves mntf_msgs/srv/PlanPath and nav_msgs/srv/GetPlan (paper Sec. IV.D).
+"""planner: serves mntf_msgs/srv/PlanPath, nav_msgs/srv/GetPlan and Nav2's
+nav2_msgs/action/ComputePathToPose (paper Sec. IV.D).
 
 Wiring only. Two sources of rooms and networks:
 
@@ -10,7 +11,15 @@ Wiring only. Two sources of rooms and networks:
   thread rebuilds the roadmap at most every ``rebuild_period`` seconds when an input changed.
 
 Either way the core's state is swapped in one assignment; requests in flight keep the state
-they started with. Callbacks are reentrant on a multi-threaded executor, so many clients are
+they started with. Request poses in another frame than ``frame_id`` are transformed with tf
+(``/tf``, ``/tf_static``), TF_ERROR when no transform exists. ``compute_path_to_pose`` (what
+Nav2's behaviour trees and nav2_simple_commander call) plans from the goal's ``start`` or, with
+``use_start`` false, from the robot's pose (``frame_id -> robot_base_frame`` on tf, at most
+``transform_tolerance`` old); each goal plans on its own thread, so a cancel is answered
+while it runs and its result is dropped. A goal with non-finite coordinates is rejected; an
+unknown ``planner_id`` aborts with INVALID_PLANNER; the planner's codes above 208 are reported
+as the Nav2 code a tree treats the same way (``core.codes.nav2_code``) with the planner's own
+code name in ``error_msg``. Callbacks are reentrant on a multi-threaded executor, so many clients are
 served at once. ``save_map`` writes the current state as a bundle.
 """
 
@@ -27,33 +36,45 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import PoseStamped
+from nav2_msgs.action import ComputePathToPose
 from nav_msgs.msg import OccupancyGrid
 from nav_msgs.msg import Path as PathMsg
 from nav_msgs.srv import GetPlan
+from rclpy.action.server import ActionServer, CancelResponse, GoalResponse, ServerGoalHandle
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
+from rclpy.task import Future
 
-from mntf_common.conversions import grid_digest, grid_from_msg, map_digest, path_to_msg
+from mntf_common.conversions import grid_digest, grid_from_msg, map_digest, path_to_msg, pose_xy
 from mntf_common.core.files import inside
 from mntf_common.core.grid import GridMap
 from mntf_common.core.health import Health, Latencies, Level, RateMeter, summary
 from mntf_common.core.robot import ROBOT_RADIUS
 from mntf_common.diagnostics import Diagnostics
-from mntf_common.errors import GridError, PathError
+from mntf_common.errors import GridError, PathError, TransformError
 from mntf_common.params import declare_config, param, watch_config
 from mntf_common.qos import LATCHED, RELIABLE, SERVICE
 from mntf_common.spinning import run_node
+from mntf_common.tf import TfListener
 from mntf_msgs.msg import NavGraph, RoomArray, RoomLabels, SubnetworkStatusArray
 from mntf_msgs.srv import LoadMap, PlanPath, SaveMap
-from mntf_planner.conversions import layout_from_msgs, request_xy
+from mntf_planner.conversions import layout_from_msgs
 from mntf_planner.core.bundle import BundleContent, load_bundle, save_bundle
-from mntf_planner.core.codes import PlanErrorCode
+from mntf_planner.core.codes import PlanErrorCode, nav2_code
 from mntf_planner.core.hierarchical import RoadmapOptions, SubnetField, roadmap_edges
 from mntf_planner.core.models import load_field, load_fields
 from mntf_planner.core.planner import Planner, PlannerOptions, PlanOutcome
-from mntf_planner.errors import BundleError, BundleNotFound, IncompatibleModel, PlanningError, RefusedPath
+from mntf_planner.errors import (
+    BundleError,
+    BundleNotFound,
+    IncompatibleModel,
+    PlanningError,
+    RefusedPath,
+    WrongFrame,
+)
 
 # SubnetworkStatus.STATE_TRAINING and STATE_TRAINED: networks are planned on while they learn
 # (their best weights so far, Sec. IV.D); finished ones are those that stopped improving.
@@ -87,6 +108,15 @@ class PlannerNodeConfig:
         "inside it (empty: live checkpoints are never loaded)",
     )
     save_root: str = param("", "save_map writes bundles only inside this directory (empty: anywhere)")
+    robot_base_frame: str = param(
+        "base_link", "Robot frame whose tf pose starts a ComputePathToPose goal with use_start false"
+    )
+    transform_tolerance: float = param(
+        1.0, "Oldest robot pose on tf a ComputePathToPose goal may start from [s]", lo=0.01, hi=60.0, dynamic=True
+    )
+    planner_ids: tuple[str, ...] = param(
+        ("mntf", "GridBased"), "ComputePathToPose planner_id values served (empty planner_id: always)"
+    )
 
 
 NODE_CONFIG = PlannerNodeConfig
@@ -173,6 +203,17 @@ class PlannerNode(Node):
         )
         self.create_service(
             LoadMap, "load_map", self._on_load_map, qos_profile=SERVICE, callback_group=self._service_group
+        )
+        self.tf = TfListener(self)
+        self._wake = self.create_guard_condition(lambda: None)  # a goal's plan finished
+        self._action = ActionServer(
+            self,
+            ComputePathToPose,
+            "compute_path_to_pose",
+            execute_callback=self._execute_compute_path,
+            goal_callback=self._on_action_goal,
+            cancel_callback=lambda _goal: CancelResponse.ACCEPT,
+            callback_group=self._service_group,
         )
         if c.bundle:
             try:
@@ -318,9 +359,97 @@ class PlannerNode(Node):
     def _plan(
         self, start_msg: PoseStamped, goal_msg: PoseStamped, radius: float, timeout: float, neural_only: bool = False
     ) -> PlanOutcome:
-        start = request_xy(start_msg, self.config.frame_id, "start")
-        goal = request_xy(goal_msg, self.config.frame_id, "goal")
+        start = self._request_xy(start_msg, "start")
+        goal = self._request_xy(goal_msg, "goal")
         return self._planner.plan(start, goal, radius, timeout, neural_only)
+
+    def _request_xy(self, pose: PoseStamped, which: str) -> tuple[float, float]:
+        """(x, y) [m] in ``frame_id`` of a request pose; another frame goes through tf (the latest
+        transform; an empty frame id is ``frame_id``, as Nav2 takes it)."""
+        frame = pose.header.frame_id.lstrip("/") or self.config.frame_id
+        x, y = pose_xy(pose.pose)
+        if frame == self.config.frame_id:
+            return x, y
+        try:
+            return self.tf.buffer.lookup(self.config.frame_id, frame).apply(x, y)
+        except TransformError as exc:
+            raise WrongFrame(
+                f"{which} is in frame '{frame}', the planner plans in '{self.config.frame_id}': {exc}"
+            ) from exc
+
+    def _robot_xy(self) -> tuple[float, float]:
+        """The robot's position on tf (``frame_id -> robot_base_frame``), fresh enough."""
+        c = self.config
+        try:
+            pose = self.tf.buffer.lookup(c.frame_id, c.robot_base_frame)
+        except TransformError as exc:
+            raise WrongFrame(f"no robot pose: {exc}") from exc
+        latest = self.tf.buffer.latest_stamp(c.frame_id, c.robot_base_frame)
+        age = self.get_clock().now().nanoseconds * 1e-9 - latest if latest is not None else 0.0
+        if age > c.transform_tolerance:
+            raise WrongFrame(
+                f"the robot pose {c.frame_id} -> {c.robot_base_frame} is {age:.2f} s old "
+                f"(transform_tolerance {c.transform_tolerance:g} s)"
+            )
+        return pose.x, pose.y
+
+    # -- ComputePathToPose (Nav2) -------------------------------------------------------------
+    def _on_action_goal(self, goal: ComputePathToPose.Goal) -> GoalResponse:
+        poses = [goal.goal, goal.start] if goal.use_start else [goal.goal]
+        values = [v for p in poses for v in (p.pose.position.x, p.pose.position.y, p.pose.orientation.w)]
+        if not all(np.isfinite(values)):
+            self.get_logger().warn("compute_path_to_pose: goal rejected, non-finite coordinates")
+            return GoalResponse.REJECT
+        return GoalResponse.ACCEPT
+
+    async def _execute_compute_path(self, goal_handle: ServerGoalHandle) -> ComputePathToPose.Result:
+        t0 = time.perf_counter()
+        result = ComputePathToPose.Result()
+        stamp = self.get_clock().now().to_msg()
+        result.path.header.frame_id, result.path.header.stamp = self.config.frame_id, stamp
+        code, outcome = await self._compute_path(goal_handle.request)
+        elapsed = time.perf_counter() - t0
+        result.planning_time = Duration(sec=int(elapsed), nanosec=int((elapsed % 1.0) * 1e9))
+        self._count(int(code) if isinstance(code, PlanErrorCode) else int(PlanErrorCode.UNKNOWN), elapsed)
+        if goal_handle.is_cancel_requested:
+            result.error_msg = "cancelled"
+            goal_handle.canceled()
+            return result
+        if isinstance(outcome, PlanOutcome):
+            result.path = path_to_msg(outcome.points, stamp, self.config.frame_id)
+            result.error_code = ComputePathToPose.Result.NONE
+            goal_handle.succeed()
+            return result
+        result.error_code = nav2_code(code) if isinstance(code, PlanErrorCode) else int(PlanErrorCode.UNKNOWN)
+        result.error_msg = outcome
+        self.get_logger().warn(f"compute_path_to_pose aborted: {outcome}", throttle_duration_sec=1.0)
+        goal_handle.abort()
+        return result
+
+    async def _compute_path(self, goal: ComputePathToPose.Goal) -> tuple[PlanErrorCode | None, PlanOutcome | str]:
+        """The plan on its own thread: the executor keeps answering cancels and other requests."""
+        c = self.config
+        if goal.planner_id and goal.planner_id not in c.planner_ids:
+            served = ", ".join(repr(i) for i in c.planner_ids)
+            return PlanErrorCode.INVALID_PLANNER, f"INVALID_PLANNER: planner_id '{goal.planner_id}' (served: {served})"
+        done: Future = Future()
+
+        def work() -> None:
+            try:
+                start = self._request_xy(goal.start, "start") if goal.use_start else self._robot_xy()
+                done.set_result(self._planner.plan(start, self._request_xy(goal.goal, "goal"), 0.0, 0.0))
+            except Exception as exc:  # noqa: BLE001 - reported in the result, never raised
+                done.set_exception(exc)
+            finally:
+                self._wake.trigger()
+
+        threading.Thread(target=work, name="compute_path_to_pose", daemon=True).start()
+        try:
+            return PlanErrorCode.NONE, await done
+        except PlanningError as exc:
+            return exc.code, f"{exc.code.name}: {exc}"
+        except Exception as exc:  # noqa: BLE001
+            return None, f"UNKNOWN: internal error: {type(exc).__name__}: {exc}"
 
     def _on_plan_path(self, request: PlanPath.Request, response: PlanPath.Response) -> PlanPath.Response:
         t0 = time.perf_counter()
