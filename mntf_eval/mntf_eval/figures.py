@@ -10,6 +10,7 @@ every planner's path.
 from __future__ import annotations
 
 import html
+import math
 import re
 from pathlib import Path
 from types import ModuleType
@@ -34,17 +35,36 @@ def _plt() -> ModuleType:
     return plt
 
 
+def _bounds(grid: GridMap, margin: float = 1.0) -> tuple[float, float, float, float]:
+    """[m] x0, x1, y0, y1 of the mapped (known) cells plus ``margin``: a live map's grid grows
+    in blocks and is mostly unknown at its edges."""
+    rr, cc = np.nonzero(grid.data >= 0)
+    if len(rr) == 0:
+        return grid.origin_x, grid.origin_x + grid.width_m, grid.origin_y, grid.origin_y + grid.height_m
+    res = grid.resolution
+    return (
+        grid.origin_x + cc.min() * res - margin,
+        grid.origin_x + (cc.max() + 1) * res + margin,
+        grid.origin_y + rr.min() * res - margin,
+        grid.origin_y + (rr.max() + 1) * res + margin,
+    )
+
+
 def _base(ax: Any, grid: GridMap) -> None:
     img = np.where(grid.data >= 50, 0.0, np.where(grid.data < 0, 0.75, 1.0))
     ext = [grid.origin_x, grid.origin_x + grid.width_m, grid.origin_y, grid.origin_y + grid.height_m]
     ax.imshow(img, cmap="gray", origin="lower", extent=ext, vmin=0, vmax=1, interpolation="nearest")
+    x0, x1, y0, y1 = _bounds(grid)
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_aspect("equal")
 
 
 def _figsize(grid: GridMap, width: float = 10.0) -> tuple[float, float]:
-    return width, max(3.0, width * grid.height_m / max(grid.width_m, 1e-6) + 0.6)
+    x0, x1, y0, y1 = _bounds(grid)
+    return width, max(3.0, width * (y1 - y0) / max(x1 - x0, 1e-6) + 0.6)
 
 
 def rooms_figure(path: Path, bundle: BundleContent) -> None:
@@ -71,7 +91,17 @@ def rooms_figure(path: Path, bundle: BundleContent) -> None:
         if e["a"] in pos and e["b"] in pos:
             (x0, y0), (x1, y1) = pos[e["a"]], pos[e["b"]]
             ax.plot([x0, x1], [y0, y1], color="tab:blue" if e.get("predicted") else "tab:gray", lw=0.8, alpha=0.7)
-            ax.text((x0 + x1) / 2, (y0 + y1) / 2, f"{e['travel_time']:.1f}s", fontsize=5, color="navy")
+            if math.hypot(x1 - x0, y1 - y0) >= 1.0:  # shorter edges: their labels would overlap
+                ax.text(
+                    (x0 + x1) / 2,
+                    (y0 + y1) / 2,
+                    f"{e['travel_time']:.1f} s",
+                    fontsize=7,
+                    color="navy",
+                    ha="center",
+                    va="center",
+                    bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.75},
+                )
     if pos:
         xy = np.array(list(pos.values()))
         ax.scatter(xy[:, 0], xy[:, 1], s=18, c="red", zorder=5, label="entry points")
@@ -92,6 +122,7 @@ def fields_figure(path: Path, bundle: BundleContent, planner: Planner) -> int:
     fig, ax = plt.subplots(figsize=_figsize(grid))
     _base(ax, grid)
     drawn = 0
+    fields: list[tuple[Any, Any, Any, Any]] = []  # xs, ys, t, source: drawn on one colour scale
     if rm is not None and rm.bank is not None:
         for nid, k in sorted(rm.bank_index.items()):
             rooms = [r for r, n in bundle.room_subnet.items() if n == nid]
@@ -114,10 +145,21 @@ def fields_figure(path: Path, bundle: BundleContent, planner: Planner) -> int:
             t[~mask[gr, gc]] = np.nan
             if not np.isfinite(t).any():
                 continue
-            ax.contour(xs, ys, t, levels=12, cmap="viridis", linewidths=0.8)
+            fields.append((xs, ys, t, src))
+    if fields:
+        top = max(float(np.nanmax(t)) for _, _, t, _ in fields)
+        from matplotlib.ticker import MaxNLocator
+
+        levels = MaxNLocator(nbins=12).tick_values(0.0, top)[1:]  # round seconds on the colorbar
+        cs = None
+        for xs, ys, t, src in fields:
+            cs = ax.contour(xs, ys, t, levels=levels, cmap="viridis", vmin=0.0, vmax=top, linewidths=0.8)
+            ax.clabel(cs, levels=levels[1::3], fmt="%.0f s", fontsize=6, inline=True)
             ax.scatter([src[0]], [src[1]], marker="*", s=50, c="red", zorder=5)
             drawn += 1
-    ax.set_title(f"travel-time contours of {drawn} subnetworks from one entry point each [m at 1 m/s]")
+        if cs is not None:
+            fig.colorbar(cs, ax=ax, label="arrival time from the red star [s at 1 m/s]", shrink=0.8)
+    ax.set_title(f"travel-time contours of {drawn} subnetworks from one entry point each")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

@@ -43,6 +43,7 @@ from typing import Any
 import numpy as np
 
 from mntf_bringup.commands.argtypes import SubParsers, non_negative, non_negative_int, positive, positive_int
+from mntf_bringup.commands.progress import StatusLine
 from mntf_bringup.errors import NodeDied
 from mntf_bringup.launcher import Launch, LaunchOptions
 
@@ -151,7 +152,7 @@ def run_exploration(args: argparse.Namespace, world_yaml: str) -> dict[str, Any]
     """Explore, save the bundle, evaluate; returns the metrics (also written to OUT)."""
     from mntf_common.core.world import load_world
     from mntf_eval.core.exploration import coverage, reachable_free, start_pose
-    from mntf_eval.core.table1 import evaluate_bundle
+    from mntf_eval.core.table1 import evaluate_bundle, single_network_budget
     from mntf_sim.core.heights import load_heights
 
     t_start = time.monotonic()
@@ -208,7 +209,8 @@ def run_exploration(args: argparse.Namespace, world_yaml: str) -> dict[str, Any]
     from mntf_msgs.msg import ExplorationStatus, RoomArray, SimStatus, SubnetworkStatusArray
     from mntf_msgs.srv import SaveMap
 
-    say = (lambda s: None) if args.quiet else (lambda s: print("\r" + s[:200].ljust(200), end="", flush=True))
+    status_line = StatusLine(quiet=args.quiet)
+    say = status_line.show
     print(
         f"[mntf explore] {Path(world_yaml).name}: ROS_DOMAIN_ID={launch.domain_id}, node logs in {out / 'logs'}",
         flush=True,
@@ -299,10 +301,12 @@ def run_exploration(args: argparse.Namespace, world_yaml: str) -> dict[str, Any]
             req = SaveMap.Request()
             req.bundle_path = str(out / "bundle")
             fut = saver.call_async(req)
-            rclpy.spin_until_future_complete(node, fut, timeout_sec=120.0)
+            t_save = time.monotonic()
+            while not fut.done() and time.monotonic() - t_save < 120.0:
+                rclpy.spin_once(node, timeout_sec=0.1)
+                say(f"[saving the bundle] {time.monotonic() - t_save:4.0f} s (at most 120 s)")
             saved = fut.result() if fut.done() else None
-            if not args.quiet:
-                print(flush=True)
+            status_line.end()
             if saved is None or not saved.success:
                 raise RuntimeError(f"save_map failed: {saved.error_msg if saved else 'no answer'}")
         except NodeDied as exc:
@@ -348,11 +352,23 @@ def run_exploration(args: argparse.Namespace, world_yaml: str) -> dict[str, Any]
         "azimuth_step_deg": args.azimuth_step,
         "seed": args.seed,
     }
-    metrics.update(
-        evaluate_bundle(
-            out / "bundle", args.pairs, args.seed, total_train, args.single_budget, single=args.system == "modular"
+    single = args.system == "modular"
+    # The bundle's own planning success first (seconds), then the comparison network (minutes).
+    status_line.show(f"[evaluating] the bundle on {args.pairs} start-goal pairs", force=True)
+    status_line.end()
+    budget = single_network_budget(total_train, args.single_budget)
+    with status_line.phase("[evaluating] single-network comparison, training", budget if single else 0.0) as update:
+        metrics.update(
+            evaluate_bundle(
+                out / "bundle",
+                args.pairs,
+                args.seed,
+                total_train,
+                args.single_budget,
+                single=single,
+                progress=lambda _phase, done, _total: update(done),
+            )
         )
-    )
     metrics["wall_s"] = time.monotonic() - t_start
     (out / "timeline.json").write_text(json.dumps({"timeline": m.timeline, "trajectory": m.trajectory}))
     (out / "metrics.json").write_text(json.dumps(metrics, indent=1))

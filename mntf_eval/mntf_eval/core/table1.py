@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import os
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -56,9 +57,11 @@ def modular_success(bundle: str | os.PathLike[str], pairs: int, seed: int) -> di
     }
 
 
-def single_network_success(grid: GridMap, pairs: int, seed: int, budget: float) -> dict[str, Any]:
+def single_network_success(
+    grid: GridMap, pairs: int, seed: int, budget: float, progress: Callable[[float], None] | None = None
+) -> dict[str, Any]:
     """One network for the whole of ``grid``'s free space, trained ``budget`` [s], on the same
-    pairs as :func:`modular_success` with the same seed."""
+    pairs as :func:`modular_success` with the same seed; ``progress(seconds trained)``."""
     import torch
 
     from mntf_fields.core.cache import FieldBank, cache_for_domain
@@ -75,7 +78,9 @@ def single_network_success(grid: GridMap, pairs: int, seed: int, budget: float) 
     dom = build_domain(grid, grid.data == 0, cfg.speed)
     state = new_state(cfg)
     t0 = time.perf_counter()
-    train(state, dom, cfg, iterations=cfg.train.iterations, time_budget=budget)  # no area scaling: budget as given
+    report = (lambda _state, seconds: progress(seconds)) if progress is not None else None
+    # No area scaling: the budget as given.
+    train(state, dom, cfg, iterations=cfg.train.iterations, time_budget=budget, progress=report)
     train_s = time.perf_counter() - t0
     bank = FieldBank([cache_for_domain(state.model, dom, 0.10)])
     rc = RolloutConfig(step=0.10, meet_distance=0.15, max_steps=1500)
@@ -96,6 +101,12 @@ def single_network_success(grid: GridMap, pairs: int, seed: int, budget: float) 
     }
 
 
+def single_network_budget(modular_train_s: float, single_budget: float = 0.0) -> float:
+    """[s] the comparison network trains: ``single_budget``, else as long as all of the bundle's
+    networks together, clipped to 20-600 s."""
+    return single_budget or min(max(modular_train_s, 20.0), 600.0)
+
+
 def evaluate_bundle(
     bundle: str | os.PathLike[str],
     pairs: int,
@@ -103,17 +114,19 @@ def evaluate_bundle(
     modular_train_s: float,
     single_budget: float = 0.0,
     single: bool = True,
+    progress: Callable[[str, float, float], None] | None = None,
 ) -> dict[str, Any]:
     """Both columns: the bundle, and (``single``) one network trained as long as all of the
     bundle's networks together (``modular_train_s``, clipped to 20-600 s) unless
-    ``single_budget`` [s]."""
+    ``single_budget`` [s]. ``progress(phase, done, total)`` while the single network trains."""
     from mntf_planner.core.bundle import load_bundle
 
     modular = modular_success(bundle, pairs, seed)
     if not single:
         return {**modular, "single_network": None}
-    budget = single_budget or min(max(modular_train_s, 20.0), 600.0)
-    return {**modular, "single_network": single_network_success(load_bundle(bundle).grid, pairs, seed, budget)}
+    budget = single_network_budget(modular_train_s, single_budget)
+    step = (lambda seconds: progress("single network", seconds, budget)) if progress is not None else None
+    return {**modular, "single_network": single_network_success(load_bundle(bundle).grid, pairs, seed, budget, step)}
 
 
 def report_markdown(m: dict[str, Any]) -> str:

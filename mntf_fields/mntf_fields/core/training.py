@@ -148,9 +148,11 @@ def train(
     time_budget: float | None = None,
     pairs: PairBatch | None = None,
     final_validation: bool = True,
+    progress: Callable[[TrainState, float], None] | None = None,
 ) -> TrainState:
     """Train ``state`` in place for at most ``iterations`` steps / ``time_budget`` seconds
-    (defaults: the config's, scaled by :meth:`TrainConfig.scale` of the domain's area)."""
+    (defaults: the config's, scaled by :meth:`TrainConfig.scale` of the domain's area).
+    ``progress(state, seconds)`` is called every ``snapshot_every`` iterations."""
     tc = cfg.train
     torch.set_num_threads(tc.threads)
     device = next(state.model.parameters()).device
@@ -204,6 +206,8 @@ def train(
             if ema <= tc.rollback_factor * best or not math.isfinite(best):
                 snapshot = (copy.deepcopy(state.model.state_dict()), copy.deepcopy(state.optimiser.state_dict()))
             best = min(best, ema)
+            if progress is not None:
+                progress(state, clock() - t0)
     if val_pairs is not None and final_validation:
         state.validation = validation_score(state.model, dom, cfg, val_pairs)
         restore_best(state)
