@@ -8,6 +8,14 @@ integrates a sweep every 0.1 s, and the observed cells are compared with the wor
 occupied-or-unknown). Also reports "broken walls": wall cells of the world that the map calls
 free.
 
+Motion distortion: the simulator casts each LiDAR column from the pose the robot had when it
+fired; the drive runs at full speed (1.2 m/s, 1.5 rad/s) and every sweep is integrated twice,
+deskewed (one pose per column from the odometry at the points' timestamps, as the mapper node
+does) and not (the odometry at the sweep's stamp for the whole sweep). Wall smear is the
+distance of mapped obstacle cells from the nearest obstacle of the world (p95, and the share
+farther than one cell), and wall thickness the mapped obstacle cells per world obstacle cell
+the map has observed.
+
     python benchmarks/mapping.py [WORLD.yaml ...] [--goals 4] [--out results.json]
 """
 
@@ -22,10 +30,19 @@ from pathlib import Path
 import numpy as np
 from scipy import ndimage
 
+from mntf_common.core.grid import GridMap
 from mntf_common.core.world import load_world
 from mntf_explorer.core.follower import FollowerOptions, PathFollower
+from mntf_mapping.core.deskew import column_times
 from mntf_mapping.core.evaluate import score_map
-from mntf_mapping.core.occupancy import Extrinsics, OccupancyMapper, OccupancyOptions, Pose2D
+from mntf_mapping.core.occupancy import (
+    Extrinsics,
+    OccupancyMapper,
+    OccupancyOptions,
+    Pose2D,
+    interpolate_pose,
+    interpolate_poses,
+)
 from mntf_planner.core.planner import Planner, PlannerOptions
 from mntf_planner.errors import PlanningError
 from mntf_sim.core.heights import load_heights
@@ -41,6 +58,7 @@ def run(world_path: str, goals: int, seed: int) -> dict[str, object]:
     lidar = LidarOptions()
     ext = Extrinsics(lidar.mount_x, lidar.mount_y, lidar.mount_z, lidar.mount_yaw)
     rng = np.random.default_rng(seed)
+    speeds: list[tuple[float, float]] = []
     # Speed: full-resolution sweeps from random open poses.
     edt = ndimage.distance_transform_edt(w.grid.data == 0) * w.grid.resolution
     cells = np.argwhere(edt > 0.5)
@@ -63,7 +81,9 @@ def run(world_path: str, goals: int, seed: int) -> dict[str, object]:
     sr, sc = np.unravel_index(int(np.argmax(np.where(largest, edt, 0))), edt.shape)
     start = tuple(float(v) for v in w.grid.cell_to_world(sr, sc))
     sim = Simulation(scene, SimOptions(lidar=lidar), start=(start[0], start[1], 0.0))
-    mapper = OccupancyMapper(OccupancyOptions())
+    mapper = OccupancyMapper(OccupancyOptions())  # deskewed
+    plain = OccupancyMapper(OccupancyOptions())  # one pose per sweep
+    odometry: list[tuple[float, Pose2D]] = []
     reached = 0
     for _ in range(goals):
         s = sim.body.state
@@ -78,7 +98,7 @@ def run(world_path: str, goals: int, seed: int) -> dict[str, object]:
                 continue
         else:
             continue
-        follower = PathFollower(path, FollowerOptions(max_vx=0.9))
+        follower = PathFollower(path, FollowerOptions(max_vx=1.2, max_wz=1.5))
         for _step in range(int(120 * sim.opts.physics_rate)):
             st = sim.body.state
             cmd = follower.command(st.x, st.y, st.yaw)
@@ -86,14 +106,28 @@ def run(world_path: str, goals: int, seed: int) -> dict[str, object]:
                 reached += 1
                 break
             sim.body.command(cmd.vx, 0.0, cmd.wz)
-            if sim.step():
+            due = sim.step()
+            b = sim.body.state
+            odometry.append((sim.time, Pose2D(b.x, b.y, b.yaw)))
+            del odometry[:-200]
+            if due:
                 pts = sim.sweep()
                 xyz = np.column_stack([pts["x"], pts["y"], pts["z"]]).astype(np.float32)
-                b = sim.body.state
-                mapper.integrate(xyz, lidar.columns, Pose2D(b.x, b.y, b.yaw), ext)
+                stamp = sim.sweep_start
+                at_stamp = interpolate_pose(odometry, stamp)
+                col_t = column_times(pts["timestamp"], lidar.columns, stamp)
+                per_column = interpolate_poses(odometry, col_t) if col_t is not None else None
+                if at_stamp is None or per_column is None:
+                    continue  # the first sweep: no odometry before it
+                mapper.integrate(xyz, lidar.columns, per_column, ext)
+                plain.integrate(xyz, lidar.columns, at_stamp, ext)
+                speeds.append((abs(cmd.vx), abs(cmd.wz)))
     sc = score_map(mapper.grid(), w.grid)
     score, observed, broken = sc.agreement, sc.observed, sc.broken_walls
+    sc_plain = score_map(plain.grid(), w.grid)
+    smear, smear_plain = _smear(mapper.grid(), w.grid), _smear(plain.grid(), w.grid)
     t = np.array(times)
+    sp = np.array(speeds) if speeds else np.zeros((1, 2))
     return {
         "world": w.name,
         "sweep_ms_median": float(np.median(t) * 1e3),
@@ -105,6 +139,37 @@ def run(world_path: str, goals: int, seed: int) -> dict[str, object]:
         "goals_reached": reached,
         "sweeps": mapper.sweeps,
         "collisions": sim.body.collisions,
+        "vx_mean": float(sp[:, 0].mean()),
+        "wz_p90": float(np.percentile(sp[:, 1], 90)),
+        "deskewed": smear,
+        "not_deskewed": {
+            **smear_plain,
+            "agreement": sc_plain.agreement,
+            "broken_wall_cells": sc_plain.broken_walls,
+        },
+    }
+
+
+def _smear(mapped: GridMap, world: GridMap) -> dict[str, float]:
+    """How far mapped obstacles lie from the world's, and how thick mapped walls are."""
+    res = world.resolution
+    solid = world.data >= 50
+    dist = ndimage.distance_transform_edt(~solid) * res  # [m] to the nearest world obstacle
+    r, c = np.nonzero(mapped.data == 100)
+    xs, ys = mapped.cell_to_world(r, c)
+    wr = np.floor((np.asarray(ys) - world.origin_y) / res).astype(int)
+    wc = np.floor((np.asarray(xs) - world.origin_x) / res).astype(int)
+    inside = (wr >= 0) & (wr < world.data.shape[0]) & (wc >= 0) & (wc < world.data.shape[1])
+    d = dist[wr[inside], wc[inside]]
+    observed_solid = 0
+    if len(d):
+        hit = np.zeros_like(solid)
+        hit[wr[inside], wc[inside]] = True
+        observed_solid = int((ndimage.binary_dilation(hit, iterations=1) & solid).sum())
+    return {
+        "smear_p95_cm": float(np.percentile(d, 95) * 100) if len(d) else 0.0,
+        "beyond_one_cell_pct": float((d > res * 1.01).mean() * 100) if len(d) else 0.0,
+        "thickness_ratio": float(len(d) / max(observed_solid, 1)),
     }
 
 
@@ -126,6 +191,16 @@ def main() -> None:
         print(
             f"{r['world']:22s} {r['sweep_ms_median']:7.1f} {r['sweep_ms_p95']:7.1f} {r['sweep_ms_max']:7.1f} "
             f"{r['agreement'] * 100:6.2f}% {r['observed_m2']:7.0f} {r['broken_wall_cells']:6d} {r['goals_reached']:5d}"
+        )
+    print("\nfull speed (mean vx, p90 |wz|), deskewed vs not: agreement, smear p95, beyond 1 cell, thickness")
+    for r in rows:
+        d, n = r["deskewed"], r["not_deskewed"]
+        print(
+            f"{r['world']:22s} {r['vx_mean']:.2f} m/s {r['wz_p90']:.2f} rad/s | "
+            f"{r['agreement'] * 100:6.2f}% vs {n['agreement'] * 100:6.2f}% | "
+            f"{d['smear_p95_cm']:5.1f} vs {n['smear_p95_cm']:5.1f} cm | "
+            f"{d['beyond_one_cell_pct']:5.1f} vs {n['beyond_one_cell_pct']:5.1f} % | "
+            f"{d['thickness_ratio']:.2f} vs {n['thickness_ratio']:.2f}"
         )
     if args.out:
         Path(args.out).write_text(json.dumps(rows, indent=2))

@@ -3,23 +3,23 @@ rosbag2_bagfile_information:
   compression_mode: ''
   custom_data: null
   duration:
-    nanoseconds: 37180000000
+    nanoseconds: 35000000000
   files:
   - duration:
-      nanoseconds: 37180000000
-    message_count: 8208
+      nanoseconds: 35000000000
+    message_count: 6694
     path: sample_default.mcap
     starting_time:
-      nanoseconds_since_epoch: 760000000
-  message_count: 8208
+      nanoseconds_since_epoch: 7720000000
+  message_count: 6694
   relative_file_paths:
   - sample_default.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 760000000
+    nanoseconds_since_epoch: 7720000000
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 1872
+  - message_count: 719
     topic_metadata:
       name: /clock
       offered_qos_profiles:
@@ -42,7 +42,7 @@ rosbag2_bagfile_information:
       type: rosgraph_msgs/msg/Clock
       type_description_hash: 
         RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564
-  - message_count: 373
+  - message_count: 354
     topic_metadata:
       name: /lidar_points
       offered_qos_profiles:
@@ -65,7 +65,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/PointCloud2
       type_description_hash: 
         RIHS01_9198cabf7da3796ae6fe19c4cb3bdd3525492988c70522628af5daa124bae2b5
-  - message_count: 1865
+  - message_count: 1759
     topic_metadata:
       name: /odom
       offered_qos_profiles:
@@ -88,7 +88,7 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Odometry
       type_description_hash: 
         RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0
-  - message_count: 1865
+  - message_count: 1758
     topic_metadata:
       name: /sim/ground_truth
       offered_qos_profiles:
@@ -111,7 +111,7 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Odometry
       type_description_hash: 
         RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0
-  - message_count: 372
+  - message_count: 351
     topic_metadata:
       name: /sim/status
       offered_qos_profiles:
@@ -134,7 +134,7 @@ rosbag2_bagfile_information:
       type: mntf_msgs/msg/SimStatus
       type_description_hash: 
         RIHS01_9ba1de7039c58617fffa2ef470b422ad0ec0817985a888cfe2296f267de79718
-  - message_count: 1860
+  - message_count: 1752
     topic_metadata:
       name: /tf
       offered_qos_profiles:

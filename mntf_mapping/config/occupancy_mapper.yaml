@@ -18,6 +18,7 @@
     odom_frame: odom
     base_frame: base_link
     publish_map_to_odom: true
+    deskew: true
     publish_period: 0.5     # [s]
     max_odom_gap: 0.5       # [s]
     max_odom_speed: 5.0     # [m/s]

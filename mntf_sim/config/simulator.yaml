@@ -15,6 +15,7 @@
     max_range: 120.0
     range_noise_std: 0.0
     dropout_prob: 0.0
+    motion_distortion: true
     lidar_x: 0.25
     lidar_y: 0.0
     lidar_z: 0.55

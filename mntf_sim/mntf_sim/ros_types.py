@@ -57,14 +57,21 @@ def qos_to_rosbags(profile: QoSProfile) -> Qos:
     )
 
 
-def qos_from_rosbags(offered: tuple[Qos, ...], depth: int = 10) -> QoSProfile:
-    """A publisher QoS that serves every subscriber the recorded publishers served."""
+def qos_from_rosbags(offered: tuple[Qos, ...], depth: int = 10, reliable_depth: int = 1000) -> QoSProfile:
+    """A publisher QoS that serves every subscriber the recorded publishers served.
+
+    A reliable, volatile topic gets a deep history (``reliable_depth``): a keep-last writer
+    drops a sample that a slow reader has not acknowledged once ``depth`` newer ones are
+    written, so with depth 10 a loaded subscriber lost odometry in the middle of a replay. The
+    writer holds samples only until every reader acknowledged them, so the depth costs memory
+    only while a reader lags. Latched topics keep ``depth`` (what a late joiner receives).
+    """
     from rosbags.interfaces import QosDurability, QosReliability
 
     reliable = bool(offered) and all(q.reliability == QosReliability.RELIABLE for q in offered)
     latched = bool(offered) and all(q.durability == QosDurability.TRANSIENT_LOCAL for q in offered)
     return QoSProfile(
-        depth=depth,
+        depth=reliable_depth if (reliable or not offered) and not latched else depth,
         history=HistoryPolicy.KEEP_LAST,
         reliability=ReliabilityPolicy.RELIABLE if reliable or not offered else ReliabilityPolicy.BEST_EFFORT,
         durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,

@@ -86,7 +86,7 @@ def test_every_node_publishes_diagnostics(launch_stack, ros_node, tmp_path) -> N
         assert latest[n].message
     mapper = values["occupancy_mapper: inputs"]
     assert float(mapper["clouds_per_s"]) > 1.0 and float(mapper["odometry_per_s"]) > 5.0, mapper
-    assert int(mapper["clouds_integrated"]) > 0
+    assert int(mapper["clouds_integrated"]) > 0 and int(mapper["clouds_deskewed"]) > 0, mapper
     planner = values["planner: planning"]
     assert int(planner["requests"]) >= 1 and float(planner["latency_p50_s"]) >= 0.0, planner
     assert float(values["simulator: simulation"]["sim_time_s"]) > 0.0

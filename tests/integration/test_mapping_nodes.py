@@ -115,7 +115,15 @@ def test_sample_bag_replayed_into_mapping_gives_the_live_map(launch_stack, ros_n
     from sensor_msgs.msg import PointCloud2
 
     from mntf_common.conversions import cloud_from_msg, grid_from_msg, yaw_from_quaternion
-    from mntf_mapping.core.occupancy import Extrinsics, OccupancyMapper, OccupancyOptions, Pose2D, interpolate_pose
+    from mntf_mapping.core.deskew import column_times
+    from mntf_mapping.core.occupancy import (
+        Extrinsics,
+        OccupancyMapper,
+        OccupancyOptions,
+        Pose2D,
+        interpolate_pose,
+        interpolate_poses,
+    )
     from mntf_sim.core.bag import BagReader
 
     bag = ROOT / "bags" / "sample_default"
@@ -137,8 +145,11 @@ def test_sample_bag_replayed_into_mapping_gives_the_live_map(launch_stack, ros_n
     for c in clouds:
         pts = cloud_from_msg(c)
         t = c.header.stamp.sec + 1e-9 * c.header.stamp.nanosec
-        pose = interpolate_pose(poses, t)
-        assert pose is not None
+        times = column_times(pts["timestamp"], len(pts) // 16, t)  # deskewed, as the node does
+        pose = interpolate_poses(poses, times) if times is not None else None
+        pose = pose if pose is not None else interpolate_pose(poses, t)
+        if pose is None:
+            continue  # a sweep that began before the first odometry: the node skips it too
         xyz = np.column_stack([pts["x"], pts["y"], pts["z"]]).astype(np.float32)
         offline.integrate(xyz, len(pts) // 16, pose, Extrinsics())
     expected = offline.grid()

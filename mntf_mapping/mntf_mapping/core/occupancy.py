@@ -70,6 +70,16 @@ class Pose2D:
 
 
 @dataclass(frozen=True)
+class ColumnPoses:
+    """base_link's pose when each azimuth column fired [m, m, rad], one entry per column: a
+    sweep taken while the robot moves is integrated column by column from these (deskewing)."""
+
+    x: npt.NDArray[np.float64]
+    y: npt.NDArray[np.float64]
+    yaw: npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
 class Extrinsics:
     x: float = 0.25  # [m] sensor in base_link
     y: float = 0.0  # [m]
@@ -151,13 +161,15 @@ class OccupancyMapper:
         self,
         xyz: npt.NDArray[np.float32],
         columns: int,
-        pose: Pose2D,
+        pose: Pose2D | ColumnPoses,
         ext: Extrinsics,
     ) -> int:
         """Integrate one sweep given in the sensor frame, column-major (``index = col * rings + ring``).
 
         ``xyz`` is (N, 3) with NaN rows for no-returns; ``columns`` the number of azimuths
-        (N must be a multiple). Returns the number of obstacle hits.
+        (N must be a multiple). ``pose``: base_link for the whole sweep, or per column (each
+        column's points are in the sensor frame of the moment it fired; its hits and its free
+        ray start from that pose). Returns the number of obstacle hits.
         """
         o = self.opts
         res = o.resolution
@@ -165,11 +177,17 @@ class OccupancyMapper:
         if columns <= 0 or n % columns:
             raise ValueError(f"{n} points do not split into {columns} azimuth columns")
         rings = n // columns
-        yaw = pose.yaw + ext.yaw
-        c, s = math.cos(pose.yaw), math.sin(pose.yaw)
-        sx = pose.x + c * ext.x - s * ext.y
-        sy = pose.y + s * ext.x + c * ext.y
-        cy, sy_ = math.cos(yaw), math.sin(yaw)
+        if isinstance(pose, Pose2D):
+            bx, by, byaw = (np.full(columns, v, dtype=np.float64) for v in (pose.x, pose.y, pose.yaw))
+        else:
+            bx, by, byaw = (np.asarray(v, dtype=np.float64) for v in (pose.x, pose.y, pose.yaw))
+            if not (bx.shape == by.shape == byaw.shape == (columns,)):
+                raise ValueError(f"column poses must hold {columns} entries each")
+        yaw = byaw + ext.yaw  # the sensor's heading per column
+        c, s = np.cos(byaw), np.sin(byaw)
+        sx = bx + c * ext.x - s * ext.y  # the sensor's position per column
+        sy = by + s * ext.x + c * ext.y
+        cy, sy_ = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
         p = xyz.astype(np.float64).reshape(columns, rings, 3)
         valid = np.all(np.isfinite(p), axis=2)
         horiz = np.hypot(p[..., 0], p[..., 1])
@@ -213,14 +231,13 @@ class OccupancyMapper:
         has = valid.any(axis=1)
         col_angle = np.where(has, az[np.arange(columns), first_valid], col_az) + yaw
         hit_mask = valid & (z >= o.z_min) & (z <= o.z_max)
-        px, py = p[..., 0][hit_mask], p[..., 1][hit_mask]
-        scale = 1.0 + o.hit_push / np.maximum(horiz[hit_mask], 1e-6)
-        hx = sx + (cy * px - sy_ * py) * scale
-        hy = sy + (sy_ * px + cy * py) * scale
+        scale = 1.0 + o.hit_push / np.maximum(horiz, 1e-6)
+        hx = (sx[:, None] + (cy * p[..., 0] - sy_ * p[..., 1]) * scale)[hit_mask]
+        hy = (sy[:, None] + (sy_ * p[..., 0] + cy * p[..., 1]) * scale)[hit_mask]
         ends_x = sx + np.cos(col_angle) * col_clear
         ends_y = sy + np.sin(col_angle) * col_clear
-        allx = np.concatenate([[sx], hx, ends_x])
-        ally = np.concatenate([[sy], hy, ends_y])
+        allx = np.concatenate([sx, hx, ends_x])
+        ally = np.concatenate([sy, hy, ends_y])
         self._ensure(float(allx.min()) - res, float(ally.min()) - res, float(allx.max()) + res, float(ally.max()) + res)
         ox, oy = self.origin
         h, w = self.logodds.shape
@@ -234,8 +251,8 @@ class OccupancyMapper:
             ray = np.repeat(np.arange(columns), counts)
             k = np.arange(total) - np.repeat(np.cumsum(counts) - counts, counts)
             t = (k + 0.5) * step
-            fx = sx + np.cos(col_angle[ray]) * t
-            fy = sy + np.sin(col_angle[ray]) * t
+            fx = sx[ray] + np.cos(col_angle[ray]) * t
+            fy = sy[ray] + np.sin(col_angle[ray]) * t
             fc = np.floor((fx - ox) / res).astype(np.int64)
             fr = np.floor((fy - oy) / res).astype(np.int64)
             ok = (fc >= 0) & (fc < w) & (fr >= 0) & (fr < h)
@@ -297,3 +314,25 @@ def interpolate_pose(samples: list[tuple[float, Pose2D]], t: float, max_gap: flo
     f = 0.0 if t1 <= t0 else (t - t0) / (t1 - t0)
     dyaw = math.atan2(math.sin(b.yaw - a.yaw), math.cos(b.yaw - a.yaw))
     return Pose2D(a.x + f * (b.x - a.x), a.y + f * (b.y - a.y), a.yaw + f * dyaw)
+
+
+def interpolate_poses(
+    samples: list[tuple[float, Pose2D]], times: npt.NDArray[np.float64], max_gap: float = 0.5
+) -> ColumnPoses | None:
+    """Poses at each of ``times`` [s] (one per column), linear between the samples (yaw
+    unwrapped); None when any time lies outside the samples or across a gap of ``max_gap``."""
+    if len(samples) < 2 or len(times) == 0:
+        return None
+    t = np.array([s[0] for s in samples])
+    lo_t, hi_t = float(np.min(times)), float(np.max(times))
+    if lo_t < t[0] - 1e-3 or hi_t > t[-1] + 1e-3:
+        return None
+    # The two samples around each time may be at most max_gap apart (no interpolation across
+    # an odometry outage).
+    hi = np.clip(np.searchsorted(t, times), 1, len(t) - 1)
+    if np.any(t[hi] - t[hi - 1] > max_gap):
+        return None
+    x = np.array([s[1].x for s in samples])
+    y = np.array([s[1].y for s in samples])
+    yaw = np.unwrap(np.array([s[1].yaw for s in samples]))
+    return ColumnPoses(np.interp(times, t, x), np.interp(times, t, y), np.interp(times, t, yaw))

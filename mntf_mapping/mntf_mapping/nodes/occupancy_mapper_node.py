@@ -30,6 +30,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 from nav_msgs.msg import OccupancyGrid, Odometry
 from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
@@ -45,7 +46,16 @@ from mntf_common.params import declare_config, param, watch_config
 from mntf_common.qos import LATCHED, SENSOR
 from mntf_common.spinning import run_node
 from mntf_common.tf import TF_QOS, TfListener
-from mntf_mapping.core.occupancy import Extrinsics, OccupancyMapper, OccupancyOptions, Pose2D, interpolate_pose
+from mntf_mapping.core.deskew import column_times
+from mntf_mapping.core.occupancy import (
+    ColumnPoses,
+    Extrinsics,
+    OccupancyMapper,
+    OccupancyOptions,
+    Pose2D,
+    interpolate_pose,
+    interpolate_poses,
+)
 from mntf_mapping.errors import MapTooLarge
 
 PENDING_CLOUDS = 20  # clouds held back at most while odometry catches up
@@ -56,6 +66,17 @@ CLOUD_SILENCE = 3.0  # [s] ERROR when clouds stopped this long
 MIN_ODOM_RATE = 10.0  # [1/s] WARN below
 ODOM_SILENCE = 1.0  # [s] ERROR when odometry stopped this long
 MAP_TO_ODOM_PERIOD = 0.05  # [s] tf consumers look a transform up within tens of milliseconds
+
+
+@dataclass(frozen=True)
+class _Cloud:
+    """A decoded sweep waiting for the odometry that covers it."""
+
+    frame: str
+    pts: npt.NDArray[np.void]
+    columns: int
+    stamp: float  # [s] header stamp
+    times: npt.NDArray[np.float64] | None  # [s] each column's firing time (deskewing)
 
 
 @dataclass(frozen=True)
@@ -107,6 +128,9 @@ class OccupancyMapperConfig:
         2000.0, "Largest side of the map; sweeps that would grow it further are skipped [m]", lo=10.0, hi=100_000.0
     )
     diagnostics_period: float = param(1.0, "Publish /diagnostics this often [s]", lo=0.1, hi=60.0)
+    deskew: bool = param(
+        True, "Undo the motion during a sweep with the points' timestamp field and the interpolated odometry"
+    )
 
 
 NODE_CONFIG = OccupancyMapperConfig
@@ -122,13 +146,14 @@ class OccupancyMapperNode(Node):
         self._poses: deque[tuple[float, Pose2D]] = deque(maxlen=2000)
         # Clouds wait here until odometry covers their stamp (like a tf message filter), so
         # that a pose is interpolated, never extrapolated, whatever order DDS delivers in.
-        self._pending: deque[PointCloud2] = deque(maxlen=PENDING_CLOUDS)
+        self._pending: deque[_Cloud] = deque(maxlen=PENDING_CLOUDS)
         self._pub = self.create_publisher(OccupancyGrid, "map", LATCHED)
         self.create_subscription(Odometry, "odom", self._guard("odom", self._on_odom), SENSOR)
         self.create_subscription(PointCloud2, "lidar_points", self._guard("cloud", self._on_cloud), SENSOR)
         self._dirty = False
         self._last: tuple[float, float, bytes] | None = None  # origin and cells last published
         self.integrated = 0
+        self.deskewed = 0
         self.odometry = 0
         self.rejected = Rejections(self.get_logger().warn)
         self.cloud_rate, self.odom_rate, self.reject_rate = RateMeter(), RateMeter(), RateMeter()
@@ -229,20 +254,6 @@ class OccupancyMapperNode(Node):
 
     def _on_cloud(self, msg: PointCloud2) -> None:
         self.cloud_rate.tick()
-        self._pending.append(msg)
-        self._drain()
-
-    def _drain(self) -> None:
-        latest = self._poses[-1][0] if self._poses else -math.inf
-        while self._pending:
-            msg = self._pending[0]
-            t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-            if t > latest and t - latest < self.config.max_odom_gap and len(self._pending) < PENDING_CLOUDS:
-                return  # odometry for this stamp is still on its way
-            self._pending.popleft()
-            self._integrate(msg)
-
-    def _integrate(self, msg: PointCloud2) -> None:
         c = self.config
         if c.lidar_frame and msg.header.frame_id != c.lidar_frame:
             self._skip("frame", f"frame '{msg.header.frame_id}' is not the LiDAR's '{c.lidar_frame}'")
@@ -256,7 +267,37 @@ class OccupancyMapperNode(Node):
             self._skip("empty", "no points")
             return
         t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-        pose = interpolate_pose(list(self._poses), t, c.max_odom_gap)
+        rings = len(np.unique(pts["ring"])) if "ring" in (pts.dtype.names or ()) else 1
+        columns = len(pts) // rings if rings and len(pts) % rings == 0 else len(pts)
+        times = None
+        if c.deskew and "timestamp" in (pts.dtype.names or ()):
+            times = column_times(pts["timestamp"], columns, t)
+            if times is None:
+                self._reject(
+                    "timestamps", "cloud timestamps are not one sweep near its stamp: integrated without deskewing"
+                )
+        self._pending.append(_Cloud(msg.header.frame_id, pts, columns, t, times))
+        self._drain()
+
+    def _drain(self) -> None:
+        latest = self._poses[-1][0] if self._poses else -math.inf
+        while self._pending:
+            cloud = self._pending[0]
+            end = cloud.stamp if cloud.times is None else max(cloud.stamp, float(cloud.times[-1]))
+            if end > latest and end - latest < self.config.max_odom_gap and len(self._pending) < PENDING_CLOUDS:
+                return  # odometry for this sweep is still on its way
+            self._pending.popleft()
+            self._integrate(cloud)
+
+    def _integrate(self, cloud: _Cloud) -> None:
+        c = self.config
+        pts, t = cloud.pts, cloud.stamp
+        history = list(self._poses)
+        pose: Pose2D | ColumnPoses | None = None
+        if cloud.times is not None:
+            pose = interpolate_poses(history, cloud.times, c.max_odom_gap)
+        if pose is None:
+            pose = interpolate_pose(history, t, c.max_odom_gap)
         if pose is None:
             self._skip("no_odometry", f"no odometry at the cloud's stamp {t:.3f} s")
             return
@@ -266,14 +307,16 @@ class OccupancyMapperNode(Node):
             except TransformError as exc:
                 self._skip("tf", str(exc))
                 return
-            x, y = m.apply(pose.x, pose.y)
-            pose = Pose2D(x, y, pose.yaw + m.yaw)
+            if isinstance(pose, Pose2D):
+                x, y = m.apply(pose.x, pose.y)
+                pose = Pose2D(x, y, pose.yaw + m.yaw)
+            else:
+                cm, sm = math.cos(m.yaw), math.sin(m.yaw)
+                pose = ColumnPoses(m.x + cm * pose.x - sm * pose.y, m.y + sm * pose.x + cm * pose.y, pose.yaw + m.yaw)
         xyz = np.column_stack([pts["x"], pts["y"], pts["z"]]).astype(np.float32)
         xyz[~np.all(np.isfinite(xyz), axis=1)] = np.nan  # inf is no better than a no-return
-        rings = len(np.unique(pts["ring"])) if "ring" in (pts.dtype.names or ()) else 1
-        columns = len(pts) // rings if rings and len(pts) % rings == 0 else len(pts)
         try:
-            self.mapper.integrate(xyz, columns, pose, self._mount(msg.header.frame_id))
+            self.mapper.integrate(xyz, cloud.columns, pose, self._mount(cloud.frame))
         except MapTooLarge as exc:
             self._skip("map_size", str(exc))
             return
@@ -282,6 +325,7 @@ class OccupancyMapperNode(Node):
             return
         self._dirty = True
         self.integrated += 1
+        self.deskewed += isinstance(pose, ColumnPoses)
 
     def _publish(self) -> None:
         if not self._dirty:
@@ -312,6 +356,7 @@ class OccupancyMapperNode(Node):
             "clouds_per_s": self.cloud_rate.rate(),
             "odometry_per_s": self.odom_rate.rate(),
             "clouds_integrated": self.integrated,
+            "clouds_deskewed": self.deskewed,
             "odometry_received": self.odometry,
             "clouds_pending": len(self._pending),
             "map_age_s": "none yet" if map_age is None else map_age,

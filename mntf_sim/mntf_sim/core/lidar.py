@@ -27,6 +27,9 @@ import numpy.typing as npt
 from mntf_common.core.grid import GridMap
 
 ELEVATIONS_DEG: tuple[float, ...] = tuple(15.0 - 2.0 * i for i in range(16))
+# Columns cast from one position while the robot moves: 50 columns are 2.5 ms of a 10 Hz sweep,
+# 3 mm at 1.2 m/s.
+MOTION_GROUP = 50
 
 # Hesai ROS 2 driver point layout (packed, no padding): x y z intensity (float32), ring
 # (uint16), timestamp (float64, absolute seconds).
@@ -182,25 +185,47 @@ def sweep(
     opts: LidarOptions,
     stamp: float,
     rng: np.random.Generator,
+    column_poses: npt.NDArray[np.float64] | None = None,
 ) -> npt.NDArray[np.void]:
     """One full sweep as a structured array of ``opts.points_per_sweep`` points (POINT_DTYPE).
 
-    ``base_pose`` is (x, y, yaw) [m, m, rad] of base_link in the map; the sensor is held at
-    that pose for the whole sweep (no motion distortion). ``stamp`` [s] is the sweep start;
-    each column's points carry the time its azimuth is reached.
+    ``base_pose`` is (x, y, yaw) [m, m, rad] of base_link in the map. ``stamp`` [s] is the sweep
+    start; each column's points carry the time its azimuth is reached. Without
+    ``column_poses`` the sensor is held at ``base_pose`` for the whole sweep; with it ((columns,
+    3): base_link's pose when each column fires) every column is cast from its own pose and its
+    points are in the sensor frame of that moment, as a rotating LiDAR on a moving robot
+    reports them (the motion distortion a mapper must undo). Columns are cast in groups of
+    ``MOTION_GROUP`` from their mean position, each at its exact heading.
     """
-    bx, by, byaw = base_pose
-    c, s_ = math.cos(byaw), math.sin(byaw)
+    ncol = opts.columns
+    if column_poses is None:
+        column_poses = np.tile(np.asarray(base_pose, dtype=np.float64), (ncol, 1))
+    if column_poses.shape != (ncol, 3):
+        raise ValueError(f"column_poses must be ({ncol}, 3), got {column_poses.shape}")
+    bx, by, byaw = column_poses[:, 0], column_poses[:, 1], column_poses[:, 2]
+    c, s_ = np.cos(byaw), np.sin(byaw)
     ox = bx + c * opts.mount_x - s_ * opts.mount_y
     oy = by + s_ * opts.mount_x + c * opts.mount_y
     z0 = opts.mount_z
-    ncol = opts.columns
     az = np.arange(ncol) * (2.0 * math.pi / ncol)  # sensor frame, counter-clockwise from x
     world_angles = np.asarray(az + byaw + opts.mount_yaw, dtype=np.float64)
     tans = np.tan(np.radians(np.array(ELEVATIONS_DEG)))
-    ray, dist, hgt = cast_2d(
-        scene, (ox, oy), world_angles, opts.max_range, opts.chunk_cells, blocker=(z0, float(tans.max()))
-    )
+    still = bool(np.all(column_poses == column_poses[0]))
+    groups = [np.arange(ncol)] if still else np.array_split(np.arange(ncol), max(1, ncol // MOTION_GROUP))
+    rays, dists, hgts = [], [], []
+    for g in groups:
+        r_, d_, h_ = cast_2d(
+            scene,
+            (float(ox[g].mean()), float(oy[g].mean())),
+            world_angles[g],
+            opts.max_range,
+            opts.chunk_cells,
+            blocker=(z0, float(tans.max())),
+        )
+        rays.append(g[r_])
+        dists.append(d_)
+        hgts.append(h_)
+    ray, dist, hgt = np.concatenate(rays), np.concatenate(dists), np.concatenate(hgts)
     nch = len(ELEVATIONS_DEG)
     horiz = np.full((ncol, nch), np.inf)  # horizontal distance of each return [m]
     floor = np.zeros((ncol, nch), bool)

@@ -8,6 +8,7 @@ node paces steps against the wall clock by ``real_time_factor`` (0: as fast as p
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -24,6 +25,9 @@ class SimOptions:
     lidar: LidarOptions = field(default_factory=LidarOptions)
     robot: RobotOptions = field(default_factory=RobotOptions)
     seed: int = 0
+    # Each LiDAR column cast from the pose the robot had when it fired (a real rotating LiDAR
+    # on a moving robot); False holds the sweep-end pose for the whole sweep.
+    motion_distortion: bool = True
 
 
 def auto_start(grid: GridMap, heights: npt.NDArray[np.float32], radius: float) -> tuple[float, float, float]:
@@ -51,6 +55,13 @@ class Simulation:
         self.sweeps = 0
         self._steps_per_sweep = max(1, int(round(opts.physics_rate / opts.lidar.rate_hz)))
         self._rng = np.random.default_rng(opts.seed)
+        # True poses of the last sweep period (and one before), for motion-distorted sweeps.
+        self._history: deque[tuple[float, float, float, float]] = deque(maxlen=self._steps_per_sweep + 2)
+        self._remember()
+
+    def _remember(self) -> None:
+        st = self.body.state
+        self._history.append((self.time, st.x, st.y, st.yaw))
 
     @property
     def time(self) -> float:
@@ -61,11 +72,32 @@ class Simulation:
         """One physics period; True when a LiDAR sweep starts at the new time."""
         self.body.step(self.dt)
         self.steps += 1
+        self._remember()
         return self.steps % self._steps_per_sweep == 0
 
+    @property
+    def sweep_start(self) -> float:
+        """[s] when the sweep that ends now began (its first column; the cloud's stamp)."""
+        return self.time - 1.0 / self.opts.lidar.rate_hz
+
     def sweep(self) -> npt.NDArray[np.void]:
+        """The sweep of the last LiDAR period, stamped from :attr:`sweep_start`; each column
+        cast from the robot's pose when it fired (interpolated between physics steps)."""
+        lo = self.opts.lidar
+        t0 = self.sweep_start
         s = self.body.state
-        pts = sweep(self.scene, (s.x, s.y, s.yaw), self.opts.lidar, self.time, self._rng)
+        poses = None
+        if self.opts.motion_distortion and len(self._history) > 1:
+            h = np.array(self._history)
+            col_t = t0 + np.arange(lo.columns) / (lo.columns * lo.rate_hz)
+            poses = np.column_stack(
+                [
+                    np.interp(col_t, h[:, 0], h[:, 1]),
+                    np.interp(col_t, h[:, 0], h[:, 2]),
+                    np.interp(col_t, h[:, 0], np.unwrap(h[:, 3])),
+                ]
+            )
+        pts = sweep(self.scene, (s.x, s.y, s.yaw), lo, t0, self._rng, poses)
         self.sweeps += 1
         return pts
 

@@ -63,6 +63,9 @@ class SimulatorConfig:
     max_range: float = param(120.0, "LiDAR maximum range [m]", lo=1.0, hi=500.0)
     range_noise_std: float = param(0.0, "Gaussian range noise [m]", lo=0.0, hi=1.0)
     dropout_prob: float = param(0.0, "Probability that a return is lost [1]", lo=0.0, hi=1.0)
+    motion_distortion: bool = param(
+        True, "Cast each LiDAR column from the pose it fires at, as a real sensor on a moving robot; false: one pose"
+    )
     lidar_x: float = param(0.25, "LiDAR mount x in base_link [m]", lo=-2.0, hi=2.0)
     lidar_y: float = param(0.0, "LiDAR mount y in base_link [m]", lo=-2.0, hi=2.0)
     lidar_z: float = param(0.55, "LiDAR mount height above the floor [m]", lo=0.05, hi=3.0)
@@ -118,6 +121,7 @@ def sim_options(c: SimulatorConfig) -> SimOptions:
             seed=c.seed,
         ),
         seed=c.seed,
+        motion_distortion=c.motion_distortion,
     )
 
 
@@ -217,8 +221,8 @@ class SimulatorNode(Node):
                         )
                     )
                 if sweep_due:
-                    pts = sim.sweep()
-                    self._cloud_pub.publish(cloud_to_msg(pts, stamp, c.lidar_frame))
+                    pts = sim.sweep()  # the sweep that ends now, stamped with its first column's time
+                    self._cloud_pub.publish(cloud_to_msg(pts, stamp_from_seconds(sim.sweep_start), c.lidar_frame))
                     self._publish_status(stamp, state)
             except Exception as exc:  # noqa: BLE001 - shutting down while publishing
                 if not ok(context=self.context):
