@@ -16,6 +16,7 @@ import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -76,6 +77,32 @@ def rewrite_mcap(bag: Path, schemaless: bool = False, chunked: bool = True) -> N
                 ids[channel.id] = w.register_channel(channel.topic, channel.message_encoding, sid, channel.metadata)
             w.add_message(ids[channel.id], msg.log_time, msg.data, msg.publish_time, msg.sequence)
         w.finish()
+
+
+def solvable_pairs(world_yaml: Path, n: int) -> list[tuple[tuple[float, float], tuple[float, float], float]]:
+    """``n`` start-goal pairs [m] the core planner solves on the world, longest route first."""
+    from mntf_common.core.world import load_world
+    from mntf_planner.core.planner import Planner, PlannerOptions
+    from mntf_planner.errors import PlanningError
+
+    g = load_world(world_yaml).grid
+    planner = Planner(PlannerOptions())
+    planner.set_map(g)
+    free = np.argwhere(g.data == 0)
+    rng = np.random.default_rng(7)
+
+    def xy(c: np.ndarray) -> tuple[float, float]:
+        return (g.origin_x + (c[1] + 0.5) * g.resolution, g.origin_y + (c[0] + 0.5) * g.resolution)
+
+    out = []
+    while len(out) < n:
+        a, b = xy(free[rng.integers(len(free))]), xy(free[rng.integers(len(free))])
+        try:
+            outcome = planner.plan(a, b, 0.0, 0.0)
+        except PlanningError:
+            continue
+        out.append((a, b, outcome.length))
+    return sorted(out, key=lambda p: -p[2])
 
 
 def shared_world(name: str) -> Path:

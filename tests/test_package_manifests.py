@@ -48,6 +48,7 @@ ROS_BASE = {
     "geometry_msgs",
     "launch",
     "launch_ros",
+    "lifecycle_msgs",
     "nav_msgs",
     "rcl_interfaces",
     "rclpy",

@@ -19,6 +19,7 @@
     base_frame: base_link
     publish_map_to_odom: true
     deskew: true
+    autostart: true
     publish_period: 0.5     # [s]
     max_odom_gap: 0.5       # [s]
     max_odom_speed: 5.0     # [m/s]

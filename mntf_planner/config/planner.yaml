@@ -18,3 +18,4 @@
     robot_base_frame: base_link   # ComputePathToPose with use_start false starts at its tf pose
     transform_tolerance: 1.0      # [s]
     planner_ids: ["mntf", "GridBased"]  # ComputePathToPose planner_id values served
+    autostart: true               # false: a lifecycle manager drives configure/activate

@@ -15,35 +15,9 @@ from typing import Any
 
 import numpy as np
 import pytest
-from conftest import generated_world
+from conftest import generated_world, solvable_pairs
 
 pytestmark = pytest.mark.ros
-
-
-def _pairs(world_yaml: Any, n: int) -> list[tuple[tuple[float, float], tuple[float, float], float]]:
-    """Start-goal pairs the core planner solves, longest first, and a cell in a wall."""
-    from mntf_common.core.world import load_world
-    from mntf_planner.core.planner import Planner, PlannerOptions
-    from mntf_planner.errors import PlanningError
-
-    g = load_world(world_yaml).grid
-    planner = Planner(PlannerOptions())
-    planner.set_map(g)
-    free = np.argwhere(g.data == 0)
-    rng = np.random.default_rng(7)
-
-    def xy(c: Any) -> tuple[float, float]:
-        return (g.origin_x + (c[1] + 0.5) * g.resolution, g.origin_y + (c[0] + 0.5) * g.resolution)
-
-    out = []
-    while len(out) < n:
-        a, b = xy(free[rng.integers(len(free))]), xy(free[rng.integers(len(free))])
-        try:
-            outcome = planner.plan(a, b, 0.0, 0.0)
-        except PlanningError:
-            continue
-        out.append((a, b, outcome.length))
-    return sorted(out, key=lambda p: -p[2])
 
 
 def _wall(world_yaml: Any) -> tuple[float, float]:
@@ -67,7 +41,7 @@ def test_compute_path_to_pose_like_nav2(launch_stack, ros_node, tmp_path) -> Non
     from mntf_common.tf import TF_QOS
 
     world = generated_world(tmp_path, "big", rooms=40, seed=1)
-    pairs = _pairs(world, 6)
+    pairs = solvable_pairs(world, 6)
     launch_stack(("map_publisher", "planner"), world=str(world), overrides={"planner": {"mode": "fmm"}})
     client = ActionClient(ros_node, ComputePathToPose, "/mntf/compute_path_to_pose")
     assert client.wait_for_server(timeout_sec=60.0), "no compute_path_to_pose server"

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 from nav_msgs.msg import OccupancyGrid, Odometry
-from rclpy.node import Node
+from rclpy.lifecycle import LifecycleState, TransitionCallbackReturn
 from sensor_msgs.msg import PointCloud2
 from tf2_msgs.msg import TFMessage
 
@@ -42,6 +42,7 @@ from mntf_common.core.rejections import Rejections
 from mntf_common.core.transforms import Planar
 from mntf_common.diagnostics import Diagnostics
 from mntf_common.errors import MessageError, TransformError
+from mntf_common.lifecycle import ManagedNode
 from mntf_common.params import declare_config, param, watch_config
 from mntf_common.qos import LATCHED, SENSOR
 from mntf_common.spinning import run_node
@@ -128,6 +129,11 @@ class OccupancyMapperConfig:
         2000.0, "Largest side of the map; sweeps that would grow it further are skipped [m]", lo=10.0, hi=100_000.0
     )
     diagnostics_period: float = param(1.0, "Publish /diagnostics this often [s]", lo=0.1, hi=60.0)
+    autostart: bool = param(
+        True,
+        "Configure and activate at start; false: stay unconfigured until a lifecycle manager "
+        "(nav2_lifecycle_manager) drives the transitions",
+    )
     deskew: bool = param(
         True, "Undo the motion during a sweep with the points' timestamp field and the interpolated odometry"
     )
@@ -136,7 +142,7 @@ class OccupancyMapperConfig:
 NODE_CONFIG = OccupancyMapperConfig
 
 
-class OccupancyMapperNode(Node):
+class OccupancyMapperNode(ManagedNode):
     def __init__(self) -> None:
         super().__init__("occupancy_mapper")
         self.config = c = declare_config(self, OccupancyMapperConfig)
@@ -164,6 +170,32 @@ class OccupancyMapperNode(Node):
         self._tf_pub = self.create_publisher(TFMessage, "/tf", TF_QOS)
         self._mount_from_tf = False
         self.create_timer(MAP_TO_ODOM_PERIOD, self._guard("map_to_odom", self._publish_map_to_odom))
+        self._serving = False  # active: inputs are mapped and the map and map -> odom published
+        if c.autostart:
+            self.autostart()
+
+    # -- lifecycle (managed node: Nav2's lifecycle_manager, or autostart) ---------------------
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._serving = True
+        return super().on_activate(state)
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Inputs are dropped and nothing is published until activated again; the map is kept."""
+        self._serving = False
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Release the map: the next activation starts a new one."""
+        self._serving = False
+        self.mapper = OccupancyMapper(self._options(self.config))
+        self._pending.clear()
+        self._poses.clear()
+        self._last = None
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._serving = False
+        return TransitionCallbackReturn.SUCCESS
         self.get_logger().info("mapping: waiting for lidar_points and odom")
 
     @staticmethod
@@ -203,7 +235,7 @@ class OccupancyMapperNode(Node):
 
     def _publish_map_to_odom(self) -> None:
         c = self.config
-        if c.publish_map_to_odom:
+        if c.publish_map_to_odom and self._serving:
             stamp = self.get_clock().now().to_msg()
             self._tf_pub.publish(TFMessage(transforms=[transform_to_msg(c.map_frame, c.odom_frame, stamp, Planar())]))
 
@@ -226,6 +258,8 @@ class OccupancyMapperNode(Node):
         self.reject_rate.tick()
 
     def _on_odom(self, msg: Odometry) -> None:
+        if not self._serving:
+            return
         self.odom_rate.tick()
         t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
         p = msg.pose.pose
@@ -253,6 +287,8 @@ class OccupancyMapperNode(Node):
         self._drain()
 
     def _on_cloud(self, msg: PointCloud2) -> None:
+        if not self._serving:
+            return
         self.cloud_rate.tick()
         c = self.config
         if c.lidar_frame and msg.header.frame_id != c.lidar_frame:
@@ -328,7 +364,7 @@ class OccupancyMapperNode(Node):
         self.deskewed += isinstance(pose, ColumnPoses)
 
     def _publish(self) -> None:
-        if not self._dirty:
+        if not self._dirty or not self._serving:
             return
         self._dirty = False
         grid = self.mapper.grid()

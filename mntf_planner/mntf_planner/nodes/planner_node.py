@@ -45,7 +45,7 @@ from nav_msgs.srv import GetPlan
 from rclpy.action.server import ActionServer, CancelResponse, GoalResponse, ServerGoalHandle
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.executors import MultiThreadedExecutor
-from rclpy.node import Node
+from rclpy.lifecycle import LifecycleState, TransitionCallbackReturn
 from rclpy.task import Future
 
 from mntf_common.conversions import grid_digest, grid_from_msg, map_digest, path_to_msg, pose_xy
@@ -55,6 +55,7 @@ from mntf_common.core.health import Health, Latencies, Level, RateMeter, summary
 from mntf_common.core.robot import ROBOT_RADIUS
 from mntf_common.diagnostics import Diagnostics
 from mntf_common.errors import GridError, PathError, TransformError
+from mntf_common.lifecycle import ManagedNode
 from mntf_common.params import declare_config, param, watch_config
 from mntf_common.qos import LATCHED, RELIABLE, SERVICE
 from mntf_common.spinning import run_node
@@ -114,6 +115,11 @@ class PlannerNodeConfig:
     transform_tolerance: float = param(
         1.0, "Oldest robot pose on tf a ComputePathToPose goal may start from [s]", lo=0.01, hi=60.0, dynamic=True
     )
+    autostart: bool = param(
+        True,
+        "Configure and activate at start; false: stay unconfigured until a lifecycle manager "
+        "(nav2_lifecycle_manager) drives the transitions",
+    )
     planner_ids: tuple[str, ...] = param(
         ("mntf", "GridBased"), "ComputePathToPose planner_id values served (empty planner_id: always)"
     )
@@ -145,7 +151,7 @@ def _input_signature(key: str, msg: Any, checkpoint_stamp: Callable[[str], int |
     return None
 
 
-class PlannerNode(Node):
+class PlannerNode(ManagedNode):
     def __init__(self) -> None:
         super().__init__("planner")
         self.config = declare_config(self, PlannerNodeConfig)
@@ -215,12 +221,7 @@ class PlannerNode(Node):
             cancel_callback=lambda _goal: CancelResponse.ACCEPT,
             callback_group=self._service_group,
         )
-        if c.bundle:
-            try:
-                rooms, nets = self._load_bundle(c.bundle)
-                self.get_logger().info(f"bundle {c.bundle}: {rooms} rooms, {nets} subnetworks, serving plans")
-            except BundleError as exc:
-                self.get_logger().error(f"bundle not loaded: {exc}; following the live map instead")
+        self._serving = False  # active: plans are answered
         self._stats_lock = threading.Lock()
         self.latencies = Latencies()
         self.outcomes: dict[str, int] = {}  # PlanErrorCode name -> answers
@@ -228,10 +229,60 @@ class PlannerNode(Node):
         Diagnostics(self, self._health)
         self._worker = threading.Thread(target=self._run, name="roadmap", daemon=True)
         self._worker.start()
+        if c.autostart:
+            # No lifecycle manager (mntf launch, the launch file): up to active now; a failed
+            # configure stops the node with the reason (run_node exits with code 2).
+            self.autostart()
+
+    # -- lifecycle (managed node: Nav2's lifecycle_manager, or autostart) ---------------------
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        c = self.config
+        if c.bundle:
+            try:
+                rooms, nets = self._load_bundle(c.bundle)
+            except BundleError as exc:
+                self.configure_error = f"bundle '{c.bundle}' not loaded: {exc}"
+                self.get_logger().error(f"configure failed: {self.configure_error}")
+                return TransitionCallbackReturn.FAILURE
+            self.get_logger().info(f"bundle {c.bundle}: {rooms} rooms, {nets} subnetworks")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._serving = True
+        c = self.config
         self.get_logger().info(
             f"planner ready (robot radius {c.robot_radius:.2f} m, mode {c.mode})"
-            + ("" if self._bundle_mode else ", waiting for a map")
+            + ("" if self._bundle_mode or self._planner.grid is not None else ", waiting for a map")
         )
+        return super().on_activate(state)
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._serving = False
+        self.get_logger().info("planner inactive: plans are refused until it is activated again")
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Release the bundle and the roadmap; the next configure loads them again."""
+        self._serving = False
+        with self._build_lock:
+            self._planner = Planner(self._planner.options)
+            self._bundle_mode = False
+            self._bundle_path = None
+            self._checkpoints = {}
+            self._field_cache.clear()
+            self._signatures.clear()
+        self._fresh.set()  # live inputs kept: the next roadmap is built from them
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._serving = False
+        return TransitionCallbackReturn.SUCCESS
+
+    def _not_serving(self) -> str:
+        """Why a request is refused while the node is not active ("" when it is)."""
+        if self._serving:
+            return ""
+        return f"the planner is not active (lifecycle state '{self.lifecycle_state}')"
 
     def _reconfigure(self, c: PlannerNodeConfig) -> None:
         self._planner.set_options(
@@ -395,6 +446,9 @@ class PlannerNode(Node):
 
     # -- ComputePathToPose (Nav2) -------------------------------------------------------------
     def _on_action_goal(self, goal: ComputePathToPose.Goal) -> GoalResponse:
+        if why := self._not_serving():
+            self.get_logger().warn(f"compute_path_to_pose: goal rejected, {why}", throttle_duration_sec=1.0)
+            return GoalResponse.REJECT
         poses = [goal.goal, goal.start] if goal.use_start else [goal.goal]
         values = [v for p in poses for v in (p.pose.position.x, p.pose.position.y, p.pose.orientation.w)]
         if not all(np.isfinite(values)):
@@ -498,6 +552,9 @@ class PlannerNode(Node):
         stamp = self.get_clock().now().to_msg()
         response.path.header.frame_id = self.config.frame_id
         response.path.header.stamp = stamp
+        if why := self._not_serving():
+            response.error_code, response.error_msg = int(PlanErrorCode.INVALID_PLANNER), why
+            return response
         try:
             out = self._plan(request.start, request.goal, request.robot_radius, request.timeout, request.neural_only)
         except PlanningError as exc:
@@ -536,6 +593,8 @@ class PlannerNode(Node):
         stamp = self.get_clock().now().to_msg()
         response.plan.header.frame_id = self.config.frame_id
         response.plan.header.stamp = stamp
+        if self._not_serving():
+            return int(PlanErrorCode.INVALID_PLANNER)
         try:
             out = self._plan(request.start, request.goal, 0.0, 0.0)
         except PlanningError as exc:
