@@ -125,7 +125,8 @@ def run(world_path: str, goals: int, seed: int) -> dict[str, object]:
     sc = score_map(mapper.grid(), w.grid)
     score, observed, broken = sc.agreement, sc.observed, sc.broken_walls
     sc_plain = score_map(plain.grid(), w.grid)
-    smear, smear_plain = _smear(mapper.grid(), w.grid), _smear(plain.grid(), w.grid)
+    solid = (w.grid.data >= 50) | (scene.heights > 0)  # walls and the furniture the LiDAR sees
+    smear, smear_plain = _smear(mapper.grid(), w.grid, solid), _smear(plain.grid(), w.grid, solid)
     t = np.array(times)
     sp = np.array(speeds) if speeds else np.zeros((1, 2))
     return {
@@ -150,10 +151,10 @@ def run(world_path: str, goals: int, seed: int) -> dict[str, object]:
     }
 
 
-def _smear(mapped: GridMap, world: GridMap) -> dict[str, float]:
-    """How far mapped obstacles lie from the world's, and how thick mapped walls are."""
+def _smear(mapped: GridMap, world: GridMap, solid: np.ndarray) -> dict[str, float]:
+    """How far mapped obstacles lie from the world's (``solid``: its obstacle cells), and how
+    thick mapped walls are."""
     res = world.resolution
-    solid = world.data >= 50
     dist = ndimage.distance_transform_edt(~solid) * res  # [m] to the nearest world obstacle
     r, c = np.nonzero(mapped.data == 100)
     xs, ys = mapped.cell_to_world(r, c)

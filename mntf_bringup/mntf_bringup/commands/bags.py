@@ -133,19 +133,15 @@ def run_replay(args: argparse.Namespace) -> int:
 
     if args.info:
         from mntf_sim.core.bag import BagReader, format_info
-        from mntf_sim.errors import BagError
 
-        try:
-            with BagReader(args.bag) as reader:
-                if reader.recovered:
-                    print(
-                        f"{args.bag}: unfinished or cut recording ({reader.recovery_reason}); "
-                        "read up to its last complete chunk"
-                    )
-                print(format_info(reader.info()))
-        except BagError as exc:
-            print(f"mntf replay: error: {exc}", file=sys.stderr)
-            return 2
+        # A BagError reaches the command's error handler: one line naming the bag, exit code 1.
+        with BagReader(args.bag) as reader:
+            if reader.recovered:
+                print(
+                    f"{args.bag}: unfinished or cut recording ({reader.recovery_reason}); "
+                    "read up to its last complete chunk"
+                )
+            print(format_info(reader.info()))
         return 0
     bag = str(Path(args.bag).resolve())
     overrides = {
