@@ -31,10 +31,11 @@ from mntf_common.conversions import grid_from_msg, map_digest, yaw_from_quaterni
 from mntf_common.core.health import Health, Level, RateMeter, stream_health, summary
 from mntf_common.core.robot import ROBOT_RADIUS
 from mntf_common.diagnostics import Diagnostics
-from mntf_common.errors import GridError
+from mntf_common.errors import GridError, TransformError
 from mntf_common.params import declare_config, param, watch_config
 from mntf_common.qos import LATCHED, RELIABLE, SENSOR
 from mntf_common.spinning import run_node
+from mntf_common.tf import TfListener
 from mntf_explorer.conversions import answer_from_msg, exploration_markers
 from mntf_explorer.core.explorer import ExplorerOptions
 from mntf_explorer.core.follower import FollowerOptions, PathFollower
@@ -225,6 +226,7 @@ class ExplorerNode(Node):
         self.create_timer(1.0 / c.control_rate, self._control)
         self.create_timer(1.0, self._publish_status)
         self.odom_rate, self.map_rate = RateMeter(), RateMeter()
+        self.tf = TfListener(self)
         self._last_status: ExplorationStatus | None = None
         Diagnostics(self, self._health)
         self._worker = threading.Thread(target=self._run, name="explorer", daemon=True)
@@ -263,8 +265,31 @@ class ExplorerNode(Node):
         if not all(math.isfinite(v) for v in (x, y, yaw)):
             self.get_logger().warn("odometry with non-finite values skipped", throttle_duration_sec=5.0)
             return
+        x, y, yaw = self._in_map(msg, x, y, yaw)
         with self._lock:
             self.session.on_pose(x, y, yaw)
+
+    def _in_map(self, msg: Odometry, x: float, y: float, yaw: float) -> tuple[float, float, float]:
+        """The odometry pose in the map frame: through tf's ``map -> odom`` (the mapper's
+        identity, or a localization node's), at the message's stamp, else the latest; with
+        none on tf the odometry frame is taken as the map, with a throttled warning."""
+        odom_frame = msg.header.frame_id.lstrip("/")
+        if not odom_frame or odom_frame == self.config.frame_id:
+            return x, y, yaw
+        stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        try:
+            try:
+                m = self.tf.buffer.lookup(self.config.frame_id, odom_frame, stamp)
+            except TransformError:
+                m = self.tf.buffer.lookup(self.config.frame_id, odom_frame)
+        except TransformError as exc:
+            self.get_logger().warn(
+                f"no {self.config.frame_id} -> {odom_frame} on tf ({exc}): odometry taken as the map frame",
+                throttle_duration_sec=10.0,
+            )
+            return x, y, yaw
+        mx, my = m.apply(x, y)
+        return mx, my, yaw + m.yaw
 
     def _on_rooms(self, msg: RoomArray) -> None:
         self._rooms = (len(msg.rooms), sum(1 for r in msg.rooms if r.confirmed))
