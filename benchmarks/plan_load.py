@@ -257,9 +257,11 @@ def main() -> int:
         env = dict(launch.env)
         os.environ.update(env)
         pid = launch.supervisor.pid("planner")
-        # Wait until the planner answers (its map arrived).
+        # Wait until the planner answers (its map arrived). Resent every 5 s: right after
+        # discovery Fast DDS can drop the response to a client not yet matched (PlanClient's
+        # reason to resend); the probe is not what is measured.
         probe = subprocess.run(
-            [sys.executable, "-c", CLIENT, "1", "1", "30", "0", "999"],
+            [sys.executable, "-c", CLIENT, "1", "1", "30", "0", "999", "mntf", "5"],
             input=json.dumps(pairs) + "\ngo\n",
             capture_output=True,
             text=True,

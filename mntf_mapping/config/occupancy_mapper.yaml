@@ -9,10 +9,6 @@
     p_max: 0.97
     max_free_range: 15.0    # [m]
     min_range: 0.3          # [m]
-    lidar_x: 0.25           # [m] Hesai on the B1 (simulator default)
-    lidar_y: 0.0
-    lidar_z: 0.55
-    lidar_yaw: 0.0
     lidar_frame: hesai_lidar
     map_frame: map
     odom_frame: odom

@@ -167,7 +167,7 @@ def test_sample_bag_replayed_into_mapping_gives_the_live_map(launch_stack, ros_n
                 "bag": str(bag),
                 "rate": "2.0",
                 "wait_for_subscribers": "20.0",
-                "topics": "['/lidar_points','/odom','/clock']",
+                "topics": "['/lidar_points','/odom','/clock','/tf_static']",
             }
         },
     )

@@ -92,3 +92,27 @@ def test_without_map_to_odom_the_mapper_waits_for_localization(launch_stack, ros
         pub.publish(TFMessage(transforms=[transform_to_msg("map", "odom", stamp, Planar(2.0, 0.0, 0.0, 0.0))]))
         _spin(ros_node, 0.05)
     assert int(_diag_values(diags).get("clouds_integrated", "0")) >= 3, _diag_values(diags)
+
+
+def test_without_the_lidar_mount_on_tf_clouds_are_skipped_and_counted(launch_stack, ros_node, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from mntf_common.qos import RELIABLE
+
+    world = generated_world(tmp_path, "w", rooms=2, seed=3)
+    # The simulator latches base_link -> hesai_lidar; a mapper told the body is base_footprint
+    # finds no mount for its clouds.
+    launch = launch_stack(
+        ("simulator", "occupancy_mapper"),
+        world=str(world),
+        overrides={"occupancy_mapper": {"base_frame": "base_footprint"}},
+    )
+    diags: list[Any] = []
+    ros_node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, RELIABLE)
+    end = time.monotonic() + 40
+    while time.monotonic() < end and int(_diag_values(diags).get("rejected_tf", "0")) < 3:
+        _spin(ros_node, 0.2)
+    values = _diag_values(diags)
+    assert int(values.get("rejected_tf", "0")) >= 3 and int(values["clouds_integrated"]) == 0, values
+    log = (Path(launch.options.log_dir) / "occupancy_mapper.log").read_text()
+    assert "cloud skipped: no LiDAR mount on tf" in log and "base_footprint" in log

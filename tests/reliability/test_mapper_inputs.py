@@ -115,11 +115,18 @@ def test_the_mapper_survives_every_bad_input_and_counts_it(launch_stack, ros_nod
     from diagnostic_msgs.msg import DiagnosticArray
     from nav_msgs.msg import OccupancyGrid, Odometry
     from sensor_msgs.msg import PointCloud2
+    from tf2_msgs.msg import TFMessage
 
-    from mntf_common.conversions import grid_from_msg
+    from mntf_common.conversions import grid_from_msg, transform_to_msg
+    from mntf_common.core.transforms import Planar
     from mntf_common.qos import LATCHED, RELIABLE
+    from mntf_common.tf import TF_STATIC_QOS
 
     launch = launch_stack(("occupancy_mapper",))
+    # The LiDAR mount, as robot_state_publisher would latch it.
+    static = ros_node.create_publisher(TFMessage, "/tf_static", TF_STATIC_QOS)
+    mount = transform_to_msg("base_link", "hesai_lidar", ros_node.get_clock().now().to_msg(), Planar(0.25, 0.0, 0.55))
+    static.publish(TFMessage(transforms=[mount]))
     odom_pub = ros_node.create_publisher(Odometry, "/odom", 10)
     cloud_pub = ros_node.create_publisher(PointCloud2, "/lidar_points", 10)
     maps: list = []

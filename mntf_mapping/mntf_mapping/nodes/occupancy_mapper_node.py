@@ -7,8 +7,8 @@ robot standing still keeps integrating sweeps, but the same map again would cost
 subscriber a 1-2 MB message to decode). The map frame is the odometry frame at start-up
 (``map -> odom`` is the identity, which the node publishes on ``/tf`` at 20 Hz; with
 ``publish_map_to_odom`` false a localization node's ``map -> odom`` places each cloud instead).
-The LiDAR mount comes from ``/tf_static`` (``base_link -> hesai_lidar``) when it is there, from
-the ``lidar_*`` parameters until then.
+The LiDAR mount comes from tf (``base_link -> hesai_lidar``, which robot_state_publisher or the
+driver publishes on ``/tf_static``); a cloud is skipped, counted under ``tf``, while it is missing.
 
 Points with NaN or infinite coordinates are no-returns (the Hesai driver marks a beam without
 echo with NaN): they clear space as the core describes, they are not obstacles. Bad input is
@@ -93,12 +93,6 @@ class OccupancyMapperConfig:
     min_range: float = param(
         0.3, "Ignore returns closer than this (the robot itself) [m]", lo=0.0, hi=5.0, dynamic=True
     )
-    lidar_x: float = param(
-        0.25, "LiDAR position in base_link, used while /tf_static has no base_frame -> lidar_frame [m]", lo=-5.0, hi=5.0
-    )
-    lidar_y: float = param(0.0, "LiDAR position in base_link, as lidar_x [m]", lo=-5.0, hi=5.0)
-    lidar_z: float = param(0.55, "LiDAR height above the floor, as lidar_x [m]", lo=0.0, hi=5.0)
-    lidar_yaw: float = param(0.0, "LiDAR yaw in base_link, as lidar_x [rad]", lo=-math.pi, hi=math.pi)
     lidar_frame: str = param("hesai_lidar", "Frame id clouds must carry (empty: any)")
     map_frame: str = param("map", "Frame of the published map")
     odom_frame: str = param("odom", "Frame of the odometry (REP 105)")
@@ -148,7 +142,6 @@ class OccupancyMapperNode(ManagedNode):
         self.config = c = declare_config(self, OccupancyMapperConfig)
         self.mapper = OccupancyMapper(self._options(c))
         watch_config(self, OccupancyMapperConfig, lambda: self.config, self._reconfigure)
-        self.extrinsics = Extrinsics(c.lidar_x, c.lidar_y, c.lidar_z, c.lidar_yaw)
         self._poses: deque[tuple[float, Pose2D]] = deque(maxlen=2000)
         # Clouds wait here until odometry covers their stamp (like a tf message filter), so
         # that a pose is interpolated, never extrapolated, whatever order DDS delivers in.
@@ -239,12 +232,14 @@ class OccupancyMapperNode(ManagedNode):
             stamp = self.get_clock().now().to_msg()
             self._tf_pub.publish(TFMessage(transforms=[transform_to_msg(c.map_frame, c.odom_frame, stamp, Planar())]))
 
-    def _mount(self, frame: str) -> Extrinsics:
-        """The LiDAR mount from /tf_static (base_frame -> the cloud's frame), else the parameters."""
+    def _mount(self, frame: str) -> Extrinsics | None:
+        """The LiDAR mount from tf (base_frame -> the cloud's frame; robot_state_publisher or the
+        driver publishes it on /tf_static); None, with the cloud skipped, while it is missing."""
         try:
             m = self.tf.buffer.lookup(self.config.base_frame, frame or self.config.lidar_frame)
-        except TransformError:
-            return self.extrinsics
+        except TransformError as exc:
+            self._skip("tf", f"no LiDAR mount on tf ({exc})")
+            return None
         if not self._mount_from_tf:
             self._mount_from_tf = True
             self.get_logger().info(f"LiDAR mount from tf: ({m.x:.3f}, {m.y:.3f}, {m.z:.3f}) m, yaw {m.yaw:.3f} rad")
@@ -349,10 +344,13 @@ class OccupancyMapperNode(ManagedNode):
             else:
                 cm, sm = math.cos(m.yaw), math.sin(m.yaw)
                 pose = ColumnPoses(m.x + cm * pose.x - sm * pose.y, m.y + sm * pose.x + cm * pose.y, pose.yaw + m.yaw)
+        mount = self._mount(cloud.frame)
+        if mount is None:
+            return
         xyz = np.column_stack([pts["x"], pts["y"], pts["z"]]).astype(np.float32)
         xyz[~np.all(np.isfinite(xyz), axis=1)] = np.nan  # inf is no better than a no-return
         try:
-            self.mapper.integrate(xyz, cloud.columns, pose, self._mount(cloud.frame))
+            self.mapper.integrate(xyz, cloud.columns, pose, mount)
         except MapTooLarge as exc:
             self._skip("map_size", str(exc))
             return
