@@ -45,7 +45,7 @@ import numpy as np
 from mntf_bringup.commands.argtypes import SubParsers, non_negative, non_negative_int, positive, positive_int
 from mntf_bringup.commands.progress import StatusLine
 from mntf_bringup.errors import NodeDied
-from mntf_bringup.launcher import Launch, LaunchOptions
+from mntf_bringup.launcher import Launch, LaunchOptions, parse_assignments
 
 RECORDED = (
     "/odom",
@@ -74,6 +74,15 @@ def add_parser(sub: SubParsers) -> None:
     p.add_argument("world", help="map_server world YAML")
     add_explore_arguments(p)
     p.set_defaults(func=run)
+
+
+def with_user_params(overrides: dict[str, dict[str, str]], params: list[str]) -> dict[str, dict[str, str]]:
+    """The command's overrides with the user's ``--param NODE.NAME:=VALUE`` on top (theirs win;
+    a malformed one is a UsageError, exit code 2)."""
+    merged = {node: dict(values) for node, values in overrides.items()}
+    for node, values in parse_assignments(params, "--param").items():
+        merged.setdefault(node, {}).update(values)
+    return merged
 
 
 def add_explore_arguments(p: argparse.ArgumentParser, out_default: str | None = None) -> None:
@@ -107,6 +116,13 @@ def add_explore_arguments(p: argparse.ArgumentParser, out_default: str | None = 
         help="modular: one network per subnetwork (mNTFields); antfields: one network over the whole map, online",
     )
     p.add_argument("--quiet", action="store_true", help="no live status line")
+    p.add_argument(
+        "--param",
+        action="append",
+        default=[],
+        metavar="NODE.NAME:=VALUE",
+        help="parameter override for one node of the run, after the command's own (e.g. explorer.rank_views:=length)",
+    )
 
 
 @dataclass
@@ -188,6 +204,7 @@ def run_exploration(args: argparse.Namespace, world_yaml: str) -> dict[str, Any]
         "explorer": {"reference_free_area": str(reach_area), "max_vx": str(args.max_vx)},
         "room_segmenter": {"single_room": "true" if args.system == "antfields" else "false"},
     }
+    overrides = with_user_params(overrides, args.param)
     opts = LaunchOptions(
         nodes=("explore",),
         world=world_yaml,
