@@ -76,7 +76,9 @@ def test_record_replay_round_trip(launch_stack, ros_node, tmp_path: Path) -> Non
                 "bag": str(bag),
                 "rate": "1.0",
                 "remap": "['/lidar_points:=/replayed/lidar_points']",
-                "wait_for_subscribers": "2.0",
+                # Until both readers matched (discovery of the many endpoints can take seconds
+                # on a loaded machine): a reliable volatile sample sent before is not delivered.
+                "wait_for_subscribers": "20.0",
             }
         },
     )
