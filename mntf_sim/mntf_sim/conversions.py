@@ -10,7 +10,6 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import TransformStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import PointCloud2, PointField
 
@@ -65,15 +64,3 @@ def odometry_msg(state: BodyState, stamp: Time, frame_id: str, child_frame_id: s
     msg.twist.twist.linear.y = float(state.vy)
     msg.twist.twist.angular.z = float(state.wz)
     return msg
-
-
-def transform_msg(x: float, y: float, z: float, yaw: float, stamp: Time, parent: str, child: str) -> TransformStamped:
-    t = TransformStamped()
-    t.header.stamp = stamp
-    t.header.frame_id = parent
-    t.child_frame_id = child
-    t.transform.translation.x = float(x)
-    t.transform.translation.y = float(y)
-    t.transform.translation.z = float(z)
-    t.transform.rotation = quaternion_from_yaw(yaw)
-    return t

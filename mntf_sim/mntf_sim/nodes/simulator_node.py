@@ -23,8 +23,10 @@ from rclpy.utilities import ok
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import PointCloud2
 
+from mntf_common.conversions import transform_to_msg
 from mntf_common.core.health import Health, Level, RateMeter, summary
 from mntf_common.core.robot import ROBOT_RADIUS
+from mntf_common.core.transforms import Planar
 from mntf_common.core.world import load_world
 from mntf_common.diagnostics import Diagnostics
 from mntf_common.errors import MntfError
@@ -32,7 +34,7 @@ from mntf_common.params import declare_config, param
 from mntf_common.qos import LATCHED, RELIABLE, SENSOR
 from mntf_common.spinning import run_node
 from mntf_msgs.msg import SimStatus
-from mntf_sim.conversions import cloud_to_msg, odometry_msg, stamp_from_seconds, transform_msg
+from mntf_sim.conversions import cloud_to_msg, odometry_msg, stamp_from_seconds
 from mntf_sim.core.heights import load_heights
 from mntf_sim.core.lidar import LidarOptions, Scene
 from mntf_sim.core.robot import BodyState, RobotOptions
@@ -154,7 +156,11 @@ class SimulatorNode(Node):
             static = self.create_publisher(TFMessage, "/tf_static", LATCHED)
             x, y, z, yaw = self.sim.lidar_in_base()
             static.publish(
-                TFMessage(transforms=[transform_msg(x, y, z, yaw, stamp_from_seconds(t0), c.base_frame, c.lidar_frame)])
+                TFMessage(
+                    transforms=[
+                        transform_to_msg(c.base_frame, c.lidar_frame, stamp_from_seconds(t0), Planar(x, y, z, yaw))
+                    ]
+                )
             )
             self._static_pub = static
         else:
@@ -217,7 +223,11 @@ class SimulatorNode(Node):
                 if self._tf_pub is not None:
                     self._tf_pub.publish(
                         TFMessage(
-                            transforms=[transform_msg(odom.x, odom.y, 0.0, odom.yaw, stamp, c.odom_frame, c.base_frame)]
+                            transforms=[
+                                transform_to_msg(
+                                    c.odom_frame, c.base_frame, stamp, Planar(odom.x, odom.y, 0.0, odom.yaw)
+                                )
+                            ]
                         )
                     )
                 if sweep_due:
