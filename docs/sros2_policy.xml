@@ -124,6 +124,9 @@
             <topic>room_labels</topic>
             <topic>nav_graph</topic>
           </topics>
+          <services reply="ALLOW">
+            <service>get_weights</service>
+          </services>
           <topics publish="ALLOW">
             <topic>/rosout</topic>
             <topic>/parameter_events</topic>
@@ -157,6 +160,9 @@
             <service>get_plan</service>
             <service>save_map</service>
             <service>load_map</service>
+          </services>
+          <services request="ALLOW">
+            <service>get_weights</service>
           </services>
           <topics publish="ALLOW">
             <topic>/rosout</topic>

@@ -33,7 +33,7 @@ nodes:
     package: mntf_planner
     namespace: mntf
     remaps: {map: /map}
-    params: {use_sim_time: "{use_sim_time}", bundle: "{bundle}", model_dir: "{out}"}
+    params: {use_sim_time: "{use_sim_time}", bundle: "{bundle}"}
   explorer:
     package: mntf_explorer
     namespace: mntf

@@ -2,7 +2,7 @@
 
 Without DDS security every participant of the domain can call every service and publish on
 every topic: ``load_map``/``save_map`` of the planner, ``subnetwork_status`` that tells the
-planner which checkpoints to load. SROS2 (``ros2 security``) signs each node's participant with
+planner which weights to fetch, ``get_weights`` that serves them. SROS2 (``ros2 security``) signs each node's participant with
 a certificate from its enclave and enforces a permissions file per enclave. This module writes
 the policy XML that ``ros2 security create_permission`` / ``generate_artifacts -p`` read: one
 enclave per node, each allowed only the topics and services the node uses. Names are relative
@@ -26,8 +26,8 @@ class Access:
     request: tuple[str, ...] = ()  # services it calls
 
 
-# Who may do what: the README's node table. Only the trainer publishes subnetwork_status, only
-# the planner serves load_map/save_map; only the CLI enclave (``mntf_cli``) may call those two.
+# Who may do what: the README's node table. Only the trainer publishes subnetwork_status and
+# serves get_weights, only the planner serves load_map/save_map; only the CLI enclave (``mntf_cli``) may call those two.
 STACK: tuple[Access, ...] = (
     Access(
         "simulator",
@@ -48,6 +48,7 @@ STACK: tuple[Access, ...] = (
         "/mntf",
         ("subnetwork_status", "edge_weights", "subnetwork_markers"),
         ("/map", "rooms", "room_labels", "nav_graph"),
+        ("get_weights",),
     ),
     Access(
         "planner",
@@ -55,6 +56,7 @@ STACK: tuple[Access, ...] = (
         ("plan",),
         ("/map", "room_labels", "rooms", "nav_graph", "subnetwork_status"),
         ("plan_path", "get_plan", "save_map", "load_map"),
+        ("get_weights",),
     ),
     Access(
         "explorer",

@@ -12,5 +12,6 @@ uint64 iterations                   # optimiser steps done so far
 float64 loss                        # [1] latest training loss (dimensionless)
 float64 train_time                  # [s] wall-clock time spent training so far
 uint8 state                         # one of STATE_*
-string checkpoint                   # path of the latest checkpoint, empty if none
+string checkpoint                   # path of the latest checkpoint on the trainer's machine, empty if none written
+string weights_sha256               # hex SHA-256 of the latest weights, served by the trainer's get_weights; empty if none
 string message                      # human-readable detail (error cause, device, ...)

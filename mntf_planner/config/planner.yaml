@@ -13,7 +13,8 @@
     rollout_step: 0.20      # [m]
     rebuild_period: 2.0     # [s]
     device: cpu
-    model_dir: ""           # the trainer's checkpoint directory; live checkpoints only from there
+    weights_dir: ""         # weights fetched from the trainer's get_weights; empty: a temporary directory
+    weights_timeout: 10.0   # [s] one get_weights answer
     save_root: ""           # save_map only inside this directory; empty: anywhere
     robot_base_frame: base_link   # ComputePathToPose with use_start false starts at its tf pose
     transform_tolerance: 1.0      # [s]

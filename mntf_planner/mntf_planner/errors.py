@@ -87,3 +87,8 @@ class IncompatibleModel(BundleError):
 
 class RefusedPath(BundleError):
     """A save path that would replace something this product did not write, or the served bundle."""
+
+
+class WeightsRefused(MntfError):
+    """Weights answered by ``get_weights`` that are not kept: wrong subnetwork, too large, or
+    bytes that do not have the SHA-256 the answer states."""

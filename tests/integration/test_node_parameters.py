@@ -45,7 +45,7 @@ def _special(tmp: Path) -> dict[tuple[str, str], Any]:
         ("player", "topics"): ["/odom"],
         ("planner", "mode"): "fmm",
         ("planner", "bundle"): str(tmp / "no_bundle"),
-        ("planner", "model_dir"): str(tmp / "models"),
+        ("planner", "weights_dir"): str(tmp / "received"),
         ("planner", "save_root"): str(tmp / "saves"),
         ("planner", "device"): "cpu:0",
         ("trainer", "model_dir"): str(tmp / "models"),

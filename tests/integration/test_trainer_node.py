@@ -68,7 +68,8 @@ def test_trainer_trains_every_subnetwork(launch_stack, ros_node, tmp_path: Path)
         ("trainer",), out=str(models), overrides={"trainer": {"iterations": "120", "time_budget": "3.0"}}
     )
     statuses.clear()
-    deadline = time.monotonic() + 60
+    # A new participant's writer is matched after discovery, which a loaded machine slows.
+    deadline = time.monotonic() + 120
     resumed = False
     while time.monotonic() < deadline and not resumed:
         rclpy.spin_once(ros_node, timeout_sec=0.1)

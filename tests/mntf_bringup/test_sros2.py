@@ -46,3 +46,8 @@ def test_the_policy_in_docs_is_the_generated_one() -> None:
 
     doc = Path(__file__).resolve().parents[2] / "docs" / "sros2_policy.xml"
     assert doc.read_text() == policy_xml(), "regenerate: python -m mntf_bringup.sros2 > docs/sros2_policy.xml"
+
+
+def test_only_the_trainer_serves_weights_and_only_the_planner_fetches_them() -> None:
+    assert _rights("services", "reply", "get_weights") == {"/mntf/trainer"}
+    assert _rights("services", "request", "get_weights") == {"/mntf/planner"}

@@ -13,7 +13,7 @@ import pytest
 import torch
 
 from mntf_common.core.grid import OCCUPIED, GridMap
-from mntf_fields.core.checkpoint import load_checkpoint, save_checkpoint
+from mntf_fields.core.checkpoint import checkpoint_bytes, load_checkpoint, save_checkpoint
 from mntf_fields.core.config import FieldConfig, ModelConfig, SamplingConfig, SpeedConfig, TrainConfig
 from mntf_fields.core.domain import build_domain, sample_pairs
 from mntf_fields.core.model import TimeField
@@ -197,3 +197,17 @@ def test_training_reduces_loss_and_rollouts_reach_the_goal(tmp_path: Path) -> No
     with pytest.raises(CheckpointError, match="unreadable"):
         load_checkpoint(tmp_path / "bad.safetensors")
     assert not list(tmp_path.glob("*.tmp"))
+
+
+def test_checkpoint_bytes_hold_what_save_checkpoint_writes(tmp_path: Path) -> None:
+    # The trainer serves these bytes over DDS; the planner reads them as a file.
+    from mntf_fields.core.checkpoint import read_checkpoint
+
+    cfg = FieldConfig(model=ModelConfig(width=16, fourier_features=8))
+    model = TimeField(cfg.model, cfg.seed)
+    extra = {"subnetwork": 1, "rooms": [2, 3]}
+    saved = read_checkpoint(save_checkpoint(tmp_path / "a.safetensors", model, cfg, extra))
+    (tmp_path / "b.safetensors").write_bytes(checkpoint_bytes(model, cfg, extra))
+    sent = read_checkpoint(tmp_path / "b.safetensors")
+    assert saved[1] == sent[1] == cfg and saved[2] == sent[2] == extra
+    assert saved[0].keys() == sent[0].keys() and all(torch.equal(saved[0][k], sent[0][k]) for k in saved[0])

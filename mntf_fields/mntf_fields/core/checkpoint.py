@@ -8,10 +8,15 @@ message, a service request or a downloaded bundle is safe to open; the pickled f
 
 A checkpoint written with one configuration refuses to load into a model of another (the
 shapes would not match, or worse, silently would): the saved config must equal the expected.
+
+The file's bytes are the checkpoint's wire form too (:func:`checkpoint_bytes`): the trainer
+serves them over DDS to a planner on another machine, named by their SHA-256 (:func:`digest`),
+and the planner checks that digest and then reads them like any file (:func:`read_checkpoint`).
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 from pathlib import Path
@@ -20,9 +25,9 @@ from typing import Any
 import numpy as np
 import torch
 from safetensors import SafetensorError, safe_open
-from safetensors.torch import save_file
+from safetensors.torch import save
 
-from mntf_common.core.files import atomic_write
+from mntf_common.core.files import atomic_write_bytes
 from mntf_fields.core.config import FieldConfig
 from mntf_fields.core.model import TimeField
 from mntf_fields.errors import CheckpointError
@@ -42,15 +47,25 @@ def _plain(value: Any) -> Any:
     raise TypeError(f"{type(value).__name__} is not JSON-serialisable")
 
 
-def save_checkpoint(path: str | os.PathLike[str], model: TimeField, cfg: FieldConfig, extra: dict[str, Any]) -> Path:
-    """Write ``model`` with ``cfg`` and ``extra`` (JSON-serialisable) to ``path``, atomically."""
+def checkpoint_bytes(model: TimeField, cfg: FieldConfig, extra: dict[str, Any]) -> bytes:
+    """``model`` with ``cfg`` and ``extra`` (JSON-serialisable) as a format 2 checkpoint's bytes."""
     tensors = {k: v.detach().to("cpu").contiguous() for k, v in model.state_dict().items()}
     meta = {
         "mntf_format": str(FORMAT),
         "config": json.dumps(cfg.to_dict()),
         "extra": json.dumps(extra, default=_plain),
     }
-    return atomic_write(path, lambda tmp: save_file(tensors, tmp, metadata=meta))
+    return save(tensors, metadata=meta)
+
+
+def digest(data: bytes) -> str:
+    """The SHA-256 of a checkpoint's bytes, hex: what names one version of a network's weights."""
+    return hashlib.sha256(data).hexdigest()
+
+
+def save_checkpoint(path: str | os.PathLike[str], model: TimeField, cfg: FieldConfig, extra: dict[str, Any]) -> Path:
+    """Write ``model`` with ``cfg`` and ``extra`` (JSON-serialisable) to ``path``, atomically."""
+    return atomic_write_bytes(path, checkpoint_bytes(model, cfg, extra))
 
 
 def read_checkpoint(path: str | os.PathLike[str]) -> tuple[dict[str, torch.Tensor], FieldConfig, dict[str, Any]]:

@@ -4,17 +4,19 @@ Wiring only (mntf_fields.core.trainer): ``map``, ``rooms``, ``room_labels`` and 
 feed :class:`SubnetTrainer`; a worker thread trains one slice at a time (networks holding
 unconfirmed rooms keep training as the map grows; a network is finished once all its rooms are
 confirmed and its budget is spent; a confirmed room whose cells change is trained again).
-Publishes ``subnetwork_status`` after every slice (and every second while idle), ``edge_weights`` (predicted travel times
-between entry points, which become the graph's weights), and writes each finished network's
-checkpoint to ``model_dir`` (temp file, fsync, rename), and a learning network's best weights so
-far every ``checkpoint_period`` while they improve (the planner plans on them, Sec. IV.D); a
-restarted trainer resumes from the
-checkpoints it finds there. Only talks DDS, so it can run on another
-machine with a GPU (``device: cuda``).
+Publishes ``subnetwork_status`` after every slice (and every second while idle) and
+``edge_weights`` (predicted travel times between entry points, which become the graph's
+weights). Each finished network's weights, and a learning network's best weights so far every
+``checkpoint_period`` while they improve (the planner plans on them, Sec. IV.D), become a
+checkpoint: served by ``get_weights`` (its bytes; ``subnetwork_status`` names each version by
+its SHA-256) and, with ``model_dir`` set, written there too (temp file, fsync, rename), where a
+restarted trainer resumes from them. Trainer and planner share nothing but the DDS domain, so
+the trainer can run on another machine with a GPU (``device: cuda``).
 """
 
 from __future__ import annotations
 
+import array
 import threading
 import time
 from dataclasses import dataclass
@@ -26,16 +28,17 @@ from rclpy.utilities import ok
 from visualization_msgs.msg import MarkerArray
 
 from mntf_common.conversions import grid_from_msg
+from mntf_common.core.files import atomic_write_bytes
 from mntf_common.core.health import Health, Level, RateMeter
 from mntf_common.core.robot import ROBOT_RADIUS
 from mntf_common.diagnostics import Diagnostics
 from mntf_common.errors import GridError
 from mntf_common.params import declare_config, param
-from mntf_common.qos import LATCHED, RELIABLE
+from mntf_common.qos import LATCHED, RELIABLE, SERVICE
 from mntf_common.spinning import run_node
 from mntf_fields.conversions import subnetwork_markers
 from mntf_fields.core.checkpoint import SUFFIX as CHECKPOINT_SUFFIX
-from mntf_fields.core.checkpoint import load_checkpoint, save_checkpoint
+from mntf_fields.core.checkpoint import checkpoint_bytes, digest, load_checkpoint
 from mntf_fields.core.config import FieldConfig, ModelConfig, SpeedConfig, TrainConfig
 from mntf_fields.core.trainer import EdgeQuery, Subnet, SubnetTrainer
 from mntf_fields.core.training import best_so_far, checkpoint_extra
@@ -49,6 +52,7 @@ from mntf_msgs.msg import (
     SubnetworkStatus,
     SubnetworkStatusArray,
 )
+from mntf_msgs.srv import GetWeights
 
 
 @dataclass(frozen=True)
@@ -78,10 +82,12 @@ class TrainerConfig:
     width: int = param(64, "Hidden width of the encoder", lo=8, hi=4096)
     fourier_features: int = param(64, "Random Fourier frequencies", lo=4, hi=4096)
     device: str = param("cpu", "Torch device: cpu or cuda (used only when present)")
-    model_dir: str = param("", "Directory for checkpoints (empty: none are written)")
+    model_dir: str = param(
+        "", "Directory the checkpoints are also written to, and resumed from at start (empty: served over DDS only)"
+    )
     checkpoint_period: float = param(
         10.0,
-        "A learning network's best weights so far are written at most this often, for the planner (0: only finished networks) [s]",
+        "A learning network's best weights so far are published at most this often, for the planner (0: only finished networks) [s]",
         lo=0.0,
         hi=3600.0,
     )
@@ -127,7 +133,11 @@ class TrainerNode(Node):
         self.create_subscription(RoomArray, "rooms", lambda m: self._take("_rooms", m), LATCHED)
         self.create_subscription(RoomLabels, "room_labels", lambda m: self._take("_labels", m), LATCHED)
         self.create_subscription(NavGraph, "nav_graph", lambda m: self._take("_graph", m), LATCHED)
-        self._checkpoints: dict[int, str] = {}  # published: finished networks' checkpoints
+        self.create_service(GetWeights, "get_weights", self._on_get_weights, qos_profile=SERVICE)
+        # net -> (SHA-256, checkpoint bytes) of its latest weights; replaced whole, so the
+        # service callback always reads one consistent version.
+        self._weights: dict[int, tuple[str, bytes]] = {}
+        self._checkpoints: dict[int, str] = {}  # net -> its checkpoint file in model_dir
         self._paths: dict[int, str] = {}  # checkpoints found at start, published once resumed
         self._status_at = 0.0  # [s monotonic] of the last subnetwork_status
         self._written: dict[int, tuple[float, float]] = {}  # net -> (monotonic time, validation) of its last checkpoint
@@ -161,6 +171,8 @@ class TrainerNode(Node):
                 continue
             self.core.resume(nid, model.state_dict(), extra)
             self._paths[nid] = str(path)
+            data = path.read_bytes()
+            self._weights[nid] = (digest(data), data)
             offered += 1
         if offered:
             self.get_logger().info(f"resuming from {offered} checkpoints in {root}")
@@ -248,10 +260,9 @@ class TrainerNode(Node):
         return last is None or (time.monotonic() - last[0] >= period and last[1] != net.state.best_validation)
 
     def _checkpoint(self, net: Subnet) -> None:
-        if not self.config.model_dir or net.state is None or net.domain is None:
+        if net.state is None or net.domain is None:
             return
         self._written[net.id] = (time.monotonic(), net.state.best_validation)
-        path = Path(self.config.model_dir).resolve() / f"subnetwork_{net.id:03d}{CHECKPOINT_SUFFIX}"
         extra = {
             **checkpoint_extra(net.id, list(net.rooms), net.domain, net.state),
             # What a restarted trainer needs to resume instead of training again.
@@ -260,7 +271,24 @@ class TrainerNode(Node):
             "time_since_change": net.time_since_change,
         }
         model = net.state.model if net.status == 2 else best_so_far(net.state)  # finished: best restored
-        self._checkpoints[net.id] = str(save_checkpoint(path, model, self.field_config, extra))
+        data = checkpoint_bytes(model, self.field_config, extra)
+        self._weights[net.id] = (digest(data), data)
+        if self.config.model_dir:
+            path = Path(self.config.model_dir).resolve() / f"subnetwork_{net.id:03d}{CHECKPOINT_SUFFIX}"
+            self._checkpoints[net.id] = str(atomic_write_bytes(path, data))
+
+    def _on_get_weights(self, request: GetWeights.Request, response: GetWeights.Response) -> GetWeights.Response:
+        nid = request.subnetwork_id
+        response.subnetwork_id = nid
+        entry = self._weights.get(nid)
+        if entry is None:
+            response.error_code = GetWeights.Response.UNKNOWN_SUBNETWORK
+            response.error_msg = f"no weights of subnetwork {nid} (yet)"
+            return response
+        response.success = True
+        response.sha256 = entry[0]
+        response.checkpoint = array.array("B", entry[1])  # uint8[]: one copy, no per-byte checks
+        return response
 
     def _publish_weights(self, nid: int) -> None:
         with self._lock:
@@ -324,6 +352,7 @@ class TrainerNode(Node):
                         "loss": float(st.loss) if st is not None else float("nan"),
                         "train_time_s": float(st.train_time) if st is not None else 0.0,
                         "checkpoint": self._checkpoints.get(net.id, ""),
+                        "weights_sha256": self._weights.get(net.id, ("",))[0][:12],
                     },
                 )
             )
@@ -348,6 +377,7 @@ class TrainerNode(Node):
                 s.train_time = float(net.state.train_time)
             s.state = net.status
             s.checkpoint = self._checkpoints.get(net.id, "")
+            s.weights_sha256 = self._weights.get(net.id, ("",))[0]
             s.message = net.message or f"device {self.field_config.train.device}"
             msg.subnetworks.append(s)
         self._status_pub.publish(msg)

@@ -6,9 +6,12 @@ Wiring only. Two sources of rooms and networks:
 - a map bundle (parameter ``bundle`` at start, or the ``load_map`` service): the bundle's map,
   rooms, graph and checkpoints; live ``map`` messages are then ignored;
 - live (no bundle): ``map``, ``room_labels``, ``rooms``, ``nav_graph`` from the segmenter and
-  ``subnetwork_status`` from the trainer (checkpoints of learning and trained subnetworks: the
-  best weights so far, reloaded when the trainer writes better ones). A background
-  thread rebuilds the roadmap at most every ``rebuild_period`` seconds when an input changed.
+  ``subnetwork_status`` from the trainer, which names each learning or trained subnetwork's
+  latest weights by their SHA-256 (the best weights so far, Sec. IV.D). Weights not held yet
+  are fetched with the trainer's ``get_weights`` service, their digest checked, and kept in
+  ``weights_dir`` under names the planner chooses: no path from a message is ever opened, and
+  trainer and planner share nothing but the DDS domain. A background thread fetches and
+  rebuilds the roadmap at most every ``rebuild_period`` seconds when an input changed.
 
 Either way the core's state is swapped in one assignment; requests in flight keep the state
 they started with. Request poses in another frame than ``frame_id`` are transformed with tf
@@ -26,9 +29,10 @@ served at once. ``save_map`` writes the current state as a bundle.
 from __future__ import annotations
 
 import os
+import shutil
+import tempfile
 import threading
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, replace
 from functools import partial
 from pathlib import Path
@@ -49,31 +53,32 @@ from rclpy.lifecycle import LifecycleState, TransitionCallbackReturn
 from rclpy.task import Future
 
 from mntf_common.conversions import grid_digest, grid_from_msg, map_digest, path_to_msg, pose_xy
-from mntf_common.core.files import inside
 from mntf_common.core.grid import GridMap
 from mntf_common.core.health import Health, Latencies, Level, RateMeter, summary
 from mntf_common.core.robot import ROBOT_RADIUS
 from mntf_common.diagnostics import Diagnostics
-from mntf_common.errors import GridError, PathError, TransformError
+from mntf_common.errors import GridError, TransformError
 from mntf_common.lifecycle import ManagedNode
 from mntf_common.params import declare_config, param, watch_config
 from mntf_common.qos import LATCHED, RELIABLE, SERVICE
 from mntf_common.spinning import run_node
 from mntf_common.tf import TfListener
 from mntf_msgs.msg import NavGraph, RoomArray, RoomLabels, SubnetworkStatusArray
-from mntf_msgs.srv import LoadMap, PlanPath, SaveMap
+from mntf_msgs.srv import GetWeights, LoadMap, PlanPath, SaveMap
 from mntf_planner.conversions import layout_from_msgs
 from mntf_planner.core.bundle import BundleContent, load_bundle, save_bundle
 from mntf_planner.core.codes import PlanErrorCode, nav2_code
 from mntf_planner.core.hierarchical import RoadmapOptions, SubnetField, roadmap_edges
 from mntf_planner.core.models import load_field, load_fields
 from mntf_planner.core.planner import Planner, PlannerOptions, PlanOutcome
+from mntf_planner.core.weights import WeightStore
 from mntf_planner.errors import (
     BundleError,
     BundleNotFound,
     IncompatibleModel,
     PlanningError,
     RefusedPath,
+    WeightsRefused,
     WrongFrame,
 )
 
@@ -103,10 +108,13 @@ class PlannerNodeConfig:
     rollout_step: float = param(0.20, "Gradient rollout step of planning queries [m]", lo=0.01, hi=0.5)
     rebuild_period: float = param(2.0, "Least time between roadmap rebuilds from live inputs [s]", lo=0.1, hi=600.0)
     device: str = param("cpu", "Torch device used to evaluate networks into caches (cpu or cuda)")
-    model_dir: str = param(
+    weights_dir: str = param(
         "",
-        "Directory the trainer writes checkpoints to; live subnetwork_status may name checkpoints only "
-        "inside it (empty: live checkpoints are never loaded)",
+        "Directory keeping the subnetwork weights fetched from the trainer's get_weights "
+        "(empty: a temporary directory of the planner's own, removed at exit)",
+    )
+    weights_timeout: float = param(
+        10.0, "Longest wait for one get_weights answer before trying again later [s]", lo=0.1, hi=600.0
     )
     save_root: str = param("", "save_map writes bundles only inside this directory (empty: anywhere)")
     robot_base_frame: str = param(
@@ -128,18 +136,12 @@ class PlannerNodeConfig:
 NODE_CONFIG = PlannerNodeConfig
 
 
-def _input_signature(key: str, msg: Any, checkpoint_stamp: Callable[[str], int | None]) -> object:
+def _input_signature(key: str, msg: Any) -> object:
     """What of an input the roadmap is built from (``_rebuild_live``, ``layout_from_msgs``)."""
     if key == "map":
         return map_digest(msg)
     if key == "subnetwork_status":
-        # A learning network's checkpoint keeps its name as its weights improve: its file's
-        # time tells a new one.
-        return tuple(
-            (s.id, s.checkpoint, checkpoint_stamp(s.checkpoint))
-            for s in msg.subnetworks
-            if s.state in _USABLE and s.checkpoint
-        )
+        return tuple((s.id, s.weights_sha256) for s in msg.subnetworks if s.state in _USABLE and s.weights_sha256)
     if key == "room_labels":
         return grid_digest(msg.info, msg.data, np.uint16)
     if key == "rooms":
@@ -181,7 +183,13 @@ class PlannerNode(ManagedNode):
         self._bundle_path: Path | None = None  # the bundle being served, never saved over
         self._checkpoints: dict[int, Path] = {}  # of the roadmap being served
         self._field_cache: dict[tuple[str, int, tuple[int, ...]], SubnetField] = {}
+        self._own_weights_dir = not c.weights_dir
+        self._weights = WeightStore(Path(c.weights_dir or tempfile.mkdtemp(prefix="mntf_planner_weights_")).resolve())
         self._map_group = MutuallyExclusiveCallbackGroup()
+        # Answers of get_weights arrive on the executor while the roadmap thread waits for them.
+        self._weights_client = self.create_client(
+            GetWeights, "get_weights", qos_profile=SERVICE, callback_group=MutuallyExclusiveCallbackGroup()
+        )
         self._service_group = ReentrantCallbackGroup()
         for topic, mtype in (
             ("map", OccupancyGrid),
@@ -298,7 +306,7 @@ class PlannerNode(ManagedNode):
             return
         # Only what the roadmap is built from counts: the same map again, or a status whose
         # losses moved but whose trained networks did not, needs no rebuild.
-        sig = _input_signature(key, msg, self._checkpoint_stamp)
+        sig = _input_signature(key, msg)
         with self._lock:
             self._inputs[key] = msg
             if sig is not None and self._signatures.get(key) == sig:
@@ -332,6 +340,7 @@ class PlannerNode(ManagedNode):
                 continue
             last = time.monotonic()
             try:
+                self._fetch_weights()
                 with self._build_lock:
                     self._rebuild_live()
             except Exception as exc:  # noqa: BLE001 - a bad input must not stop the planner
@@ -348,17 +357,23 @@ class PlannerNode(ManagedNode):
         status = inp.get("subnetwork_status")
         fields: list[SubnetField] = []
         checkpoints: dict[int, Path] = {}
+        received = dict(self._weights.received)
         for s in status.subnetworks if status is not None else []:
-            if s.state not in _USABLE or not s.checkpoint:
+            if s.state not in _USABLE or s.id not in received:
                 continue
+            path = received[s.id].path
             try:
-                path = self._live_checkpoint(s.checkpoint)
                 f = self._field(path, grid, layout.labels)
-            except PathError as exc:
-                self.get_logger().error(f"subnetwork {s.id} refused: {exc}", throttle_duration_sec=10.0)
-                continue
             except (IncompatibleModel, OSError, ValueError) as exc:
+                # Kept and tried again: "none of its rooms is on the map" passes as the map grows.
                 self.get_logger().warn(f"subnetwork {s.id} not used: {exc}", throttle_duration_sec=10.0)
+                continue
+            if f.id != s.id:
+                self._weights.drop(s.id)
+                self.get_logger().error(
+                    f"subnetwork {s.id} refused: get_weights answered the weights of subnetwork {f.id}",
+                    throttle_duration_sec=10.0,
+                )
                 continue
             fields.append(f)
             checkpoints[f.id] = path
@@ -372,18 +387,57 @@ class PlannerNode(ManagedNode):
             throttle_duration_sec=30.0,
         )
 
-    def _checkpoint_stamp(self, name: str) -> int | None:
-        try:
-            return self._live_checkpoint(name).stat().st_mtime_ns
-        except (PathError, OSError):
-            return None
+    def _fetch_weights(self) -> None:
+        """Fetch every usable subnetwork's weights whose digest the planner does not hold yet.
 
-    def _live_checkpoint(self, name: str) -> Path:
-        """A checkpoint named by a subnetwork_status message, only inside ``model_dir``: any
-        participant of the domain can publish that topic."""
-        if not self.config.model_dir:
-            raise PathError(f"{name}: the planner's model_dir is not set, live checkpoints are not loaded")
-        return inside(self.config.model_dir, name)
+        Any participant can publish ``subnetwork_status`` and serve ``get_weights``: an answer
+        is kept only when its bytes have the SHA-256 it states and fit in a checkpoint's size
+        limit, under a name the planner makes from the (integer) subnetwork id; loading it
+        (``_rebuild_live``) then checks its format, config and weights like any checkpoint."""
+        with self._lock:
+            status = self._inputs.get("subnetwork_status")
+        if status is None:
+            return
+        for s in status.subnetworks:
+            if s.state not in _USABLE or not self._weights.wanted(s.id, s.weights_sha256) or self._stop.is_set():
+                continue
+            answer = self._call_get_weights(s.id)
+            if answer is None:
+                self._fresh.set()  # try again at the next rebuild
+                return
+            if not answer.success:
+                # UNKNOWN_SUBNETWORK: a status from before a trainer restart; the next names what it has.
+                self.get_logger().warn(
+                    f"subnetwork {s.id}: get_weights answered {answer.error_code}: {answer.error_msg}",
+                    throttle_duration_sec=10.0,
+                )
+                continue
+            try:
+                self._weights.accept(
+                    s.id, s.weights_sha256, answer.subnetwork_id, answer.sha256, answer.checkpoint.tobytes()
+                )
+            except WeightsRefused as exc:
+                self.get_logger().error(f"refused: {exc}", throttle_duration_sec=10.0)
+            except OSError as exc:
+                self.get_logger().error(f"subnetwork {s.id}: weights not stored ({exc})", throttle_duration_sec=10.0)
+
+    def _call_get_weights(self, nid: int) -> GetWeights.Response | None:
+        """The trainer's answer for one subnetwork, or None (logged) when none came in time."""
+        timeout = self.config.weights_timeout
+        if not self._weights_client.wait_for_service(timeout_sec=min(timeout, 1.0)):
+            self.get_logger().warn("get_weights: no trainer serves it yet", throttle_duration_sec=30.0)
+            return None
+        done = threading.Event()
+        future = self._weights_client.call_async(GetWeights.Request(subnetwork_id=nid))
+        future.add_done_callback(lambda _f: done.set())
+        if not done.wait(timeout) or future.result() is None:
+            self._weights_client.remove_pending_request(future)
+            self.get_logger().warn(
+                f"get_weights: no answer for subnetwork {nid} in {timeout:.1f} s", throttle_duration_sec=30.0
+            )
+            return None
+        result: GetWeights.Response = future.result()
+        return result
 
     def _field(self, path: Path, grid: GridMap, labels: npt.NDArray[np.int32]) -> SubnetField:
         st = path.stat()
@@ -676,6 +730,8 @@ class PlannerNode(ManagedNode):
         self._stop.set()
         self._fresh.set()
         self._worker.join(timeout=5.0)
+        if self._own_weights_dir:
+            shutil.rmtree(self._weights.root, ignore_errors=True)
         super().destroy_node()
 
 
