@@ -64,6 +64,9 @@ ROS_BASE = {
 }
 # Imported but not run-time dependencies: the build's setuptools, typing-only stubs.
 NOT_DEPENDENCIES = {"setuptools", "_typeshed"}
+# Extras the robot never needs, each imported only inside ``try: ... except ImportError`` with
+# a message saying what to install (checked below): the development set-up installs them.
+OPTIONAL = {"ray": "mntf bundle --executor ray, on the machines of a Ray cluster"}
 
 
 def _imports(package: Path) -> dict[str, str]:
@@ -81,6 +84,8 @@ def _imports(package: Path) -> dict[str, str]:
             for name in names:
                 top = name.split(".")[0]
                 if top in sys.stdlib_module_names or top in NOT_DEPENDENCIES or top in {package.name, "__future__"}:
+                    continue
+                if top in OPTIONAL:
                     continue
                 out.setdefault(top, str(f.relative_to(ROOT)))
     return out
@@ -157,3 +162,28 @@ def test_the_dockerfile_provides_every_dependency() -> None:
             elif f"ros-jazzy-{key.replace('_', '-')}" not in apt:
                 gaps.append(f"{key} ({package.name}): neither in ros-base nor installed by apt")
     assert not gaps, gaps
+
+
+def test_optional_imports_are_guarded() -> None:
+    """An optional extra is imported only in a ``try`` that catches ImportError, so the robot
+    image, which lacks it, still imports the module."""
+    for package in PACKAGES:
+        for f in package.glob(f"{package.name}/**/*.py"):
+            tree = ast.parse(f.read_text(), filename=str(f))
+            guarded: set[int] = set()
+            for node in ast.walk(tree):
+                if isinstance(node, ast.Try) and any(
+                    isinstance(h.type, ast.Name) and h.type.id in ("ImportError", "ModuleNotFoundError")
+                    for h in node.handlers
+                ):
+                    guarded |= {id(n) for stmt in node.body for n in ast.walk(stmt)}
+            for node in ast.walk(tree):
+                names = (
+                    [a.name for a in node.names]
+                    if isinstance(node, ast.Import)
+                    else [node.module or ""]
+                    if isinstance(node, ast.ImportFrom)
+                    else []
+                )
+                if any(n.split(".")[0] in OPTIONAL for n in names):
+                    assert id(node) in guarded, f"{f.relative_to(ROOT)}:{node.lineno}: unguarded import of {names}"

@@ -1,6 +1,7 @@
 """``mntf bundle``: build a map bundle offline from a known map_server world.
 
-Segments the world into rooms, trains one network per subnetwork (``--jobs`` in parallel),
+Segments the world into rooms, trains one network per subnetwork (``--jobs`` in parallel on
+this machine, or ``--executor ray`` as one Ray task each, on a Ray cluster with ``--address``),
 precomputes the graph's segments and writes the bundle (temporary directory, then renamed;
 :func:`mntf_planner.offline.build_bundle`). The planner serves it with
 ``mntf launch planner --bundle BUNDLE``.
@@ -38,13 +39,29 @@ def add_parser(sub: SubParsers) -> None:
     p.add_argument(
         "--jobs", type=positive_int, default=min(2, os.cpu_count() or 1), help="subnetworks trained in parallel"
     )
-    p.add_argument("--device", default="cpu", help="cpu or cuda")
+    p.add_argument("--device", default="cpu", help="cpu or cuda (with ray: each task asks the cluster for a GPU)")
+    p.add_argument(
+        "--executor",
+        choices=("local", "ray"),
+        default="local",
+        help="local: --jobs processes here; ray: one Ray task per subnetwork",
+    )
+    p.add_argument(
+        "--address",
+        default=None,
+        help="with --executor ray: the Ray cluster to use (ray://HOST:10001 or HOST:6379); default: a private "
+        "instance on this machine with --jobs CPUs, bound to loopback",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    from mntf_bringup.errors import UsageError
     from mntf_planner.offline import build_bundle
+
+    if args.address and args.executor != "ray":
+        raise UsageError("--address names a Ray cluster: it needs --executor ray")
 
     rep = build_bundle(
         args.world,
@@ -56,6 +73,8 @@ def run(args: argparse.Namespace) -> int:
         jobs=args.jobs,
         device=args.device,
         progress=not args.quiet,
+        executor=args.executor,
+        address=args.address,
     )
     med = float(np.median(list(rep.train_s.values()))) if rep.train_s else 0.0
     print(
