@@ -218,10 +218,10 @@ def build_bundle(
                     "id": nid,
                     "rooms": sorted(rooms),
                     "entries": entries,
-                    "path": str(Path(tmp) / f"subnetwork_{nid:03d}.safetensors"),
                 }
             )
-        paths = {j["id"]: j["path"] for j in job_list}
+        # The driver's own files: workers send bytes and never see these paths.
+        paths = {j["id"]: Path(tmp) / f"subnetwork_{j['id']:03d}.safetensors" for j in job_list}
         bar = tqdm(total=len(job_list), desc=f"{world.name}: training", unit="net", disable=not progress)
         results = (
             _run_ray(shared, job_list, jobs, address, device)
@@ -248,8 +248,8 @@ def build_bundle(
         for j in job_list:
             if j["id"] in failed:
                 continue
-            fields.append(load_field(j["path"], grid, labels, 0.10))
-            checkpoints[j["id"]] = Path(j["path"])
+            fields.append(load_field(paths[j["id"]], grid, labels, 0.10))
+            checkpoints[j["id"]] = paths[j["id"]]
         cmap = ClearanceMap(grid, robot_radius)
         rm = build_roadmap(grid, cmap, layout, fields, RoadmapOptions())
         content = BundleContent(
