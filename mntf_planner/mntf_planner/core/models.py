@@ -3,12 +3,14 @@
 A checkpoint (mntf_fields) holds the weights, the training config and the domain's
 normalisation (``centre``, ``extent``); the planner turns each into a
 :class:`~mntf_fields.core.cache.FieldCache` over the bounding box of the subnetwork's rooms
-on the current labels, and drops the network itself.
+on the current labels. :class:`FieldLoader` keeps the caches of a live map between roadmap
+builds, rebuilding only those whose network or rooms changed.
 """
 
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +20,8 @@ import torch
 from mntf_common.core.grid import GridMap
 from mntf_fields.core.cache import build_cache
 from mntf_fields.core.checkpoint import load_checkpoint
-from mntf_fields.core.config import ModelConfig
+from mntf_fields.core.config import FieldConfig, ModelConfig
+from mntf_fields.core.model import TimeField
 from mntf_fields.errors import CheckpointError
 from mntf_planner.core.bundle import BundleContent, load_bundle
 from mntf_planner.core.hierarchical import SubnetField, rooms_bbox
@@ -26,15 +29,22 @@ from mntf_planner.core.planner import Planner, PlannerOptions
 from mntf_planner.errors import IncompatibleModel, InvalidBundle
 
 
-def load_field(
-    path: str | os.PathLike[str],
-    grid: GridMap,
-    labels: npt.NDArray[np.int32],
-    resolution: float,
-    expected: ModelConfig | None = None,
-    device: str = "cpu",
-) -> SubnetField:
-    """One subnetwork's cache from its checkpoint; IncompatibleModel when it cannot be used."""
+@dataclass(frozen=True, eq=False)
+class SubnetCheckpoint:
+    """One subnetwork's checkpoint, read and checked: the network and its metadata."""
+
+    model: TimeField
+    config: FieldConfig
+    id: int
+    rooms: tuple[int, ...]  # every room the network was trained on
+    centre: tuple[float, float]  # [m] normalisation of its domain
+    extent: float  # [m]
+
+
+def read_subnet(
+    path: str | os.PathLike[str], expected: ModelConfig | None = None, device: str = "cpu"
+) -> SubnetCheckpoint:
+    """A subnetwork checkpoint; IncompatibleModel naming the file when it cannot be used."""
     try:
         model, cfg, extra = load_checkpoint(path, device=device)
     except CheckpointError as exc:
@@ -48,13 +58,93 @@ def load_field(
         extent = float(extra["extent"])
     except (KeyError, TypeError, ValueError, IndexError) as exc:
         raise IncompatibleModel(f"{Path(path)}: checkpoint lacks its subnetwork metadata ({exc})") from None
-    present = tuple(r for r in rooms if (labels == r).any())
-    if not present:
-        raise IncompatibleModel(f"{Path(path)}: none of the rooms {rooms} of subnetwork {nid} is on the map")
     model.eval()
+    return SubnetCheckpoint(model, cfg, nid, rooms, centre, extent)
+
+
+def _present(sc: SubnetCheckpoint, labels: npt.NDArray[np.int32], name: object) -> tuple[int, ...]:
+    present = tuple(r for r in sc.rooms if (labels == r).any())
+    if not present:
+        raise IncompatibleModel(f"{name}: none of the rooms {sc.rooms} of subnetwork {sc.id} is on the map")
+    return present
+
+
+def field_of(
+    sc: SubnetCheckpoint, grid: GridMap, labels: npt.NDArray[np.int32], resolution: float, name: object = ""
+) -> SubnetField:
+    """The encoder cache of ``sc`` over the bounding box of its rooms on ``labels``."""
+    present = _present(sc, labels, name or f"subnetwork {sc.id}")
     with torch.inference_mode(False):
-        cache = build_cache(model, centre, extent, rooms_bbox(grid, labels, present), resolution)
-    return SubnetField(nid, present, cache)
+        cache = build_cache(sc.model, sc.centre, sc.extent, rooms_bbox(grid, labels, present), resolution)
+    return SubnetField(sc.id, present, cache)
+
+
+def load_field(
+    path: str | os.PathLike[str],
+    grid: GridMap,
+    labels: npt.NDArray[np.int32],
+    resolution: float,
+    expected: ModelConfig | None = None,
+    device: str = "cpu",
+) -> SubnetField:
+    """One subnetwork's cache from its checkpoint; IncompatibleModel when it cannot be used."""
+    return field_of(read_subnet(path, expected, device), grid, labels, resolution, Path(path))
+
+
+class FieldLoader:
+    """Encoder caches for a live map that changes, each built once per version of its inputs.
+
+    A cache depends on the network's weights, on which of its rooms are on the map and on
+    their bounding box [m], not on the rest of the map: a room found elsewhere, or a map that
+    grew, reuses every other network's cache (building one costs a few tenths of a second). Keys are
+    the checkpoint file's identity (path, size, mtime) and those two. :meth:`prune` after each
+    roadmap build keeps only what that build used, so memory follows the map being served.
+    Not thread-safe: one roadmap build at a time uses it.
+    """
+
+    def __init__(self, resolution: float, device: str = "cpu") -> None:
+        self._resolution = resolution  # [m] cache spacing
+        self._device = device
+        self._subnets: dict[tuple[str, int, int], SubnetCheckpoint] = {}
+        self._fields: dict[tuple[object, ...], SubnetField] = {}
+        self._used: set[tuple[object, ...]] = set()
+        self.built = 0  # caches built since the last prune
+        self.reused = 0  # caches reused since the last prune
+
+    def field(self, path: Path, grid: GridMap, labels: npt.NDArray[np.int32]) -> SubnetField:
+        st = path.stat()
+        ck = (str(path), st.st_size, st.st_mtime_ns)
+        sc = self._subnets.get(ck)
+        if sc is None:
+            sc = read_subnet(path, device=self._device)
+            self._subnets[ck] = sc
+        present = _present(sc, labels, path)
+        key = (ck, present, tuple(round(v, 6) for v in rooms_bbox(grid, labels, present)))
+        self._used.add(key)
+        hit = self._fields.get(key)
+        if hit is None:
+            hit = field_of(sc, grid, labels, self._resolution, path)
+            self._fields[key] = hit
+            self.built += 1
+        else:
+            self.reused += 1
+        return hit
+
+    def prune(self) -> None:
+        """Forget every cache and checkpoint not used since the last prune."""
+        self._fields = {k: v for k, v in self._fields.items() if k in self._used}
+        keep = {k[0] for k in self._fields}
+        self._subnets = {k: v for k, v in self._subnets.items() if k in keep}
+        self._used = set()
+        self.built = self.reused = 0
+
+    def clear(self) -> None:
+        self._subnets.clear()
+        self._fields.clear()
+        self._used.clear()
+
+    def __len__(self) -> int:
+        return len(self._fields)
 
 
 def load_fields(

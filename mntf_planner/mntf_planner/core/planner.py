@@ -7,6 +7,13 @@ grid with FMM (``fmm.plan_fmm``). The whole-grid FMM is also the last resort whe
 route fails its check (reported as planner "fmm", every segment fallen back). A map or roadmap
 update replaces the immutable planning state in one reference assignment, so a request in
 flight always sees one consistent map and model set.
+
+While exploring, the map changes every second and a roadmap takes seconds to build, so the
+planning state holds two maps: the latest one (``set_map``), on which every request is
+validated and every answer checked, and the possibly older one the roadmap was built on
+(``set_roadmap(..., keep_map=True)``). A request whose endpoints the roadmap's map does not
+cover yet (unexplored there, or outside it) is planned on the latest map with FMM, as a room
+without a network is: no network was asked, so it is no neural failure either.
 """
 
 from __future__ import annotations
@@ -41,6 +48,7 @@ from mntf_planner.errors import (
     NoNeuralPath,
     NoRouteInGraph,
     NoValidPath,
+    PlanningError,
     PlanTimeout,
     StartOccupied,
     StartOutsideMap,
@@ -76,9 +84,15 @@ class PlanOutcome:
 
 @dataclass(frozen=True, eq=False)
 class _State:
-    grid: GridMap
+    grid: GridMap  # the latest map: requests are validated and answers checked on it
     cmaps: dict[float, ClearanceMap] = field(default_factory=dict)
-    roadmap: Roadmap | None = None
+    roadmap: Roadmap | None = None  # built on ``roadmap.grid``, the latest map or an older one
+    rm_cmaps: dict[float, ClearanceMap] = field(default_factory=dict)  # on ``roadmap.grid``
+
+    @property
+    def current(self) -> bool:
+        """The roadmap was built on the latest map."""
+        return self.roadmap is not None and self.roadmap.grid is self.grid
 
 
 def _check_endpoint(cmap: ClearanceMap, xy: tuple[float, float], is_start: bool) -> None:
@@ -142,32 +156,55 @@ class Planner:
         s = self._state
         return None if s is None else s.roadmap
 
-    def set_map(self, grid: GridMap) -> None:
-        """A new map without rooms: grid planning until a roadmap is set for it."""
-        self._state = _State(grid)
+    @property
+    def roadmap_current(self) -> bool:
+        """The roadmap (if any) was built on the latest map."""
+        s = self._state
+        return s is not None and s.current
 
-    def set_roadmap(self, grid: GridMap, layout: RoomLayout, fields: list[SubnetField]) -> Roadmap:
+    def set_map(self, grid: GridMap) -> None:
+        """The latest map. A roadmap already set stays and serves the requests its own map
+        covers; the others are planned on ``grid`` until a roadmap is set for it."""
+        s = self._state
+        if s is None or s.roadmap is None:
+            self._state = _State(grid)
+        else:
+            self._state = _State(grid, {}, s.roadmap, s.rm_cmaps)
+
+    def set_roadmap(
+        self, grid: GridMap, layout: RoomLayout, fields: list[SubnetField], keep_map: bool = False
+    ) -> Roadmap:
         """Build the roadmap for ``grid`` (slow: rolls out entry-to-entry segments), then swap
-        the map and the roadmap in together."""
+        it in. ``keep_map``: the latest map given to :meth:`set_map` stays the one requests are
+        checked on (``grid`` may be older: a live map that changed during the build); else
+        ``grid`` becomes the latest map too (a bundle)."""
         key = round(self._options.robot_radius, 4)
         cmap = ClearanceMap(grid, self._options.robot_radius)
         rm = build_roadmap(grid, cmap, layout, fields, self._options.roadmap)
-        self._state = _State(grid, {key: cmap}, rm)
+        s = self._state
+        if keep_map and s is not None and s.grid is not grid:
+            self._state = _State(s.grid, s.cmaps, rm, {key: cmap})
+        else:
+            self._state = _State(grid, {key: cmap}, rm, {key: cmap})
         return rm
 
     def clearance(self, robot_radius: float | None = None) -> ClearanceMap:
+        """The latest map's clearance for ``robot_radius`` [m] (default: the options')."""
         state = self._state
         if state is None:
             raise NoMap("no map received yet")
+        return self._cmap(state.cmaps, state.grid, robot_radius)
+
+    def _cmap(self, cache: dict[float, ClearanceMap], grid: GridMap, robot_radius: float | None) -> ClearanceMap:
         radius = self._options.robot_radius if not robot_radius else float(robot_radius)
         key = round(radius, 4)
-        cmap = state.cmaps.get(key)
+        cmap = cache.get(key)
         if cmap is None:
-            cmap = ClearanceMap(state.grid, radius)
+            cmap = ClearanceMap(grid, radius)
             with self._lock:
-                if len(state.cmaps) > 4:
-                    state.cmaps.clear()
-                state.cmaps[key] = cmap
+                if len(cache) > 4:
+                    cache.clear()
+                cache[key] = cmap
         return cmap
 
     def plan(
@@ -187,22 +224,30 @@ class Planner:
             raise InvalidRequest(f"robot_radius must be a finite non-negative number, got {robot_radius}")
         if not math.isfinite(timeout) or timeout < 0.0:
             raise InvalidRequest(f"timeout must be a finite non-negative number, got {timeout}")
-        cmap = self.clearance(robot_radius or None)
+        state = self._state
+        if state is None:
+            raise NoMap("no map received yet")
+        cmap = self._cmap(state.cmaps, state.grid, robot_radius or None)
         _check_endpoint(cmap, start, True)
         _check_endpoint(cmap, goal, False)
         limit = timeout or self._options.timeout
-        state = self._state
-        assert state is not None
         rm = state.roadmap
         if rm is None and self._options.require_graph:
             raise EmptyGraph("the navigation graph has no rooms yet (no roadmap loaded)")
         outcome: PlanOutcome | None = None
         graph_error: NoRouteInGraph | NoValidPath | None = None
-        if rm is not None:  # same state: its grid is the one cmap was built on
+        if rm is not None:
             if not rm.layout.room_subnet:
                 raise EmptyGraph("the navigation graph has no rooms")
+            rm_cmap = cmap if state.current else self._cmap(state.rm_cmaps, rm.grid, robot_radius or None)
             try:
-                hp = plan_hierarchical(rm, cmap, start, goal)
+                if rm_cmap is not cmap:
+                    try:
+                        _check_endpoint(rm_cmap, start, True)
+                        _check_endpoint(rm_cmap, goal, False)
+                    except PlanningError as exc:
+                        raise NoRouteInGraph(f"the roadmap's map is older and does not cover it yet: {exc}") from None
+                hp = plan_hierarchical(rm, rm_cmap, start, goal)
             except (NoRouteInGraph, NoValidPath) as exc:
                 graph_error = exc
             else:

@@ -39,7 +39,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import numpy.typing as npt
 from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import PoseStamped
 from nav2_msgs.action import ComputePathToPose
@@ -53,7 +52,6 @@ from rclpy.lifecycle import LifecycleState, TransitionCallbackReturn
 from rclpy.task import Future
 
 from mntf_common.conversions import grid_digest, grid_from_msg, map_digest, path_to_msg, pose_xy
-from mntf_common.core.grid import GridMap
 from mntf_common.core.health import Health, Latencies, Level, RateMeter, summary
 from mntf_common.core.robot import ROBOT_RADIUS
 from mntf_common.diagnostics import Diagnostics
@@ -69,7 +67,7 @@ from mntf_planner.conversions import layout_from_msgs
 from mntf_planner.core.bundle import BundleContent, load_bundle, save_bundle
 from mntf_planner.core.codes import PlanErrorCode, nav2_code
 from mntf_planner.core.hierarchical import RoadmapOptions, SubnetField, roadmap_edges
-from mntf_planner.core.models import load_field, load_fields
+from mntf_planner.core.models import FieldLoader, load_fields
 from mntf_planner.core.planner import Planner, PlannerOptions, PlanOutcome
 from mntf_planner.core.weights import WeightStore
 from mntf_planner.errors import (
@@ -182,7 +180,12 @@ class PlannerNode(ManagedNode):
         self._bundle_mode = False
         self._bundle_path: Path | None = None  # the bundle being served, never saved over
         self._checkpoints: dict[int, Path] = {}  # of the roadmap being served
-        self._field_cache: dict[tuple[str, int, tuple[int, ...]], SubnetField] = {}
+        self._fields = FieldLoader(c.cache_resolution, c.device)
+        # Roadmap builds, for /diagnostics: duration of the last one, and when the map it was
+        # built from arrived (monotonic s) against the latest map.
+        self._build_s: float | None = None
+        self._roadmap_map_at: float | None = None
+        self._latest_map_at: float | None = None
         self._own_weights_dir = not c.weights_dir
         self._weights = WeightStore(Path(c.weights_dir or tempfile.mkdtemp(prefix="mntf_planner_weights_")).resolve())
         self._map_group = MutuallyExclusiveCallbackGroup()
@@ -277,7 +280,7 @@ class PlannerNode(ManagedNode):
             self._bundle_mode = False
             self._bundle_path = None
             self._checkpoints = {}
-            self._field_cache.clear()
+            self._fields.clear()
             self._signatures.clear()
         self._fresh.set()  # live inputs kept: the next roadmap is built from them
         return TransitionCallbackReturn.SUCCESS
@@ -307,25 +310,28 @@ class PlannerNode(ManagedNode):
         # Only what the roadmap is built from counts: the same map again, or a status whose
         # losses moved but whose trained networks did not, needs no rebuild.
         sig = _input_signature(key, msg)
-        with self._lock:
-            self._inputs[key] = msg
-            if sig is not None and self._signatures.get(key) == sig:
+        grid = None
+        if key == "map":
+            try:
+                grid = grid_from_msg(msg)
+            except GridError as exc:
+                self.get_logger().error(f"map skipped: {exc}", throttle_duration_sec=5.0)
                 return
+        with self._lock:
+            if sig is not None and self._signatures.get(key) == sig:
+                self._inputs[key] = msg
+                return
+            self._inputs[key] = msg
             self._signatures[key] = sig
-        if key == "map" and self._planner.roadmap is None:
-            self._set_plain_map(msg)
+            if grid is not None:
+                # Requests are checked on the latest map at once, whatever the roadmap's age;
+                # under the lock, so a rebuild reads no map the planner has not been given.
+                first = self._planner.grid is None
+                self._planner.set_map(grid)
+                self._latest_map_at = self._inputs["map_at"] = time.monotonic()
+                if first:
+                    self.get_logger().info(f"map received: {grid.cols} x {grid.rows} cells at {grid.resolution} m")
         self._fresh.set()
-
-    def _set_plain_map(self, msg: OccupancyGrid) -> None:
-        try:
-            grid = grid_from_msg(msg)
-        except GridError as exc:
-            self.get_logger().error(f"map skipped: {exc}", throttle_duration_sec=5.0)
-            return
-        first = self._planner.grid is None
-        self._planner.set_map(grid)
-        if first:
-            self.get_logger().info(f"map received: {grid.cols} x {grid.rows} cells at {grid.resolution} m")
 
     def _run(self) -> None:
         last = 0.0
@@ -338,20 +344,24 @@ class PlannerNode(ManagedNode):
             self._fresh.clear()
             if self._bundle_mode or self.config.mode == "fmm":
                 continue
-            last = time.monotonic()
+            t = time.monotonic()
             try:
                 self._fetch_weights()
                 with self._build_lock:
-                    self._rebuild_live()
+                    if self._rebuild_live():
+                        last = t  # waiting for missing inputs is no rebuild: build as they come
             except Exception as exc:  # noqa: BLE001 - a bad input must not stop the planner
                 self.get_logger().error(f"roadmap not rebuilt: {type(exc).__name__}: {exc}", throttle_duration_sec=5.0)
 
-    def _rebuild_live(self) -> None:
+    def _rebuild_live(self) -> bool:
+        """Build the roadmap from the latest inputs; False when some are missing or a bundle
+        was loaded meanwhile."""
         with self._lock:
             inp = dict(self._inputs)
         m, labels, rooms, graph = (inp.get(k) for k in ("map", "room_labels", "rooms", "nav_graph"))
         if m is None or labels is None or rooms is None or graph is None:
-            return
+            return False
+        t0 = time.perf_counter()
         grid = grid_from_msg(m)
         layout = layout_from_msgs(labels, rooms, graph, grid)
         status = inp.get("subnetwork_status")
@@ -363,7 +373,7 @@ class PlannerNode(ManagedNode):
                 continue
             path = received[s.id].path
             try:
-                f = self._field(path, grid, layout.labels)
+                f = self._fields.field(path, grid, layout.labels)
             except (IncompatibleModel, OSError, ValueError) as exc:
                 # Kept and tried again: "none of its rooms is on the map" passes as the map grows.
                 self.get_logger().warn(f"subnetwork {s.id} not used: {exc}", throttle_duration_sec=10.0)
@@ -377,15 +387,21 @@ class PlannerNode(ManagedNode):
                 continue
             fields.append(f)
             checkpoints[f.id] = path
+        built, reused = self._fields.built, self._fields.reused
+        self._fields.prune()
         if self._bundle_mode:
-            return  # a bundle was loaded meanwhile: it wins
-        rm = self._planner.set_roadmap(grid, layout, fields)
+            return False  # a bundle was loaded meanwhile: it wins
+        rm = self._planner.set_roadmap(grid, layout, fields, keep_map=True)
         self._checkpoints = checkpoints
+        self._build_s = time.perf_counter() - t0
+        self._roadmap_map_at = inp.get("map_at")
         self.get_logger().info(
             f"roadmap: {len(set(layout.room_subnet))} rooms, {len(layout.doors)} entry points, "
-            f"{rm.subnetworks} subnetworks (trained or learning)",
+            f"{rm.subnetworks} subnetworks (trained or learning); built in {self._build_s:.2f} s "
+            f"({built} encoder caches built, {reused} reused)",
             throttle_duration_sec=30.0,
         )
+        return True
 
     def _fetch_weights(self) -> None:
         """Fetch every usable subnetwork's weights whose digest the planner does not hold yet.
@@ -439,23 +455,12 @@ class PlannerNode(ManagedNode):
         result: GetWeights.Response = future.result()
         return result
 
-    def _field(self, path: Path, grid: GridMap, labels: npt.NDArray[np.int32]) -> SubnetField:
-        st = path.stat()
-        rooms = tuple(sorted(int(r) for r in np.unique(labels) if r))
-        key = (str(path), st.st_mtime_ns, rooms)
-        hit = self._field_cache.get(key)
-        if hit is None:
-            hit = load_field(path, grid, labels, self.config.cache_resolution, device=self.config.device)
-            if len(self._field_cache) > 256:
-                self._field_cache.clear()
-            self._field_cache[key] = hit
-        return hit
-
     def _load_bundle(self, path: str) -> tuple[int, int]:
         b = load_bundle(path)
         fields = load_fields(b.checkpoints, b.grid, b.labels, self.config.cache_resolution, self.config.device)
         self._bundle_mode = True
         self._planner.set_roadmap(b.grid, b.layout, fields)
+        self._fields.clear()
         self._checkpoints = dict(b.checkpoints)
         self._bundle_path = Path(path).expanduser().resolve()
         return len(set(b.room_subnet)), len(fields)
@@ -599,6 +604,15 @@ class PlannerNode(ManagedNode):
             "latency_p99_s": "none yet" if p99 is None else p99,
             "latency_window": n,
         }
+        if not self._bundle_mode and rm is not None:
+            # How far the roadmap trails the map: requests its map does not cover go to FMM.
+            lag = (
+                0.0
+                if self._planner.roadmap_current or self._roadmap_map_at is None or self._latest_map_at is None
+                else self._latest_map_at - self._roadmap_map_at
+            )
+            values["roadmap_build_s"] = "none yet" if self._build_s is None else self._build_s
+            values["roadmap_map_lag_s"] = lag
         values.update({f"answers_{k}": v for k, v in sorted(outcomes.items())})
         return [Health.of("planning", level, message, values)]
 
