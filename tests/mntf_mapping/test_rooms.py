@@ -235,3 +235,35 @@ def test_single_room_mode_makes_one_room_and_no_doorways() -> None:
     assert len(part.rooms) == 1 and next(iter(part.rooms.values())).confirmed
     whole = seg2.segment(b.grid)
     assert set(whole.rooms) == set(part.rooms) and len(next(iter(whole.rooms.values())).cells) >= 0.95 * free
+
+
+def _flood_by_rings(labels: np.ndarray, free: np.ndarray) -> np.ndarray:
+    """The definition ``_flood`` implements, pass by pass over the whole grid."""
+    lab = labels.copy()
+    todo = free & (lab == 0)
+    while todo.any():
+        grown = np.zeros_like(lab)
+        grown[1:, :] = np.maximum(grown[1:, :], lab[:-1, :])
+        grown[:-1, :] = np.maximum(grown[:-1, :], lab[1:, :])
+        grown[:, 1:] = np.maximum(grown[:, 1:], lab[:, :-1])
+        grown[:, :-1] = np.maximum(grown[:, :-1], lab[:, 1:])
+        take = todo & (grown > 0)
+        if not take.any():
+            break
+        lab[take] = grown[take]
+        todo &= ~take
+    return lab
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_wavefront_flood_equals_ring_passes(seed: int) -> None:
+    from mntf_mapping.core.rooms import _flood
+
+    rng = np.random.default_rng(seed)
+    for _ in range(40):
+        h, w = (int(v) for v in rng.integers(1, 50, 2))
+        free = rng.random((h, w)) < rng.uniform(0.3, 0.95)
+        labels = np.where(rng.random((h, w)) < rng.uniform(0.0, 0.05), rng.integers(1, 6, (h, w)), 0).astype(np.int32)
+        if rng.random() < 0.5:
+            labels[~free] = 0
+        assert np.array_equal(_flood(labels, free), _flood_by_rings(labels, free))

@@ -99,24 +99,40 @@ def free_mask(grid: GridMap, opts: SegmentationOptions) -> npt.NDArray[np.bool_]
     return np.asarray((grid.data >= 0) & (grid.data <= opts.free_threshold))
 
 
+_CROSS = ndimage.generate_binary_structure(2, 1)
+
+
 def _flood(labels: npt.NDArray[np.int32], free: npt.NDArray[np.bool_]) -> npt.NDArray[np.int32]:
     """Grow labels over free cells, one 4-neighbour ring per pass, until nothing changes.
 
-    A label only ever moves to a free 4-neighbour, so no room reaches through a wall.
+    A label only ever moves to a free 4-neighbour, so no room reaches through a wall. A cell
+    reached by several labels in the same pass takes the largest. Each pass visits only the
+    cells labelled in the pass before (a breadth-first wavefront): the work is proportional to
+    the cells filled, not to the map's size times the passes.
     """
-    lab = labels.copy()
-    todo = free & (lab == 0)
-    while todo.any():
-        grown = np.zeros_like(lab)
-        grown[1:, :] = np.maximum(grown[1:, :], lab[:-1, :])
-        grown[:-1, :] = np.maximum(grown[:-1, :], lab[1:, :])
-        grown[:, 1:] = np.maximum(grown[:, 1:], lab[:, :-1])
-        grown[:, :-1] = np.maximum(grown[:, :-1], lab[:, 1:])
-        take = todo & (grown > 0)
-        if not take.any():
+    lab = np.ascontiguousarray(labels, dtype=np.int32).copy()
+    todo = np.ascontiguousarray(free & (lab == 0))
+    rows, cols = lab.shape
+    flat, open_ = lab.ravel(), todo.ravel()  # views: filled in place
+    front = np.flatnonzero(ndimage.binary_dilation(todo, structure=_CROSS) & (lab > 0))
+    while len(front):
+        r, c = np.divmod(front, cols)
+        cand, vals = [], []
+        for ok, step in ((r + 1 < rows, cols), (r > 0, -cols), (c + 1 < cols, 1), (c > 0, -1)):
+            src = front[ok]
+            nb = src + step
+            take = open_[nb]
+            cand.append(nb[take])
+            vals.append(flat[src[take]])
+        cells, labs = np.concatenate(cand), np.concatenate(vals)
+        if not len(cells):
             break
-        lab[take] = grown[take]
-        todo &= ~take
+        order = np.lexsort((labs, cells))  # by cell, then label: the last of a cell's run is its largest
+        cells, labs = cells[order], labs[order]
+        last = np.r_[cells[1:] != cells[:-1], True]
+        front = cells[last]
+        flat[front] = labs[last]
+        open_[front] = False
     return lab
 
 
@@ -155,6 +171,21 @@ def _geodesic(mask: npt.NDArray[np.bool_], start: tuple[int, int], res: float) -
     return np.asarray(np.ma.filled(np.abs(d), -1.0), dtype=np.float64)
 
 
+def _geodesic_coarse(mask: npt.NDArray[np.bool_], start: tuple[int, int], res: float) -> npt.NDArray[np.float64]:
+    """``_geodesic`` on a grid of twice the cell size, read back on ``mask``'s cells.
+
+    Only where to cut a long room depends on it, to a cell or two; marching over a quarter of
+    the cells is what makes it cheap. A coarse cell is free when any of its four cells is, so
+    a passage one cell wide stays connected."""
+    rows, cols = mask.shape
+    padded = np.zeros((rows + rows % 2, cols + cols % 2), dtype=bool)
+    padded[:rows, :cols] = mask
+    coarse = padded.reshape(padded.shape[0] // 2, 2, padded.shape[1] // 2, 2).any(axis=(1, 3))
+    d = _geodesic(coarse, (start[0] // 2, start[1] // 2), 2 * res)
+    full = np.repeat(np.repeat(d, 2, axis=0), 2, axis=1)[:rows, :cols]
+    return np.where(mask, full, -1.0)
+
+
 def _split_long(
     labels: npt.NDArray[np.int32], opts: SegmentationOptions, res: float
 ) -> tuple[npt.NDArray[np.int32], dict[int, int]]:
@@ -172,33 +203,43 @@ def _split_long(
         m = labels[sl] == lab
         # Two sweeps: the cell farthest from any cell is one end of the room's longest path.
         first = tuple(int(v[0]) for v in np.nonzero(m))
-        d0 = _geodesic(m, (first[0], first[1]), res)
+        d0 = _geodesic_coarse(m, (first[0], first[1]), res)
         end = np.unravel_index(int(np.argmax(d0)), m.shape)
-        d = _geodesic(m, (int(end[0]), int(end[1])), res)
+        d = _geodesic_coarse(m, (int(end[0]), int(end[1])), res)
         length = float(d.max())
         k = math.ceil(length / opts.max_room_length)
         if k <= 1:
             continue
         band = np.minimum((d / (length / k)).astype(np.int64), k - 1)
+        bands = np.where(m & (d >= 0), band + 1, 0).astype(np.int32)
         pieces = np.zeros(m.shape, np.int32)
         n_pieces = 0
-        for b in range(k):
-            comp, n = ndimage.label(m & (d >= 0) & (band == b), structure=_EIGHT)
+        # Each band is labelled inside its own bounding box: a band is a short stretch of the
+        # room, its box a small part of the room's.
+        for b, bsl in enumerate(ndimage.find_objects(bands)):
+            if bsl is None:
+                continue
+            comp, n = ndimage.label(bands[bsl] == b + 1, structure=_EIGHT)
             sizes = np.bincount(comp.ravel(), minlength=n + 1)
-            for j in range(1, n + 1):
-                if sizes[j] >= min_cells:  # slivers join a neighbouring piece below
-                    n_pieces += 1
-                    pieces[comp == j] = n_pieces
+            keep = np.flatnonzero(sizes >= min_cells)  # slivers join a neighbouring piece below
+            keep = keep[keep > 0]
+            remap = np.zeros(n + 1, np.int32)
+            remap[keep] = np.arange(n_pieces + 1, n_pieces + 1 + len(keep), dtype=np.int32)
+            new = remap[comp]
+            pieces[bsl][new > 0] = new[new > 0]
+            n_pieces += len(keep)
         if n_pieces <= 1:
             continue
         pieces = _flood(pieces, m)
-        view = out[sl]
-        for j in range(1, n_pieces + 1):
-            new = lab if j == 1 else next_label
-            if j > 1:
-                next_label += 1
-            view[pieces == j] = new
-            parent[new] = lab
+        # Piece 1 keeps the room's label, the others get new ones.
+        ids = np.zeros(n_pieces + 1, np.int32)
+        ids[1] = lab
+        ids[2:] = np.arange(next_label, next_label + n_pieces - 1, dtype=np.int32)
+        next_label += n_pieces - 1
+        sel = pieces > 0
+        out[sl][sel] = ids[pieces[sel]]
+        for new_id in ids[1:]:
+            parent[int(new_id)] = lab
     return out, parent
 
 
