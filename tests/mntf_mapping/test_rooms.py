@@ -267,3 +267,22 @@ def test_wavefront_flood_equals_ring_passes(seed: int) -> None:
         if rng.random() < 0.5:
             labels[~free] = 0
         assert np.array_equal(_flood(labels, free), _flood_by_rings(labels, free))
+
+
+@pytest.mark.parametrize(("top", "left"), [(0, 0), (7, 13), (30, 2)])
+def test_segmenting_the_box_of_what_is_left_gives_the_same_rooms(top: int, left: int) -> None:
+    """Frozen rooms leave part of the map to segment: its bounding box alone gives the same
+    labels, numbered alike, as the whole grid (odd offsets included)."""
+    from mntf_mapping.core.rooms import _cropped_rooms, _rooms, free_mask
+
+    b = generate_building(BuildingOptions(rooms=10, seed=4, furniture_per_room=(0, 2)))
+    o = SegmentationOptions(max_room_length=8.0)  # cut long rooms too
+    free = free_mask(b.grid, o)
+    left_over = np.zeros_like(free)
+    rows, cols = free.shape
+    left_over[top : top + rows * 2 // 3, left : left + cols * 3 // 4] = True
+    open_free = free & left_over
+    whole, cut_whole = _rooms(open_free, o, b.grid.resolution)
+    boxed, cut_boxed = _cropped_rooms(open_free, o, b.grid.resolution)
+    assert whole.max() > 3 and cut_whole  # several rooms, some of them cut pieces
+    assert np.array_equal(whole, boxed) and cut_whole == cut_boxed

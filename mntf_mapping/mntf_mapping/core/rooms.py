@@ -288,6 +288,57 @@ def _seeds(edt: npt.NDArray[np.float64], opts: SegmentationOptions, res: float) 
     return seeds
 
 
+def _rooms(
+    open_free: npt.NDArray[np.bool_], o: SegmentationOptions, res: float
+) -> tuple[npt.NDArray[np.int32], dict[int, int]]:
+    """Candidate rooms on the free space outside the frozen ones (steps 1-2)."""
+    rows, cols = open_free.shape
+    # 1. erosion -> seeds, at half resolution (a cell of the coarse grid is free only if its
+    #    four fine cells are): seeds need not be exact, and it is four times cheaper.
+    r2, c2 = rows // 2 * 2, cols // 2 * 2
+    coarse = open_free[:r2:2, :c2:2] & open_free[1:r2:2, :c2:2] & open_free[:r2:2, 1:c2:2] & open_free[1:r2:2, 1:c2:2]
+    edt = ndimage.distance_transform_edt(coarse) * (2 * res)
+    seeds_c = _seeds(edt, o, 2 * res)
+    seeds = np.zeros((rows, cols), np.int32)
+    seeds[:r2, :c2] = np.repeat(np.repeat(seeds_c, 2, axis=0), 2, axis=1)
+    seeds[~open_free] = 0
+    # 2. grow back over free space; free regions no seed reaches become rooms if big enough
+    labels = _grow(seeds, open_free)
+    pockets, k = ndimage.label(open_free & (labels == 0))
+    if k:
+        base = int(labels.max()) + 1
+        sizes = np.bincount(pockets.ravel(), minlength=k + 1)
+        big = np.flatnonzero(sizes * res * res >= o.min_room_area)
+        big = big[big > 0]
+        remap = np.zeros(k + 1, np.int32)
+        remap[big] = np.arange(base, base + len(big), dtype=np.int32)
+        labels = np.where(labels == 0, remap[pockets], labels)
+    return _split_long(labels, o, res)
+
+
+def _cropped_rooms(
+    open_free: npt.NDArray[np.bool_], o: SegmentationOptions, res: float
+) -> tuple[npt.NDArray[np.int32], dict[int, int]]:
+    """``_rooms`` on the bounding box of the free space left to segment, placed back on the grid.
+
+    Once rooms are frozen, what is left is often a small part of a large map. Every step of
+    ``_rooms`` depends only on the free cells and the walls next to them, so a box with a wall
+    cell of margin on every side, starting on an even row and column (the erosion's coarse
+    cells stay aligned), gives the same rooms, numbered in the same order."""
+    rows_any, cols_any = np.flatnonzero(open_free.any(axis=1)), np.flatnonzero(open_free.any(axis=0))
+    if not len(rows_any):
+        return np.zeros(open_free.shape, np.int32), {}
+    r0 = max(int(rows_any[0]) - 2, 0) // 2 * 2
+    c0 = max(int(cols_any[0]) - 2, 0) // 2 * 2
+    r1, c1 = int(rows_any[-1]) + 3, int(cols_any[-1]) + 3
+    if r0 == 0 and c0 == 0 and r1 >= open_free.shape[0] and c1 >= open_free.shape[1]:
+        return _rooms(open_free, o, res)
+    part, cut_from = _rooms(open_free[r0:r1, c0:c1], o, res)
+    labels = np.zeros(open_free.shape, np.int32)
+    labels[r0:r1, c0:c1] = part
+    return labels, cut_from
+
+
 class RoomSegmenter:
     """Stateful segmenter: remembers confirmed rooms and previous ids across calls."""
 
@@ -328,37 +379,8 @@ class RoomSegmenter:
         if o.single_room:
             labels = open_free.astype(np.int32)
         else:
-            labels, cut_from = self._rooms(open_free, o, res)
+            labels, cut_from = _cropped_rooms(open_free, o, res)
         return self._identify(grid, labels, cut_from, fixed, complete)
-
-    def _rooms(
-        self, open_free: npt.NDArray[np.bool_], o: SegmentationOptions, res: float
-    ) -> tuple[npt.NDArray[np.int32], dict[int, int]]:
-        """Candidate rooms on the free space outside the frozen ones (steps 1-2)."""
-        rows, cols = open_free.shape
-        # 1. erosion -> seeds, at half resolution (a cell of the coarse grid is free only if its
-        #    four fine cells are): seeds need not be exact, and it is four times cheaper.
-        r2, c2 = rows // 2 * 2, cols // 2 * 2
-        coarse = (
-            open_free[:r2:2, :c2:2] & open_free[1:r2:2, :c2:2] & open_free[:r2:2, 1:c2:2] & open_free[1:r2:2, 1:c2:2]
-        )
-        edt = ndimage.distance_transform_edt(coarse) * (2 * res)
-        seeds_c = _seeds(edt, o, 2 * res)
-        seeds = np.zeros((rows, cols), np.int32)
-        seeds[:r2, :c2] = np.repeat(np.repeat(seeds_c, 2, axis=0), 2, axis=1)
-        seeds[~open_free] = 0
-        # 2. grow back over free space; free regions no seed reaches become rooms if big enough
-        labels = _grow(seeds, open_free)
-        pockets, k = ndimage.label(open_free & (labels == 0))
-        if k:
-            base = int(labels.max()) + 1
-            sizes = np.bincount(pockets.ravel(), minlength=k + 1)
-            big = np.flatnonzero(sizes * res * res >= o.min_room_area)
-            big = big[big > 0]
-            remap = np.zeros(k + 1, np.int32)
-            remap[big] = np.arange(base, base + len(big), dtype=np.int32)
-            labels = np.where(labels == 0, remap[pockets], labels)
-        return _split_long(labels, o, res)
 
     def _identify(
         self,
