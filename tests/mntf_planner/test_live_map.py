@@ -142,3 +142,40 @@ def test_field_loader_rebuilds_only_what_changed(tmp_path: Path) -> None:
     # A network none of whose rooms is on the map is refused, by name.
     with pytest.raises(IncompatibleModel, match="none of the rooms"):
         loader.field(b, grid, np.where(labels == 2, 0, labels))
+
+
+def four_rooms(blocked_room: int = 0) -> tuple[GridMap, RoomLayout]:
+    """Rooms 1-4 in a row, 2 x 2 m each, joined by doors; optionally a new obstacle (a box
+    seen since) in the middle of one room."""
+    data = np.zeros((42, 165), np.int8)
+    data[0, :] = data[-1, :] = data[:, 0] = data[:, -1] = OCCUPIED
+    labels = np.zeros(data.shape, np.int32)
+    doors = []
+    for k in range(4):
+        labels[1:-1, 1 + 41 * k : 41 * (k + 1)] = k + 1
+        if k:
+            data[:, 41 * k] = OCCUPIED
+            data[11:31, 41 * k] = 0
+            doors.append(DoorNode(10 + k, 41 * k * RES + RES / 2, 21 * RES, (k, k + 1)))
+    if blocked_room:
+        c = 41 * (blocked_room - 1) + 23  # clear of the doorway shared with the room before
+        data[18:25, c - 3 : c + 4] = OCCUPIED
+    labels[data != 0] = 0
+    return GridMap(data, RES, 0.0, 0.0), RoomLayout(labels, tuple(doors), {k: -1 for k in range(1, 5)})
+
+
+def test_grid_segments_are_reused_across_builds_where_their_room_did_not_change() -> None:
+    planner = Planner(PlannerOptions(robot_radius=0.2))
+    first = planner.set_roadmap(*four_rooms(), [])
+    assert len(first.edge) == 2  # rooms 2 and 3 have two entry points each: one segment each
+    again = planner.set_roadmap(*four_rooms(), [])
+    assert all(again.edge[k].points is first.edge[k].points for k in first.edge)
+    # A box seen in room 3: its segment is planned again (around it), room 2's is kept.
+    grid, layout = four_rooms(blocked_room=3)
+    changed = planner.set_roadmap(grid, layout, [])
+    by_room = {seg.room: (k, seg) for k, seg in changed.edge.items()}
+    k2, k3 = by_room[2][0], by_room[3][0]
+    assert changed.edge[k2].points is first.edge[k2].points
+    assert changed.edge[k3].points is not first.edge[k3].points
+    assert path_is_safe(ClearanceMap(grid, 0.2), changed.edge[k3].points)
+    assert not path_is_safe(ClearanceMap(grid, 0.2), first.edge[k3].points)

@@ -180,7 +180,7 @@ def _geodesic_coarse(mask: npt.NDArray[np.bool_], start: tuple[int, int], res: f
     rows, cols = mask.shape
     padded = np.zeros((rows + rows % 2, cols + cols % 2), dtype=bool)
     padded[:rows, :cols] = mask
-    coarse = padded.reshape(padded.shape[0] // 2, 2, padded.shape[1] // 2, 2).any(axis=(1, 3))
+    coarse = np.asarray(padded.reshape(padded.shape[0] // 2, 2, padded.shape[1] // 2, 2).any(axis=(1, 3)), dtype=bool)
     d = _geodesic(coarse, (start[0] // 2, start[1] // 2), 2 * res)
     full = np.repeat(np.repeat(d, 2, axis=0), 2, axis=1)[:rows, :cols]
     return np.where(mask, full, -1.0)

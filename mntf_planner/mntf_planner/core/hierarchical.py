@@ -30,6 +30,7 @@ The roadmap is immutable once built; the planner swaps a new one in with one ass
 
 from __future__ import annotations
 
+import hashlib
 import math
 from dataclasses import dataclass, field, replace
 
@@ -218,8 +219,15 @@ class Roadmap:
         cached = self.domains.get(room)
         if cached is not None:
             return cached
-        m = self.layout.labels == room
-        m = np.asarray(ndimage.binary_dilation(m, _SQUARE, iterations=self.options.room_margin), dtype=bool)
+        room_cells = self.layout.labels == room
+        m: npt.NDArray[np.bool_] = np.zeros(room_cells.shape, dtype=bool)
+        rows, cols = np.flatnonzero(room_cells.any(axis=1)), np.flatnonzero(room_cells.any(axis=0))
+        if len(rows):
+            # Dilated inside the room's box grown by the margin: the same cells, a fraction of the work.
+            k = self.options.room_margin
+            r0, r1 = max(int(rows[0]) - k, 0), int(rows[-1]) + k + 1
+            c0, c1 = max(int(cols[0]) - k, 0), int(cols[-1]) + k + 1
+            m[r0:r1, c0:c1] = ndimage.binary_dilation(room_cells[r0:r1, c0:c1], _SQUARE, iterations=k)
         g = self.grid
         rad = int(math.ceil(self.options.door_snap / g.resolution)) + self.options.room_margin
         for i in self.room_doors.get(room, ()):
@@ -234,14 +242,24 @@ class Roadmap:
         return m
 
 
+GridSegments = dict[tuple[object, ...], "npt.NDArray[np.float64] | None"]
+
+
 def build_roadmap(
     grid: GridMap,
     cmap: ClearanceMap,
     layout: RoomLayout,
     fields: list[SubnetField],
     options: RoadmapOptions,
+    grid_segments: GridSegments | None = None,
 ) -> Roadmap:
-    """Precompute entry-to-entry segments in every room and the all-pairs route costs."""
+    """Precompute entry-to-entry segments in every room and the all-pairs route costs.
+
+    ``grid_segments``: FMM segments of earlier builds, by what they depend on (the room's
+    fallback domain and the safe cells in it, in map-frame coordinates, and the two ends
+    [m]); reused when those are unchanged, and left holding only what this build used. While
+    exploring, most rooms wait for a network and are crossed on the grid; a rebuild for a room
+    found elsewhere then marches none of them again."""
     if layout.labels.shape != grid.data.shape:
         raise ValueError(f"room labels {layout.labels.shape} do not match the map {grid.data.shape}")
     layout = _snap_doors(grid, cmap, layout, options.door_snap)
@@ -280,13 +298,16 @@ def build_roadmap(
     rolled = _rollouts(rm, cmap, [(room, rm.inner(i, room), rm.inner(j, room)) for room, i, j in pairs])
     n_doors = len(layout.doors)
     best: dict[tuple[int, int], tuple[float, Segment]] = {}
+    reuse = _GridReuse(rm, cmap, grid_segments) if grid_segments is not None else None
     for k, (room, i, j) in enumerate(pairs):
-        seg, cost = _segment(rm, cmap, room, rm.stub(i, room), rm.stub(j, room)[::-1], rolled.get(k))
+        seg, cost = _segment(rm, cmap, room, rm.stub(i, room), rm.stub(j, room)[::-1], rolled.get(k), reuse)
         if seg is None:
             continue
         key = (i, j)
         if key not in best or cost < best[key][0]:
             best[key] = (cost, seg)
+    if reuse is not None:
+        reuse.finish()
     rows = [k[0] for k in best] + [k[1] for k in best]
     cols = [k[1] for k in best] + [k[0] for k in best]
     vals = [max(v[0], 1e-6) for v in best.values()] * 2
@@ -436,6 +457,7 @@ def _segment(
     head: npt.NDArray[np.float64],
     tail: npt.NDArray[np.float64],
     rolled: _Rolled | None,
+    reuse: _GridReuse | None = None,
 ) -> tuple[Segment | None, float]:
     """A checked segment from ``head[0]`` to ``tail[-1]`` inside ``room`` and its cost [m at
     unit speed]; ``rolled`` is the rollout from ``head[-1]`` to ``tail[0]`` (their anchors).
@@ -457,7 +479,7 @@ def _segment(
                 # the network's own.
                 cost = max(t + stubs, polyline_length(pts))
                 return Segment(pts, room, neural=True, fallback=False, cost=cost, time=t + stubs), cost
-    pts_g = _grid_segment(rm, cmap, room, a, b)
+    pts_g = _grid_segment(rm, cmap, room, a, b) if reuse is None else reuse.segment(room, a, b)
     if pts_g is None:
         return None, math.inf
     cost = polyline_length(pts_g)
@@ -495,6 +517,53 @@ def _grid_segment(
         ).points
     except NoValidPath:
         return None
+
+
+class _GridReuse:
+    """One build's view of the FMM segments kept across builds (``build_roadmap``)."""
+
+    def __init__(self, rm: Roadmap, cmap: ClearanceMap, store: GridSegments) -> None:
+        self._rm, self._cmap, self._store = rm, cmap, store
+        self._rooms: dict[int, bytes] = {}
+        self._used: set[tuple[object, ...]] = set()
+
+    def _room_key(self, room: int) -> bytes:
+        """The room's fallback domain and its safe cells, placed in the map frame."""
+        key = self._rooms.get(room)
+        if key is None:
+            allowed = self._rm.room_domain(room) & self._cmap.safe
+            g = self._rm.grid
+            rows, cols = np.flatnonzero(allowed.any(axis=1)), np.flatnonzero(allowed.any(axis=0))
+            h = hashlib.blake2b(digest_size=16)
+            h.update(np.array([g.resolution, self._cmap.robot_radius], np.float64).tobytes())
+            if len(rows):
+                r0, c0 = int(rows[0]), int(cols[0])
+                box = allowed[r0 : int(rows[-1]) + 1, c0 : int(cols[-1]) + 1]
+                # Rounded: a grown map's origin moves by whole cells, give or take the last bit.
+                x0, y0 = g.cell_to_world(r0, c0)
+                h.update(np.round(np.array([x0, y0, *box.shape], np.float64), 6).tobytes())
+                h.update(np.packbits(box).tobytes())
+            key = self._rooms[room] = h.digest()
+        return key
+
+    def segment(
+        self, room: int, a: npt.NDArray[np.float64], b: npt.NDArray[np.float64]
+    ) -> npt.NDArray[np.float64] | None:
+        key = (self._room_key(room), np.round(a, 6).tobytes(), np.round(b, 6).tobytes())
+        self._used.add(key)
+        if key in self._store:
+            pts = self._store[key]
+            # Smoothing may cut across cells outside the domain: checked again on this map.
+            if pts is None or path_is_safe(self._cmap, pts):
+                return pts
+        pts = _grid_segment(self._rm, self._cmap, room, a, b)
+        self._store[key] = pts
+        return pts
+
+    def finish(self) -> None:
+        """Keep only what this build used."""
+        for key in [k for k in self._store if k not in self._used]:
+            del self._store[key]
 
 
 def plan_hierarchical(

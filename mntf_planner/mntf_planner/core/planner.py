@@ -31,6 +31,7 @@ from mntf_common.core.robot import ROBOT_RADIUS
 from mntf_planner.core.clearance import ClearanceMap, path_is_safe, polyline_length
 from mntf_planner.core.fmm import plan_fmm
 from mntf_planner.core.hierarchical import (
+    GridSegments,
     Roadmap,
     RoadmapOptions,
     RoomLayout,
@@ -133,6 +134,7 @@ class Planner:
         self._options = options
         self._state: _State | None = None
         self._lock = threading.Lock()  # guards cache fills only, never a whole request
+        self._grid_segments: GridSegments = {}  # FMM segments kept across roadmap builds
 
     @property
     def options(self) -> PlannerOptions:
@@ -180,7 +182,7 @@ class Planner:
         ``grid`` becomes the latest map too (a bundle)."""
         key = round(self._options.robot_radius, 4)
         cmap = ClearanceMap(grid, self._options.robot_radius)
-        rm = build_roadmap(grid, cmap, layout, fields, self._options.roadmap)
+        rm = build_roadmap(grid, cmap, layout, fields, self._options.roadmap, self._grid_segments)
         s = self._state
         if keep_map and s is not None and s.grid is not grid:
             self._state = _State(s.grid, s.cmaps, rm, {key: cmap})
