@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from pathlib import Path
 from typing import Any
 
 import rclpy
@@ -79,3 +80,14 @@ def pose_stamped(x: float, y: float, frame: str = "map") -> Any:
     p.pose.position.y = float(y)
     p.pose.orientation.w = 1.0
     return p
+
+
+def wait_for_log(path: Path, text: str, timeout: float = 20.0) -> str:
+    """The log file's contents once ``text`` is in them (a node's process writes its log
+    asynchronously: a line logged before a service answer may reach the file after it)."""
+    end = time.monotonic() + timeout
+    while True:
+        content = path.read_text() if path.exists() else ""
+        if text in content or time.monotonic() > end:
+            return content
+        time.sleep(0.1)

@@ -46,7 +46,7 @@ def _state(ros_node: Any, client: Any) -> str:
 
 def test_the_planner_is_driven_through_its_lifecycle(launch_stack, ros_node, tmp_path) -> None:  # type: ignore[no-untyped-def]
     from lifecycle_msgs.msg import Transition
-    from ros_helpers import call, pose_stamped, wait_for_service
+    from ros_helpers import call, pose_stamped, wait_for_log, wait_for_service
 
     from mntf_common.qos import SERVICE
     from mntf_msgs.srv import PlanPath
@@ -84,15 +84,13 @@ def test_the_planner_is_driven_through_its_lifecycle(launch_stack, ros_node, tmp
     assert _state(ros_node, get) == "unconfigured"
     assert not _transition(ros_node, change, Transition.TRANSITION_ACTIVATE)  # not from unconfigured
     stack.supervisor.check()  # refused, not crashed (rclpy's own handler raised and killed the node)
-    assert (
-        "transition 'activate' refused: not available from state 'unconfigured'"
-        in (Path(stack.options.log_dir) / "planner.log").read_text()
-    )
+    refused = "transition 'activate' refused: not available from state 'unconfigured'"
+    assert refused in wait_for_log(Path(stack.options.log_dir) / "planner.log", refused)
 
 
 def test_configure_fails_on_a_missing_bundle_with_its_name(launch_stack, ros_node, tmp_path) -> None:  # type: ignore[no-untyped-def]
     from lifecycle_msgs.msg import Transition
-    from ros_helpers import wait_for_service
+    from ros_helpers import wait_for_log, wait_for_service
 
     missing = tmp_path / "no_such_bundle"
     managed = launch_stack(("planner",), overrides={"planner": {"autostart": "false", "bundle": str(missing)}})
@@ -100,8 +98,8 @@ def test_configure_fails_on_a_missing_bundle_with_its_name(launch_stack, ros_nod
     wait_for_service(change)
     assert not _transition(ros_node, change, Transition.TRANSITION_CONFIGURE)
     assert _state(ros_node, get) == "unconfigured"
-    log = Path(managed.options.log_dir) / "planner.log"
-    assert f"configure failed: bundle '{missing}' not loaded" in log.read_text()
+    failed = f"configure failed: bundle '{missing}' not loaded"
+    assert failed in wait_for_log(Path(managed.options.log_dir) / "planner.log", failed)
     managed.supervisor.check()  # still running, waiting for a good configuration
 
     auto = launch_stack(("planner",), namespace="auto", overrides={"planner": {"bundle": str(missing)}})
@@ -109,7 +107,7 @@ def test_configure_fails_on_a_missing_bundle_with_its_name(launch_stack, ros_nod
     while time.monotonic() < end and not auto.supervisor.poll_dead():
         time.sleep(0.2)
     assert auto.supervisor.poll_dead() == [("planner", 2)]
-    text = (Path(auto.options.log_dir) / "planner.log").read_text()
+    text = wait_for_log(Path(auto.options.log_dir) / "planner.log", "planner: configure failed: bundle")
     assert "planner: configure failed: bundle" in text and "Traceback" not in text
 
 
