@@ -248,7 +248,7 @@ def build_bundle(
         for j in job_list:
             if j["id"] in failed:
                 continue
-            fields.append(load_field(paths[j["id"]], grid, labels, 0.10))
+            fields.append(load_field(paths[j["id"]], grid, labels))
             checkpoints[j["id"]] = paths[j["id"]]
         cmap = ClearanceMap(grid, robot_radius)
         rm = build_roadmap(grid, cmap, layout, fields, RoadmapOptions())

@@ -3,16 +3,17 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import torch
 
-from mntf_fields.core.cache import FieldBank, build_cache
+from mntf_fields.core.cache import CacheOptions, FieldBank, build_cache
 from mntf_fields.core.config import ModelConfig, RolloutConfig
 from mntf_fields.core.model import TimeField
 
 
-def _cache(seed: int = 0, res: float = 0.05):  # type: ignore[no-untyped-def]
+def _cache(seed: int = 0, res: float = 0.05, dtype: str = "float32"):  # type: ignore[no-untyped-def]
     model = TimeField(ModelConfig(), seed=seed)
-    return model, build_cache(model, (2.0, 1.5), 5.0, (0.0, 0.0, 4.0, 3.0), res)
+    return model, build_cache(model, (2.0, 1.5), 5.0, (0.0, 0.0, 4.0, 3.0), CacheOptions(res, dtype))
 
 
 def test_cached_time_and_gradient_match_the_network() -> None:
@@ -60,3 +61,36 @@ def test_visibility_meets_at_once_in_the_open() -> None:
     assert seen.met[0] and seen.steps[0] == 0 and len(seen.paths[0]) == 2
     blind = bank.rollout(a, b, np.zeros(1, dtype=np.int64), cfg, lambda p, q: np.zeros(len(p), bool))
     assert blind.steps[0] > 0
+
+
+def test_interleaved_networks_gather_from_their_own_tables() -> None:
+    _, c0 = _cache(0, 0.1)
+    _, c1 = _cache(1, 0.1)
+    bank = FieldBank([c0, c1])
+    rng = np.random.default_rng(3)
+    a = rng.uniform([0.2, 0.2], [3.8, 2.8], (8, 2))
+    b = rng.uniform([0.2, 0.2], [3.8, 2.8], (8, 2))
+    net = np.array([1, 0, 0, 1, 1, 0, 1, 0])
+    mixed = bank.predict_time(a, b, net)
+    for k in (0, 1):
+        alone = (c0, c1)[k].predict_time(a[net == k], b[net == k])
+        assert np.allclose(mixed[net == k], alone)
+
+
+def test_half_precision_tables_keep_times_and_paths() -> None:
+    _, full = _cache(0, 0.1)
+    _, half = _cache(0, 0.1, "float16")
+    assert half.table.dtype == np.float16 and half.nbytes * 2 == full.nbytes
+    rng = np.random.default_rng(1)
+    a = rng.uniform([0.2, 0.2], [3.8, 2.8], (40, 2))
+    b = rng.uniform([0.2, 0.2], [3.8, 2.8], (40, 2))
+    assert np.allclose(half.predict_time(a, b), full.predict_time(a, b), rtol=5e-3, atol=5e-3)
+    cfg = RolloutConfig(step=0.1, meet_distance=0.15, max_steps=200)
+    rf, rh = full.rollout(a, b, cfg), half.rollout(a, b, cfg)
+    assert (rf.met == rh.met).mean() >= 0.95
+
+
+@pytest.mark.parametrize(("resolution", "dtype"), [(0.0, "float32"), (float("nan"), "float32"), (0.1, "int8")])
+def test_cache_options_refuse_bad_values(resolution: float, dtype: str) -> None:
+    with pytest.raises(ValueError, match="cache"):
+        CacheOptions(resolution, dtype)

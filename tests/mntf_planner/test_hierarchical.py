@@ -186,7 +186,7 @@ def test_a_strip_too_thin_for_the_robot_is_no_way_into_its_room() -> None:
 def test_failed_rollouts_fall_back_and_are_reported(freiburg) -> None:  # type: ignore[no-untyped-def]
     grid, bundle = freiburg
     b = load_bundle(bundle)
-    fields = load_fields(b.checkpoints, grid, b.labels, 0.1)
+    fields = load_fields(b.checkpoints, grid, b.labels)
     # No rollout step and no visibility meet: no neural segment can reach its end.
     opts = PlannerOptions(roadmap=RoadmapOptions(max_steps=0, visibility_meet=False, meet_distance=0.001))
     planner = Planner(opts)
@@ -264,7 +264,7 @@ def test_bad_bundles_are_refused_with_their_error(tmp_path: Path, freiburg) -> N
     # A checkpoint the manifest vouches for but that is not one is still refused by name.
     b = load_bundle(bundle)
     with pytest.raises(BundleError):
-        load_fields({1: tmp_path / "bad2" / "manifest.json"}, b.grid, b.labels, 0.1)
+        load_fields({1: tmp_path / "bad2" / "manifest.json"}, b.grid, b.labels)
 
 
 def test_align_labels_shifts_by_the_origin_offset() -> None:

@@ -116,7 +116,7 @@ def test_field_loader_rebuilds_only_what_changed(tmp_path: Path) -> None:
     grid, layout = two_rooms(unknown_right=False)
     a = _checkpoint(tmp_path / "a.safetensors", 1, [1], (1.0, 1.0))
     b = _checkpoint(tmp_path / "b.safetensors", 2, [2], (3.0, 1.0))
-    loader = FieldLoader(0.1)
+    loader = FieldLoader()
     fa = loader.field(a, grid, layout.labels)
     fb = loader.field(b, grid, layout.labels)
     assert (loader.built, loader.reused) == (2, 0)

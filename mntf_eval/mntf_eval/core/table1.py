@@ -82,7 +82,7 @@ def single_network_success(
     # No area scaling: the budget as given.
     train(state, dom, cfg, iterations=cfg.train.iterations, time_budget=budget, progress=report)
     train_s = time.perf_counter() - t0
-    bank = FieldBank([cache_for_domain(state.model, dom, 0.10)])
+    bank = FieldBank([cache_for_domain(state.model, dom)])
     rc = RolloutConfig(step=0.10, meet_distance=0.15, max_steps=1500)
     ro = bank.rollout(xy[:, 0], xy[:, 1], np.zeros(n, dtype=np.int64), rc, lambda p, q: segments_safe(cmap, p, q))
     ok = 0

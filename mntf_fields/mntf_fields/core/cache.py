@@ -30,12 +30,36 @@ from mntf_fields.core.domain import Domain
 from mntf_fields.core.model import TimeField
 from mntf_fields.core.rollout import Rollout
 
+TABLE_DTYPES = ("float16", "float32")
+
+
+@dataclass(frozen=True)
+class CacheOptions:
+    """How encoder tables are built.
+
+    The table is interpolated bilinearly, and the rollout only follows the direction of the
+    gradient it yields, so neither needs the network's full float32 precision nor a node per
+    map cell; both cost memory in proportion to the area served (192 values per node).
+    """
+
+    # 0.15 m and float16 against 0.10 m and float32: a quarter of the memory (26 against 112
+    # MB on ipa_office_d), every pair of benchmarks/planner_memory.py still neural, path
+    # lengths within 0.2 %, query time unchanged (docs/benchmarks.md).
+    resolution: float = 0.15  # [m] node spacing
+    dtype: str = "float16"  # table precision, one of TABLE_DTYPES (float16 halves the memory)
+
+    def __post_init__(self) -> None:
+        if not (self.resolution > 0 and math.isfinite(self.resolution)):
+            raise ValueError(f"cache resolution must be a positive number of metres, got {self.resolution}")
+        if self.dtype not in TABLE_DTYPES:
+            raise ValueError(f"cache dtype must be one of {TABLE_DTYPES}, got {self.dtype!r}")
+
 
 @dataclass(frozen=True, eq=False)
 class FieldCache:
     """One network's encoder table over its domain's bounding box."""
 
-    table: npt.NDArray[np.float32]  # (H*W, 3L): z, dz/dx, dz/dy at each node (normalised units)
+    table: npt.NDArray[np.floating]  # (H*W, 3L): z, dz/dx, dz/dy at each node (normalised units)
     rows: int
     cols: int
     origin: tuple[float, float]  # [normalised] position of node (0, 0)
@@ -70,16 +94,21 @@ class FieldBank:
         self.model = m
         self.caches = tuple(caches)
         self.latent = m.latent_groups * m.group_size
-        self.table = np.vstack([c.table for c in caches])
-        self.base = np.cumsum([0] + [c.rows * c.cols for c in caches[:-1]]).astype(np.int64)
+        # The tables stay the caches' own (no stacked copy): a live planner keeps each cache
+        # between roadmap builds, and a copy per bank would double what it holds.
+        self.tables = tuple(c.table for c in caches)
         self.rows = np.array([c.rows for c in caches], dtype=np.int64)
         self.cols = np.array([c.cols for c in caches], dtype=np.int64)
         self.origin = np.array([c.origin for c in caches], dtype=np.float64)
         self.step = np.array([c.step for c in caches], dtype=np.float64)
         self.centre = np.array([c.centre for c in caches], dtype=np.float64)
         self.extent = np.array([c.extent for c in caches], dtype=np.float64)
-        # Offsets of a cell's four corners in the table, per network (row-major nodes).
+        # Offsets of a cell's four corners in a table, per network (row-major nodes).
         self.corners = np.column_stack([np.zeros_like(self.cols), np.ones_like(self.cols), self.cols, self.cols + 1])
+
+    @property
+    def nbytes(self) -> int:
+        return sum(int(t.nbytes) for t in self.tables)
 
     def _encode(
         self, q: npt.NDArray[np.float64], net: npt.NDArray[np.int64]
@@ -93,12 +122,18 @@ class FieldBank:
         i = np.clip(np.floor(v), 0, self.rows[net] - 2).astype(np.int64)
         fu = np.clip(u - j, 0.0, 1.0).astype(np.float32)
         fv = np.clip(v - i, 0.0, 1.0).astype(np.float32)
-        corners = self.table[(self.base[net] + i * cols + j)[:, None] + self.corners[net]]  # (N, 4, 3L)
         # Bilinear weights of the corners (0, 0), (0, 1), (1, 0), (1, 1), as (N, 4, 1).
         wu = np.stack([1 - fu, fu], axis=1)
         wv = np.stack([1 - fv, fv], axis=1)
         w = (wv[:, :, None] * wu[:, None, :]).reshape(len(q), 4, 1)
-        out = (w * corners).sum(axis=1)
+        nodes = (i * cols + j)[:, None] + self.corners[net]  # (N, 4) in each query's own table
+        out = np.empty((len(q), self.tables[0].shape[1]), dtype=np.float32)
+        # One gather per network present (queries sorted by network, each run gathered at once).
+        order = np.argsort(net, kind="stable")
+        cuts = np.flatnonzero(np.diff(net[order])) + 1
+        for run in np.split(order, cuts):
+            if len(run):
+                out[run] = (w[run] * self.tables[int(net[run[0]])][nodes[run]]).sum(axis=1)
         m = self.latent
         return out[:, :m], out[:, m:].reshape(len(q), 2, m)
 
@@ -203,15 +238,16 @@ def build_cache(
     centre: tuple[float, float],
     extent: float,
     bbox: tuple[float, float, float, float],
-    resolution: float = 0.10,
+    options: CacheOptions = CacheOptions(),
     chunk: int = 8192,
 ) -> FieldCache:
-    """Evaluate the encoder and its Jacobian every ``resolution`` [m] over ``bbox``.
+    """Evaluate the encoder and its Jacobian every ``options.resolution`` [m] over ``bbox``.
 
     ``centre`` and ``extent`` [m] are the network's normalisation (its domain's, saved in the
     checkpoint); ``bbox`` = (xmin, ymin, xmax, ymax) [m] is the region queries will visit.
     """
     x0, y0, x1, y1 = bbox
+    resolution = options.resolution
     pad = resolution
     xs = np.arange(x0 - pad, x1 + pad + resolution, resolution)
     ys = np.arange(y0 - pad, y1 + pad + resolution, resolution)
@@ -230,7 +266,7 @@ def build_cache(
             z, jx = torch.func.jvp(model.encode, (qc,), (ex,))[:2]
             jy = torch.func.jvp(model.encode, (qc,), (ey,))[1]
             parts.append(torch.cat([z, jx, jy], dim=-1).cpu())
-    table = torch.cat(parts).numpy().astype(np.float32)
+    table = torch.cat(parts).numpy().astype(options.dtype)
     return FieldCache(
         table=table,
         rows=len(ys),
@@ -243,11 +279,11 @@ def build_cache(
     )
 
 
-def cache_for_domain(model: TimeField, dom: Domain, resolution: float = 0.10) -> FieldCache:
+def cache_for_domain(model: TimeField, dom: Domain, options: CacheOptions = CacheOptions()) -> FieldCache:
     """:func:`build_cache` over the bounding box of a training domain's cells."""
     rows, cols = np.nonzero(dom.mask)
     x0, y0 = dom.grid.cell_to_world(rows.min(), cols.min())
     x1, y1 = dom.grid.cell_to_world(rows.max(), cols.max())
     r = 0.5 * dom.grid.resolution
     bbox = (float(x0) - r, float(y0) - r, float(x1) + r, float(y1) + r)
-    return build_cache(model, dom.centre, dom.extent, bbox, resolution)
+    return build_cache(model, dom.centre, dom.extent, bbox, options)

@@ -18,7 +18,7 @@ import numpy.typing as npt
 import torch
 
 from mntf_common.core.grid import GridMap
-from mntf_fields.core.cache import build_cache
+from mntf_fields.core.cache import CacheOptions, build_cache
 from mntf_fields.core.checkpoint import load_checkpoint
 from mntf_fields.core.config import FieldConfig, ModelConfig
 from mntf_fields.core.model import TimeField
@@ -70,25 +70,25 @@ def _present(sc: SubnetCheckpoint, labels: npt.NDArray[np.int32], name: object) 
 
 
 def field_of(
-    sc: SubnetCheckpoint, grid: GridMap, labels: npt.NDArray[np.int32], resolution: float, name: object = ""
+    sc: SubnetCheckpoint, grid: GridMap, labels: npt.NDArray[np.int32], cache: CacheOptions, name: object = ""
 ) -> SubnetField:
     """The encoder cache of ``sc`` over the bounding box of its rooms on ``labels``."""
     present = _present(sc, labels, name or f"subnetwork {sc.id}")
     with torch.inference_mode(False):
-        cache = build_cache(sc.model, sc.centre, sc.extent, rooms_bbox(grid, labels, present), resolution)
-    return SubnetField(sc.id, present, cache)
+        table = build_cache(sc.model, sc.centre, sc.extent, rooms_bbox(grid, labels, present), cache)
+    return SubnetField(sc.id, present, table)
 
 
 def load_field(
     path: str | os.PathLike[str],
     grid: GridMap,
     labels: npt.NDArray[np.int32],
-    resolution: float,
+    cache: CacheOptions | None = None,
     expected: ModelConfig | None = None,
     device: str = "cpu",
 ) -> SubnetField:
     """One subnetwork's cache from its checkpoint; IncompatibleModel when it cannot be used."""
-    return field_of(read_subnet(path, expected, device), grid, labels, resolution, Path(path))
+    return field_of(read_subnet(path, expected, device), grid, labels, cache or CacheOptions(), Path(path))
 
 
 class FieldLoader:
@@ -102,8 +102,8 @@ class FieldLoader:
     Not thread-safe: one roadmap build at a time uses it.
     """
 
-    def __init__(self, resolution: float, device: str = "cpu") -> None:
-        self._resolution = resolution  # [m] cache spacing
+    def __init__(self, cache: CacheOptions | None = None, device: str = "cpu") -> None:
+        self._cache = cache or CacheOptions()
         self._device = device
         self._subnets: dict[tuple[str, int, int], SubnetCheckpoint] = {}
         self._fields: dict[tuple[object, ...], SubnetField] = {}
@@ -123,7 +123,7 @@ class FieldLoader:
         self._used.add(key)
         hit = self._fields.get(key)
         if hit is None:
-            hit = field_of(sc, grid, labels, self._resolution, path)
+            hit = field_of(sc, grid, labels, self._cache, path)
             self._fields[key] = hit
             self.built += 1
         else:
@@ -151,14 +151,14 @@ def load_fields(
     checkpoints: dict[int, Path],
     grid: GridMap,
     labels: npt.NDArray[np.int32],
-    resolution: float,
+    cache: CacheOptions | None = None,
     device: str = "cpu",
 ) -> list[SubnetField]:
     """Every checkpoint of a bundle as a cache; all must share one model configuration."""
     fields: list[SubnetField] = []
     model: ModelConfig | None = None
     for nid, ck in sorted(checkpoints.items()):
-        f = load_field(ck, grid, labels, resolution, model, device)
+        f = load_field(ck, grid, labels, cache, model, device)
         if f.id != nid:
             raise IncompatibleModel(f"{ck}: holds subnetwork {f.id}, the manifest says {nid}")
         model = f.cache.model
@@ -170,7 +170,7 @@ def planner_from_bundle(
     path: str | os.PathLike[str],
     options: PlannerOptions,
     grid: GridMap | None = None,
-    resolution: float = 0.10,
+    cache: CacheOptions | None = None,
     device: str = "cpu",
 ) -> tuple[Planner, BundleContent]:
     """A Planner serving a bundle; ``grid`` replaces the bundle's map (the same world, read
@@ -179,7 +179,7 @@ def planner_from_bundle(
     g = b.grid if grid is None else grid
     if g.data.shape != b.labels.shape:
         raise InvalidBundle(f"{path}: the bundle's rooms cover {b.labels.shape} cells, the map has {g.data.shape}")
-    fields = load_fields(b.checkpoints, g, b.labels, resolution, device)
+    fields = load_fields(b.checkpoints, g, b.labels, cache, device)
     planner = Planner(options)
     planner.set_roadmap(g, b.layout, fields)
     return planner, b

@@ -61,6 +61,7 @@ from mntf_common.params import declare_config, param, watch_config
 from mntf_common.qos import LATCHED, RELIABLE, SERVICE
 from mntf_common.spinning import run_node
 from mntf_common.tf import TfListener
+from mntf_fields.core.cache import TABLE_DTYPES, CacheOptions
 from mntf_msgs.msg import NavGraph, RoomArray, RoomLabels, SubnetworkStatusArray
 from mntf_msgs.srv import GetWeights, LoadMap, PlanPath, SaveMap
 from mntf_planner.conversions import layout_from_msgs
@@ -102,7 +103,8 @@ class PlannerNodeConfig:
     bundle: str = param("", "Map bundle directory loaded at start (empty: follow the live map, rooms and trainer)")
     mode: str = param("mntf", "mntf: hierarchical neural planning where networks exist; fmm: whole-grid FMM only")
     require_graph: bool = param(False, "Answer EMPTY_GRAPH while no rooms are known instead of planning on the grid")
-    cache_resolution: float = param(0.10, "Spacing of each network's encoder grid cache [m]", lo=0.02, hi=1.0)
+    cache_resolution: float = param(0.15, "Spacing of each network's encoder grid cache [m]", lo=0.02, hi=1.0)
+    cache_dtype: str = param("float16", "Precision of the encoder caches: float16 (half the memory) or float32")
     rollout_step: float = param(0.20, "Gradient rollout step of planning queries [m]", lo=0.01, hi=0.5)
     rebuild_period: float = param(2.0, "Least time between roadmap rebuilds from live inputs [s]", lo=0.1, hi=600.0)
     device: str = param("cpu", "Torch device used to evaluate networks into caches (cpu or cuda)")
@@ -158,6 +160,11 @@ class PlannerNode(ManagedNode):
         c = self.config
         if c.mode not in ("mntf", "fmm"):
             self.get_logger().error(f"mode '{c.mode}' is not one of mntf, fmm: using mntf")
+        if c.cache_dtype not in TABLE_DTYPES:
+            self.get_logger().error(
+                f"cache_dtype '{c.cache_dtype}' is not one of {', '.join(TABLE_DTYPES)}: using float16"
+            )
+        self._cache = CacheOptions(c.cache_resolution, c.cache_dtype if c.cache_dtype in TABLE_DTYPES else "float16")
         self._planner = Planner(
             PlannerOptions(
                 c.robot_radius,
@@ -180,7 +187,7 @@ class PlannerNode(ManagedNode):
         self._bundle_mode = False
         self._bundle_path: Path | None = None  # the bundle being served, never saved over
         self._checkpoints: dict[int, Path] = {}  # of the roadmap being served
-        self._fields = FieldLoader(c.cache_resolution, c.device)
+        self._fields = FieldLoader(self._cache, c.device)
         # Roadmap builds, for /diagnostics: duration of the last one, and when the map it was
         # built from arrived (monotonic s) against the latest map.
         self._build_s: float | None = None
@@ -457,7 +464,7 @@ class PlannerNode(ManagedNode):
 
     def _load_bundle(self, path: str) -> tuple[int, int]:
         b = load_bundle(path)
-        fields = load_fields(b.checkpoints, b.grid, b.labels, self.config.cache_resolution, self.config.device)
+        fields = load_fields(b.checkpoints, b.grid, b.labels, self._cache, self.config.device)
         self._bundle_mode = True
         self._planner.set_roadmap(b.grid, b.layout, fields)
         self._fields.clear()

@@ -1,0 +1,151 @@
+#!/usr/bin/env python3
+"""Served bundle: planner memory, load time, query time and path length per cache setting.
+
+For each ``RESOLUTION:DTYPE`` setting a fresh process loads the bundle into a Planner the way
+the planner node does (encoder caches over every subnetwork's rooms, roadmap built), then
+plans ``--pairs`` random start-goal pairs (seed ``--seed``, the pairs of ``mntf bench``).
+Each process reports its resident memory after loading and its peak [MB], the caches' bytes,
+the load time, median query time, how many answers were valid and how many were neural only
+(no FMM segment). Path lengths are compared pair by pair with the first setting's.
+
+    python benchmarks/planner_memory.py B [B ...] [--settings 0.10:float32 0.10:float16 ...]
+
+``B`` is a bundle directory (``mntf bundle W.yaml --out B``). Run from a sourced workspace.
+Memory is read from /proc/self/status (VmRSS, VmHWM), so the figures include Python, torch
+and the map, as a planner process would hold them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+
+def _status_mb(key: str) -> float:
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith(key + ":"):
+            return float(line.split()[1]) / 1024.0
+    return float("nan")
+
+
+def child(bundle: str, resolution: float, dtype: str, pairs: int, seed: int, min_distance: float) -> dict[str, Any]:
+    import numpy as np
+    import torch
+
+    from mntf_eval.core.pairs import sample_pairs, valid_answer
+    from mntf_fields.core.cache import CacheOptions
+    from mntf_planner.core.clearance import ClearanceMap
+    from mntf_planner.core.models import planner_from_bundle
+    from mntf_planner.core.planner import PlannerOptions
+    from mntf_planner.errors import PlanningError
+
+    torch.set_num_threads(1)
+    rss0 = _status_mb("VmRSS")
+    t0 = time.perf_counter()
+    planner, b = planner_from_bundle(bundle, PlannerOptions(), cache=CacheOptions(resolution, dtype))
+    load_s = time.perf_counter() - t0
+    rm = planner.roadmap
+    assert rm is not None
+    rss_loaded = _status_mb("VmRSS")
+    cmap = ClearanceMap(b.grid, PlannerOptions().robot_radius)
+    pts = sample_pairs(cmap, pairs, seed, min_distance)
+    times: list[float] = []
+    lengths: list[float | None] = []
+    valid: list[bool] = []
+    neural: list[bool] = []
+    for a, g in pts:
+        t1 = time.perf_counter()
+        try:
+            o = planner.plan((float(a[0]), float(a[1])), (float(g[0]), float(g[1])))
+        except PlanningError:
+            times.append(time.perf_counter() - t1)
+            lengths.append(None)
+            valid.append(False)
+            neural.append(False)
+            continue
+        times.append(time.perf_counter() - t1)
+        lengths.append(o.length)
+        valid.append(valid_answer(cmap, o.points, a, g))
+        neural.append(o.planner == "mntf" and not o.fallback_segments)
+    free_m2 = float((b.grid.data == 0).sum()) * b.grid.resolution**2
+    return {
+        "bundle": str(Path(bundle).resolve()),
+        "resolution": resolution,
+        "dtype": dtype,
+        "free_m2": free_m2,
+        "subnetworks": rm.subnetworks,
+        "load_s": load_s,
+        "cache_mb": (rm.bank.nbytes if rm.bank is not None else 0) / 1e6,
+        "rss_start_mb": rss0,
+        "rss_loaded_mb": rss_loaded,
+        "rss_peak_mb": _status_mb("VmHWM"),
+        "query_median_ms": 1e3 * float(np.median(times)),
+        "valid": int(sum(valid)),
+        "neural_only": int(sum(neural)),
+        "pairs": len(pts),
+        "lengths": lengths,
+    }
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("bundles", nargs="*", help="bundle directories")
+    ap.add_argument(
+        "--settings",
+        nargs="+",
+        default=["0.10:float32", "0.10:float16", "0.15:float16", "0.20:float16"],
+        help="cache RESOLUTION[m]:DTYPE settings; the first is the reference for path lengths",
+    )
+    ap.add_argument("--pairs", type=int, default=200)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--min-distance", type=float, default=1.0, help="[m]")
+    ap.add_argument("--out", default="", help="write the rows as JSON here")
+    ap.add_argument("--child", nargs=2, metavar=("BUNDLE", "SETTING"), help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.child:
+        res, dtype = args.child[1].split(":")
+        row = child(args.child[0], float(res), dtype, args.pairs, args.seed, args.min_distance)
+        print(json.dumps(row))
+        return 0
+    if not args.bundles:
+        ap.error("name at least one bundle directory")
+    rows: list[dict[str, Any]] = []
+    print(
+        "| bundle | free [m²] | nets | setting | load [s] | caches [MB] | RSS loaded / peak [MB] "
+        "| query p50 [ms] | valid | neural only | length vs first (median, max) |"
+    )
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    for bundle in args.bundles:
+        ref: list[float | None] | None = None
+        for setting in args.settings:
+            cmd = [sys.executable, __file__, "--child", bundle, setting, "--pairs", str(args.pairs)]
+            cmd += ["--seed", str(args.seed), "--min-distance", str(args.min_distance)]
+            out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
+            row = json.loads(out.strip().splitlines()[-1])
+            lengths = row["lengths"]
+            if ref is None:
+                ref = lengths
+            ratios = sorted(x / r for x, r in zip(lengths, ref, strict=True) if x is not None and r)
+            row["length_ratio_median"] = ratios[len(ratios) // 2] if ratios else None
+            row["length_ratio_max"] = ratios[-1] if ratios else None
+            rows.append(row)
+            lr = "-" if not ratios else f"{row['length_ratio_median']:.3f}, {row['length_ratio_max']:.3f}"
+            print(
+                f"| {Path(bundle).name} | {row['free_m2']:.0f} | {row['subnetworks']} | {setting} "
+                f"| {row['load_s']:.1f} | {row['cache_mb']:.0f} | {row['rss_loaded_mb']:.0f} / {row['rss_peak_mb']:.0f} "
+                f"| {row['query_median_ms']:.2f} | {row['valid']}/{row['pairs']} | {row['neural_only']}/{row['pairs']} "
+                f"| {lr} |",
+                flush=True,
+            )
+    if args.out:
+        Path(args.out).write_text(json.dumps(rows, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
