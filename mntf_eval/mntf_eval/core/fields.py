@@ -86,7 +86,7 @@ def evaluate_subnetwork(
         gr, gc = (int(v) for v in grid.world_to_cell(b[i, 0], b[i, 1]))
         sr, sc = (int(v) for v in grid.world_to_cell(a[i, 0], a[i, 1]))
         try:
-            geo = geodesic_field(cm, (gr, gc), mask).distance[sr, sc]
+            geo = float(geodesic_field(cm, (gr, gc), mask).at(sr, sc))
         except Exception:  # noqa: BLE001 - goal not reachable in the domain: skip the ratio
             continue
         if np.isfinite(geo) and geo > 0.3:

@@ -24,56 +24,103 @@ _STEP = np.hypot(_NEIGHBOURS[:, 0], _NEIGHBOURS[:, 1])
 
 
 @dataclass(frozen=True, eq=False)
-class GeodesicField:
-    """Distance-to-goal [m] on the grid (inf where unreachable) and the goal cell."""
+class Window:
+    """A search domain: the cells (``r0 + i``, ``c0 + j``) where ``mask[i, j]``.
 
-    distance: npt.NDArray[np.float64]
+    A room's domain is a small box of a large map; searches and their distance fields stay in
+    the box, so their cost follows the room, not the building.
+    """
+
+    r0: int
+    c0: int
+    mask: npt.NDArray[np.bool_]
+
+    @property
+    def box(self) -> tuple[slice, slice]:
+        h, w = self.mask.shape
+        return slice(self.r0, self.r0 + h), slice(self.c0, self.c0 + w)
+
+    def clipped(self, shape: tuple[int, ...]) -> Window:
+        """The part of the window on a grid of ``shape`` (rows, cols)."""
+        h, w = self.mask.shape
+        r0, c0 = max(self.r0, 0), max(self.c0, 0)
+        r1, c1 = min(self.r0 + h, shape[0]), min(self.c0 + w, shape[1])
+        if r1 <= r0 or c1 <= c0:
+            return Window(0, 0, np.zeros((0, 0), dtype=bool))
+        return Window(r0, c0, self.mask[r0 - self.r0 : r1 - self.r0, c0 - self.c0 : c1 - self.c0])
+
+
+@dataclass(frozen=True, eq=False)
+class GeodesicField:
+    """Distance-to-goal [m] over a box of the grid (inf where unreachable) and the goal cell."""
+
+    distance: npt.NDArray[np.float64]  # over the box starting at ``offset``
     goal_cell: tuple[int, int]
+    offset: tuple[int, int] = (0, 0)  # grid (row, col) of distance[0, 0]
+
+    def at(self, rows: npt.ArrayLike, cols: npt.ArrayLike) -> npt.NDArray[np.float64]:
+        """[m] distance at grid cells (inf outside the box)."""
+        r = np.asarray(rows, dtype=np.int64) - self.offset[0]
+        c = np.asarray(cols, dtype=np.int64) - self.offset[1]
+        h, w = self.distance.shape
+        inside = (r >= 0) & (r < h) & (c >= 0) & (c < w)
+        out = np.full(np.shape(r), np.inf)
+        out[inside] = self.distance[r[inside], c[inside]]
+        return out
 
 
 def geodesic_field(
     cmap: ClearanceMap,
     goal_cell: tuple[int, int],
-    domain: npt.NDArray[np.bool_] | None = None,
+    domain: npt.NDArray[np.bool_] | Window | None = None,
 ) -> GeodesicField:
-    """FMM distance field from ``goal_cell`` over safe cells (and ``domain`` when given)."""
-    allowed = cmap.safe if domain is None else (cmap.safe & domain)
+    """FMM distance field from ``goal_cell`` over safe cells (and ``domain`` when given: a
+    mask of the whole grid or a :class:`Window`)."""
+    if isinstance(domain, Window):
+        w = domain.clipped(cmap.safe.shape)
+        allowed = cmap.safe[w.box] & w.mask
+        br, bc = w.r0, w.c0
+    else:
+        allowed = cmap.safe if domain is None else (cmap.safe & domain)
+        br, bc = 0, 0
     gr, gc = goal_cell
-    if not allowed[gr, gc]:
+    lr, lc = gr - br, gc - bc
+    if not (0 <= lr < allowed.shape[0] and 0 <= lc < allowed.shape[1]) or not allowed[lr, lc]:
         raise NoValidPath(f"goal cell {goal_cell} is not a safe cell of the domain")
     # Crop to the bounding box of the allowed region holding the goal: FMM cost scales with area.
     rows = np.flatnonzero(allowed.any(axis=1))
     cols = np.flatnonzero(allowed.any(axis=0))
-    r0, r1, c0, c1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
+    r0, r1, c0, c1 = int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
     sub = allowed[r0:r1, c0:c1]
     phi = np.ones(sub.shape)
-    phi[gr - r0, gc - c0] = -1.0
+    phi[lr - r0, lc - c0] = -1.0
     masked = np.ma.MaskedArray(phi, mask=~sub)
     res = cmap.grid.resolution
     try:
         d = skfmm.distance(masked, dx=res)
     except ValueError as exc:  # raised when the zero contour vanishes under the mask
         raise NoValidPath(f"fast marching failed: {exc}") from exc
-    dist = np.full(allowed.shape, np.inf)
     filled = np.ma.filled(d, np.inf)
     # skfmm measures to the zero contour (half a cell from the goal centre): add it back.
     filled = np.where(np.isfinite(filled), np.abs(filled) + 0.5 * res, np.inf)
-    filled[gr - r0, gc - c0] = 0.0
-    dist[r0:r1, c0:c1] = filled
-    return GeodesicField(dist, (gr, gc))
+    filled[lr - r0, lc - c0] = 0.0
+    return GeodesicField(filled, (gr, gc), (br + r0, bc + c0))
 
 
 def extract_path(cmap: ClearanceMap, fld: GeodesicField, start_cell: tuple[int, int]) -> npt.NDArray[np.int64]:
-    """Steepest 8-connected descent of the distance field from ``start_cell`` to the goal."""
+    """Steepest 8-connected descent of the distance field from ``start_cell`` to the goal
+    (grid cells; the descent runs in the field's box)."""
     dist = fld.distance
     safe = np.isfinite(dist)
     rows, cols = dist.shape
-    r, c = start_cell
-    if not safe[r, c]:
+    r0, c0 = fld.offset
+    r, c = start_cell[0] - r0, start_cell[1] - c0
+    goal = (fld.goal_cell[0] - r0, fld.goal_cell[1] - c0)
+    if not (0 <= r < rows and 0 <= c < cols) or not safe[r, c]:
         raise NoValidPath("start is not connected to the goal through safe cells")
     cells = [(r, c)]
     limit = rows * cols
-    while (r, c) != fld.goal_cell:
+    while (r, c) != goal:
         best, best_val = None, dist[r, c]
         for k, (dr, dc) in enumerate(_NEIGHBOURS):
             nr, nc = r + dr, c + dc
@@ -91,7 +138,7 @@ def extract_path(cmap: ClearanceMap, fld: GeodesicField, start_cell: tuple[int, 
         cells.append(best)
         if len(cells) > limit:
             raise NoValidPath("distance field descent did not reach the goal")
-    return np.array(cells, dtype=np.int64)
+    return np.array(cells, dtype=np.int64) + np.array([r0, c0], dtype=np.int64)
 
 
 def shortcut(cmap: ClearanceMap, points: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
@@ -136,7 +183,7 @@ def plan_fmm(
     cmap: ClearanceMap,
     start: tuple[float, float],
     goal: tuple[float, float],
-    domain: npt.NDArray[np.bool_] | None = None,
+    domain: npt.NDArray[np.bool_] | Window | None = None,
     smooth: bool = True,
 ) -> GridPath:
     """Plan start -> goal [m] on the grid; raises NoValidPath when no safe route exists."""
@@ -144,7 +191,8 @@ def plan_fmm(
     sr, sc = (int(v) for v in grid.world_to_cell(start[0], start[1]))
     gr, gc = (int(v) for v in grid.world_to_cell(goal[0], goal[1]))
     fld = geodesic_field(cmap, (gr, gc), domain)
-    if not np.isfinite(fld.distance[sr, sc]):
+    geodesic = float(fld.at(sr, sc))
+    if not np.isfinite(geodesic):
         raise NoValidPath("no safe route between start and goal on the grid")
     cells = extract_path(cmap, fld, (sr, sc))
     xs, ys = grid.cell_to_world(cells[:, 0], cells[:, 1])
@@ -158,4 +206,4 @@ def plan_fmm(
         pts = shortcut(cmap, pts)
     if not path_is_safe(cmap, pts):
         raise NoValidPath("grid path failed the clearance check")
-    return GridPath(pts, polyline_length(pts), float(fld.distance[sr, sc]))
+    return GridPath(pts, polyline_length(pts), geodesic)

@@ -44,7 +44,7 @@ from mntf_common.core.grid import GridMap
 from mntf_fields.core.cache import FieldBank, FieldCache
 from mntf_fields.core.config import RolloutConfig
 from mntf_planner.core.clearance import ClearanceMap, path_is_safe, polyline_length, push_out, segments_safe
-from mntf_planner.core.fmm import extract_path, geodesic_field, plan_fmm, shortcut
+from mntf_planner.core.fmm import Window, extract_path, geodesic_field, plan_fmm, shortcut
 from mntf_planner.errors import NoRouteInGraph, NoValidPath
 
 Point = npt.NDArray[np.float64]  # [m] (2,)
@@ -181,7 +181,8 @@ class Roadmap:
     snap_d: npt.NDArray[np.float64] | None = None  # [cells] distance to it
     # Fallback domains by room, built on first use. Filled from planning threads; a race only
     # computes the same read-only mask twice.
-    domains: dict[int, npt.NDArray[np.bool_]] = field(default_factory=dict)
+    domains: dict[int, Window] = field(default_factory=dict)
+    boxes: RoomBoxes | None = None  # of ``layout.labels``
     anchors: dict[tuple[int, int], npt.NDArray[np.float64]] = field(default_factory=dict)  # (door, room) -> [m]
     # (door, room) -> [m] (N, 2) polyline from the entry point to its anchor, for every anchor.
     stubs: dict[tuple[int, int], npt.NDArray[np.float64]] = field(default_factory=dict)
@@ -213,33 +214,79 @@ class Roadmap:
         """Index in the bank of the room's trained network, or -1."""
         return self.bank_index.get(self.layout.room_subnet.get(room, -1), -1)
 
-    def room_domain(self, room: int) -> npt.NDArray[np.bool_]:
+    def room_domain(self, room: int) -> Window:
         """FMM fallback domain: the room dilated by ``room_margin`` cells plus a disc around each
-        of its entry points (which lie on the room's edge, or off it after snapping)."""
+        of its entry points (which lie on the room's edge, or off it after snapping), over the
+        box holding them."""
         cached = self.domains.get(room)
         if cached is not None:
             return cached
-        room_cells = self.layout.labels == room
-        m: npt.NDArray[np.bool_] = np.zeros(room_cells.shape, dtype=bool)
-        rows, cols = np.flatnonzero(room_cells.any(axis=1)), np.flatnonzero(room_cells.any(axis=0))
-        if len(rows):
-            # Dilated inside the room's box grown by the margin: the same cells, a fraction of the work.
-            k = self.options.room_margin
-            r0, r1 = max(int(rows[0]) - k, 0), int(rows[-1]) + k + 1
-            c0, c1 = max(int(cols[0]) - k, 0), int(cols[-1]) + k + 1
-            m[r0:r1, c0:c1] = ndimage.binary_dilation(room_cells[r0:r1, c0:c1], _SQUARE, iterations=k)
         g = self.grid
-        rad = int(math.ceil(self.options.door_snap / g.resolution)) + self.options.room_margin
+        k = self.options.room_margin
+        rad = int(math.ceil(self.options.door_snap / g.resolution)) + k
+        boxes = self.boxes if self.boxes is not None else RoomBoxes(self.layout.labels)
+        rb = boxes.box(room)
+        spans = [] if rb is None else [(rb[0] - k, rb[1] + k, rb[2] - k, rb[3] + k)]
+        centres = []
         for i in self.room_doors.get(room, ()):
             d = self.layout.doors[i]
             r, c = (int(v) for v in g.world_to_cell(d.x, d.y))
-            r0, r1 = max(r - rad, 0), min(r + rad + 1, g.rows)
-            c0, c1 = max(c - rad, 0), min(c + rad + 1, g.cols)
-            yy, xx = np.ogrid[r0:r1, c0:c1]
-            m[r0:r1, c0:c1] |= (yy - r) ** 2 + (xx - c) ** 2 <= rad * rad
-        m.setflags(write=False)
-        self.domains[room] = m
-        return m
+            centres.append((r, c))
+            spans.append((r - rad, r + rad + 1, c - rad, c + rad + 1))
+        if not spans:
+            w = Window(0, 0, np.zeros((0, 0), dtype=bool))
+        else:
+            r0 = max(min(b[0] for b in spans), 0)
+            r1 = min(max(b[1] for b in spans), g.rows)
+            c0 = max(min(b[2] for b in spans), 0)
+            c1 = min(max(b[3] for b in spans), g.cols)
+            m = np.zeros((max(r1 - r0, 0), max(c1 - c0, 0)), dtype=bool)
+            if rb is not None and m.size:
+                m[:] = self.layout.labels[r0:r1, c0:c1] == room
+                if k > 0:
+                    m = ndimage.binary_dilation(m, _SQUARE, iterations=k)
+            if m.size:
+                yy, xx = np.ogrid[r0:r1, c0:c1]
+                for r, c in centres:
+                    m |= (yy - r) ** 2 + (xx - c) ** 2 <= rad * rad
+            m.setflags(write=False)
+            w = Window(r0, c0, m)
+        self.domains[room] = w
+        return w
+
+
+class RoomBoxes:
+    """Every room's box of cells on one label array, found in one pass over it (a building of
+    700 rooms would otherwise scan its whole map once per room)."""
+
+    def __init__(self, labels: npt.NDArray[np.int32]) -> None:
+        self._boxes: dict[int, tuple[int, int, int, int]] = {}
+        top = int(labels.max()) if labels.size else 0
+        if top <= 0:
+            return
+        if top <= 4 * labels.size:
+            ids: npt.NDArray[np.int64] = np.arange(1, top + 1)
+            objs = ndimage.find_objects(np.where(labels > 0, labels, 0))
+        else:  # sparse ids: number them densely first
+            ids, inverse = np.unique(np.where(labels > 0, labels, 0), return_inverse=True)
+            objs = ndimage.find_objects(inverse.reshape(labels.shape) + (0 if ids[0] == 0 else 1))
+            ids = ids[1:] if ids[0] == 0 else ids
+        for rid, sl in zip(ids, objs, strict=False):
+            if sl is not None:
+                self._boxes[int(rid)] = (sl[0].start, sl[0].stop, sl[1].start, sl[1].stop)
+
+    def box(self, room: int) -> tuple[int, int, int, int] | None:
+        """(r0, r1, c0, c1) cells of ``room`` (end exclusive), None when it has none."""
+        return self._boxes.get(room)
+
+    def present(self, rooms: tuple[int, ...]) -> tuple[int, ...]:
+        return tuple(r for r in rooms if r in self._boxes)
+
+    def union(self, rooms: tuple[int, ...]) -> tuple[int, int, int, int] | None:
+        got = [self._boxes[r] for r in rooms if r in self._boxes]
+        if not got:
+            return None
+        return (min(b[0] for b in got), max(b[1] for b in got), min(b[2] for b in got), max(b[3] for b in got))
 
 
 GridSegments = dict[tuple[object, ...], "npt.NDArray[np.float64] | None"]
@@ -277,6 +324,7 @@ def build_roadmap(
         cmap=cmap,
         layout=layout,
         options=options,
+        boxes=RoomBoxes(layout.labels),
         bank=bank,
         bank_index=bank_index,
         room_doors={k: tuple(v) for k, v in room_doors.items()},
@@ -376,13 +424,11 @@ def _stubs(
                 continue
             if options.anchor_path_reach <= 0.0 or not grid.in_bounds(r, c) or not cmap.safe[r, c]:
                 continue
-            window = np.zeros(grid.data.shape, dtype=bool)
-            window[r0:r1, c0:c1] = True
             try:
-                fld = geodesic_field(cmap, (r, c), window)
+                fld = geodesic_field(cmap, (r, c), Window(r0, c0, np.ones((r1 - r0, c1 - c0), dtype=bool)))
             except NoValidPath:
                 continue
-            geo = fld.distance[rr + r0, cc + c0]
+            geo = fld.at(rr + r0, cc + c0)
             k = int(np.argmin(geo))
             if not geo[k] <= options.anchor_path_reach:
                 continue
@@ -531,14 +577,15 @@ class _GridReuse:
         """The room's fallback domain and its safe cells, placed in the map frame."""
         key = self._rooms.get(room)
         if key is None:
-            allowed = self._rm.room_domain(room) & self._cmap.safe
+            w = self._rm.room_domain(room).clipped(self._cmap.safe.shape)
+            allowed = w.mask & self._cmap.safe[w.box]
             g = self._rm.grid
             rows, cols = np.flatnonzero(allowed.any(axis=1)), np.flatnonzero(allowed.any(axis=0))
             h = hashlib.blake2b(digest_size=16)
             h.update(np.array([g.resolution, self._cmap.robot_radius], np.float64).tobytes())
             if len(rows):
-                r0, c0 = int(rows[0]), int(cols[0])
-                box = allowed[r0 : int(rows[-1]) + 1, c0 : int(cols[-1]) + 1]
+                box = allowed[int(rows[0]) : int(rows[-1]) + 1, int(cols[0]) : int(cols[-1]) + 1]
+                r0, c0 = w.r0 + int(rows[0]), w.c0 + int(cols[0])
                 # Rounded: a grown map's origin moves by whole cells, give or take the last bit.
                 x0, y0 = g.cell_to_world(r0, c0)
                 h.update(np.round(np.array([x0, y0, *box.shape], np.float64), 6).tobytes())
@@ -710,18 +757,20 @@ def align_labels(
 
 
 def rooms_bbox(
-    grid: GridMap, labels: npt.NDArray[np.int32], rooms: tuple[int, ...]
+    grid: GridMap, labels: npt.NDArray[np.int32], rooms: tuple[int, ...], boxes: RoomBoxes | None = None
 ) -> tuple[float, float, float, float]:
-    """[m] (xmin, ymin, xmax, ymax) of the cells of ``rooms``, plus one cell."""
-    r, c = np.nonzero(np.isin(labels, rooms))
-    if not len(r):
+    """[m] (xmin, ymin, xmax, ymax) of the cells of ``rooms``, plus one cell (``boxes``: of
+    ``labels``, when the caller has them)."""
+    b = (boxes if boxes is not None else RoomBoxes(labels)).union(rooms)
+    if b is None:
         raise ValueError(f"rooms {rooms} have no cell on the map")
+    r_min, r_max, c_min, c_max = b[0], b[1] - 1, b[2], b[3] - 1
     res = grid.resolution
     return (
-        grid.origin_x + (c.min() - 1) * res,
-        grid.origin_y + (r.min() - 1) * res,
-        grid.origin_x + (c.max() + 2) * res,
-        grid.origin_y + (r.max() + 2) * res,
+        grid.origin_x + (c_min - 1) * res,
+        grid.origin_y + (r_min - 1) * res,
+        grid.origin_x + (c_max + 2) * res,
+        grid.origin_y + (r_max + 2) * res,
     )
 
 

@@ -24,7 +24,7 @@ from mntf_fields.core.config import FieldConfig, ModelConfig
 from mntf_fields.core.model import TimeField
 from mntf_fields.errors import CheckpointError
 from mntf_planner.core.bundle import BundleContent, load_bundle
-from mntf_planner.core.hierarchical import SubnetField, rooms_bbox
+from mntf_planner.core.hierarchical import RoomBoxes, SubnetField, rooms_bbox
 from mntf_planner.core.planner import Planner, PlannerOptions
 from mntf_planner.errors import IncompatibleModel, InvalidBundle
 
@@ -62,20 +62,27 @@ def read_subnet(
     return SubnetCheckpoint(model, cfg, nid, rooms, centre, extent)
 
 
-def _present(sc: SubnetCheckpoint, labels: npt.NDArray[np.int32], name: object) -> tuple[int, ...]:
-    present = tuple(r for r in sc.rooms if (labels == r).any())
+def _present(sc: SubnetCheckpoint, boxes: RoomBoxes, name: object) -> tuple[int, ...]:
+    present = boxes.present(sc.rooms)
     if not present:
         raise IncompatibleModel(f"{name}: none of the rooms {sc.rooms} of subnetwork {sc.id} is on the map")
     return present
 
 
 def field_of(
-    sc: SubnetCheckpoint, grid: GridMap, labels: npt.NDArray[np.int32], cache: CacheOptions, name: object = ""
+    sc: SubnetCheckpoint,
+    grid: GridMap,
+    labels: npt.NDArray[np.int32],
+    cache: CacheOptions,
+    name: object = "",
+    boxes: RoomBoxes | None = None,
 ) -> SubnetField:
-    """The encoder cache of ``sc`` over the bounding box of its rooms on ``labels``."""
-    present = _present(sc, labels, name or f"subnetwork {sc.id}")
+    """The encoder cache of ``sc`` over the bounding box of its rooms on ``labels`` (``boxes``:
+    their boxes, when the caller has them)."""
+    boxes = boxes if boxes is not None else RoomBoxes(labels)
+    present = _present(sc, boxes, name or f"subnetwork {sc.id}")
     with torch.inference_mode(False):
-        table = build_cache(sc.model, sc.centre, sc.extent, rooms_bbox(grid, labels, present), cache)
+        table = build_cache(sc.model, sc.centre, sc.extent, rooms_bbox(grid, labels, present, boxes), cache)
     return SubnetField(sc.id, present, table)
 
 
@@ -86,9 +93,11 @@ def load_field(
     cache: CacheOptions | None = None,
     expected: ModelConfig | None = None,
     device: str = "cpu",
+    boxes: RoomBoxes | None = None,
 ) -> SubnetField:
     """One subnetwork's cache from its checkpoint; IncompatibleModel when it cannot be used."""
-    return field_of(read_subnet(path, expected, device), grid, labels, cache or CacheOptions(), Path(path))
+    sc = read_subnet(path, expected, device)
+    return field_of(sc, grid, labels, cache or CacheOptions(), Path(path), boxes)
 
 
 class FieldLoader:
@@ -111,19 +120,23 @@ class FieldLoader:
         self.built = 0  # caches built since the last prune
         self.reused = 0  # caches reused since the last prune
 
-    def field(self, path: Path, grid: GridMap, labels: npt.NDArray[np.int32]) -> SubnetField:
+    def field(
+        self, path: Path, grid: GridMap, labels: npt.NDArray[np.int32], boxes: RoomBoxes | None = None
+    ) -> SubnetField:
+        """``boxes``: the rooms' boxes on ``labels`` (pass one for many calls on the same labels)."""
+        boxes = boxes if boxes is not None else RoomBoxes(labels)
         st = path.stat()
         ck = (str(path), st.st_size, st.st_mtime_ns)
         sc = self._subnets.get(ck)
         if sc is None:
             sc = read_subnet(path, device=self._device)
             self._subnets[ck] = sc
-        present = _present(sc, labels, path)
-        key = (ck, present, tuple(round(v, 6) for v in rooms_bbox(grid, labels, present)))
+        present = _present(sc, boxes, path)
+        key = (ck, present, tuple(round(v, 6) for v in rooms_bbox(grid, labels, present, boxes)))
         self._used.add(key)
         hit = self._fields.get(key)
         if hit is None:
-            hit = field_of(sc, grid, labels, self._cache, path)
+            hit = field_of(sc, grid, labels, self._cache, path, boxes)
             self._fields[key] = hit
             self.built += 1
         else:
@@ -157,8 +170,9 @@ def load_fields(
     """Every checkpoint of a bundle as a cache; all must share one model configuration."""
     fields: list[SubnetField] = []
     model: ModelConfig | None = None
+    boxes = RoomBoxes(labels)
     for nid, ck in sorted(checkpoints.items()):
-        f = load_field(ck, grid, labels, cache, model, device)
+        f = load_field(ck, grid, labels, cache, model, device, boxes)
         if f.id != nid:
             raise IncompatibleModel(f"{ck}: holds subnetwork {f.id}, the manifest says {nid}")
         model = f.cache.model

@@ -67,7 +67,7 @@ from mntf_msgs.srv import GetWeights, LoadMap, PlanPath, SaveMap
 from mntf_planner.conversions import layout_from_msgs
 from mntf_planner.core.bundle import BundleContent, load_bundle, save_bundle
 from mntf_planner.core.codes import PlanErrorCode, nav2_code
-from mntf_planner.core.hierarchical import RoadmapOptions, SubnetField, roadmap_edges
+from mntf_planner.core.hierarchical import RoadmapOptions, RoomBoxes, SubnetField, roadmap_edges
 from mntf_planner.core.models import FieldLoader, load_fields
 from mntf_planner.core.planner import Planner, PlannerOptions, PlanOutcome
 from mntf_planner.core.weights import WeightStore
@@ -375,12 +375,13 @@ class PlannerNode(ManagedNode):
         fields: list[SubnetField] = []
         checkpoints: dict[int, Path] = {}
         received = dict(self._weights.received)
+        boxes = RoomBoxes(layout.labels)
         for s in status.subnetworks if status is not None else []:
             if s.state not in _USABLE or s.id not in received:
                 continue
             path = received[s.id].path
             try:
-                f = self._fields.field(path, grid, layout.labels)
+                f = self._fields.field(path, grid, layout.labels, boxes)
             except (IncompatibleModel, OSError, ValueError) as exc:
                 # Kept and tried again: "none of its rooms is on the map" passes as the map grows.
                 self.get_logger().warn(f"subnetwork {s.id} not used: {exc}", throttle_duration_sec=10.0)

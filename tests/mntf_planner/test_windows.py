@@ -1,0 +1,84 @@
+"""Searches in a box of the map (fmm.Window) and the rooms' boxes (hierarchical.RoomBoxes)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import building
+
+from mntf_common.core.world import labels_path_for, load_labels, load_world
+from mntf_planner.core.clearance import ClearanceMap
+from mntf_planner.core.fmm import Window, extract_path, geodesic_field
+from mntf_planner.core.hierarchical import RoomBoxes, rooms_bbox
+from mntf_planner.errors import NoValidPath
+
+
+@pytest.fixture(scope="module")
+def office() -> tuple[ClearanceMap, np.ndarray]:
+    path = building("office")
+    world = load_world(path)
+    return ClearanceMap(world.grid, 0.3), load_labels(labels_path_for(path), world.grid.data.shape)
+
+
+def test_a_window_gives_the_distances_and_path_of_the_same_mask_over_the_whole_map(office) -> None:  # type: ignore[no-untyped-def]
+    cmap, labels = office
+    room = int(np.bincount(labels[labels > 0]).argmax())
+    r0, r1, c0, c1 = RoomBoxes(labels).box(room)  # type: ignore[misc]
+    r0, c0 = max(r0 - 3, 0), max(c0 - 3, 0)
+    mask = labels[r0 : r1 + 3, c0 : c1 + 3] == room
+    whole = np.zeros(labels.shape, dtype=bool)
+    whole[r0 : r0 + mask.shape[0], c0 : c0 + mask.shape[1]] = mask
+    cells = np.argwhere(whole & cmap.safe)
+    goal = (int(cells[0, 0]), int(cells[0, 1]))
+    start = (int(cells[-1, 0]), int(cells[-1, 1]))
+    full = geodesic_field(cmap, goal, whole)
+    boxed = geodesic_field(cmap, goal, Window(r0, c0, mask))
+    # Both keep only the box of what is reachable, not a field over the whole map.
+    assert boxed.offset == full.offset and boxed.distance.size < labels.size / 4
+    rr, cc = np.nonzero(np.isfinite(full.distance))
+    rr, cc = rr + full.offset[0], cc + full.offset[1]
+    assert len(rr) > 100 and np.allclose(boxed.at(rr, cc), full.at(rr, cc))
+    assert np.isinf(boxed.at([0, labels.shape[0] - 1], [0, labels.shape[1] - 1])).all()
+    assert np.array_equal(extract_path(cmap, boxed, start), extract_path(cmap, full, start))
+
+
+def test_a_goal_outside_the_window_is_refused(office) -> None:  # type: ignore[no-untyped-def]
+    cmap, _ = office
+    cells = np.argwhere(cmap.safe)
+    r, c = (int(v) for v in cells[len(cells) // 2])
+    with pytest.raises(NoValidPath, match="not a safe cell"):
+        geodesic_field(cmap, (r, c), Window(r + 5, c + 5, np.ones((4, 4), dtype=bool)))
+    with pytest.raises(NoValidPath, match="not a safe cell"):
+        geodesic_field(cmap, (r, c), Window(0, 0, np.zeros((0, 0), dtype=bool)))
+
+
+@pytest.mark.parametrize("ids", [(1, 2, 3), (7, 40), (3, 2_000_000_000)])
+def test_room_boxes_match_each_rooms_cells(ids: tuple[int, ...]) -> None:
+    rng = np.random.default_rng(len(ids))
+    labels = np.zeros((40, 60), dtype=np.int32)
+    for rid in ids:
+        r, c = rng.integers(0, 30), rng.integers(0, 50)
+        labels[r : r + rng.integers(2, 10), c : c + rng.integers(2, 10)] = rid
+    boxes = RoomBoxes(labels)
+    for rid in ids:
+        rows, cols = np.nonzero(labels == rid)
+        if not len(rows):
+            assert boxes.box(rid) is None
+            continue
+        assert boxes.box(rid) == (rows.min(), rows.max() + 1, cols.min(), cols.max() + 1)
+    assert boxes.box(999) is None and boxes.present((999, ids[0])) == (ids[0],)
+    assert RoomBoxes(np.zeros((3, 3), dtype=np.int32)).box(1) is None
+
+
+def test_rooms_bbox_with_and_without_the_boxes(office) -> None:  # type: ignore[no-untyped-def]
+    cmap, labels = office
+    rooms = tuple(int(v) for v in np.unique(labels[labels > 0])[:3])
+    boxes = RoomBoxes(labels)
+    assert rooms_bbox(cmap.grid, labels, rooms, boxes) == rooms_bbox(cmap.grid, labels, rooms)
+    rr, cc = np.nonzero(np.isin(labels, rooms))
+    x0, y0, x1, y1 = rooms_bbox(cmap.grid, labels, rooms, boxes)
+    res = cmap.grid.resolution
+    assert np.isclose(x0, cmap.grid.origin_x + (cc.min() - 1) * res)
+    assert np.isclose(y1, cmap.grid.origin_y + (rr.max() + 2) * res)
+    with pytest.raises(ValueError, match="no cell"):
+        rooms_bbox(cmap.grid, labels, (10**6,), boxes)
