@@ -264,14 +264,16 @@ class SubnetworkAssigner:
             if rid in self.room_to_net:
                 continue
             chosen = None
-            for net in sorted(self.networks.values(), key=lambda n: n.id):
+            # Only a network holding a neighbour of the room can take it (connected): those are
+            # looked up through the neighbours instead of testing every network of the building.
+            near = {self.room_to_net[n] for n in neighbours.get(rid, ()) if n in self.room_to_net}
+            for net in (self.networks[i] for i in sorted(near)):
                 if net.bbox is None or not net.rooms:
                     continue
                 overlap = net.bbox.intersection_area(box) / max(box.area, 1e-9)
-                connected = bool(neighbours.get(rid, set()) & set(net.rooms))
                 grown = net.bbox.union(box)
                 small = max(grown.xmax - grown.xmin, grown.ymax - grown.ymin) <= self.opts.max_size
-                if overlap >= self.opts.min_overlap and connected and small:
+                if overlap >= self.opts.min_overlap and small:
                     chosen = net
                     break
             if chosen is None:
