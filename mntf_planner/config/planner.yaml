@@ -9,7 +9,7 @@
     bundle: ""              # map bundle directory; empty: follow the live map, rooms and trainer
     mode: mntf              # mntf | fmm
     require_graph: false
-    cache_resolution: 0.15  # [m]
+    cache_resolution: 0.10  # [m]
     cache_dtype: float16    # float16 | float32
     rollout_step: 0.20      # [m]
     rebuild_period: 2.0     # [s]

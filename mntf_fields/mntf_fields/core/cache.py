@@ -42,10 +42,11 @@ class CacheOptions:
     map cell; both cost memory in proportion to the area served (192 values per node).
     """
 
-    # 0.15 m and float16 against 0.10 m and float32: a quarter of the memory (26 against 112
-    # MB on ipa_office_d), every pair of benchmarks/planner_memory.py still neural, path
-    # lengths within 0.2 %, query time unchanged (docs/benchmarks.md).
-    resolution: float = 0.15  # [m] node spacing
+    # float16 halves the memory with the same answers (benchmarks/planner_memory.py: 177/200
+    # pairs neural only on kth_50010535_PLAN1, as float32). A coarser spacing saves more (0.15 m:
+    # a quarter of the float16 tables' memory again) but rolls out fewer pairs neurally on
+    # large rooms (169/200 there), so 0.10 m stays the default (docs/benchmarks.md).
+    resolution: float = 0.10  # [m] node spacing
     dtype: str = "float16"  # table precision, one of TABLE_DTYPES (float16 halves the memory)
 
     def __post_init__(self) -> None:

@@ -103,7 +103,7 @@ class PlannerNodeConfig:
     bundle: str = param("", "Map bundle directory loaded at start (empty: follow the live map, rooms and trainer)")
     mode: str = param("mntf", "mntf: hierarchical neural planning where networks exist; fmm: whole-grid FMM only")
     require_graph: bool = param(False, "Answer EMPTY_GRAPH while no rooms are known instead of planning on the grid")
-    cache_resolution: float = param(0.15, "Spacing of each network's encoder grid cache [m]", lo=0.02, hi=1.0)
+    cache_resolution: float = param(0.10, "Spacing of each network's encoder grid cache [m]", lo=0.02, hi=1.0)
     cache_dtype: str = param("float16", "Precision of the encoder caches: float16 (half the memory) or float32")
     rollout_step: float = param(0.20, "Gradient rollout step of planning queries [m]", lo=0.01, hi=0.5)
     rebuild_period: float = param(2.0, "Least time between roadmap rebuilds from live inputs [s]", lo=0.1, hi=600.0)
