@@ -1,14 +1,17 @@
 #!/usr/bin/env python3
 """Served bundle: planner memory, load time, query time and path length per cache setting.
 
-For each ``RESOLUTION:DTYPE`` setting a fresh process loads the bundle into a Planner the way
-the planner node does (encoder caches over every subnetwork's rooms, roadmap built), then
-plans ``--pairs`` random start-goal pairs (seed ``--seed``, the pairs of ``mntf bench``).
-Each process reports its resident memory after loading and its peak [MB], the caches' bytes,
-the load time, median query time, how many answers were valid and how many were neural only
-(no FMM segment). Path lengths are compared pair by pair with the first setting's.
+For each ``RESOLUTION:DTYPE[:BUDGET]`` setting a fresh process loads the bundle into a
+Planner the way the planner node does (lazy encoder caches in a pool of ``BUDGET`` MB, default
+the planner's; 0 builds every cache at load; roadmap built, from the bundle's stored segments
+when it has them), then plans ``--pairs`` random start-goal pairs (seed ``--seed``, the pairs
+of ``mntf bench``). Each process reports its resident memory after loading, after the queries
+and its peak [MB], the caches' bytes held after loading and after the queries, how many tiles
+the queries built, the load time, median query time, how many answers were valid and how many
+were neural only (no FMM segment). Path lengths are compared pair by pair with the first
+setting's.
 
-    python benchmarks/planner_memory.py B [B ...] [--settings 0.10:float32 0.10:float16 ...]
+    python benchmarks/planner_memory.py B [B ...] [--settings 0.10:float16 0.10:float16:0 ...]
 
 ``B`` is a bundle directory (``mntf bundle W.yaml --out B``). Run from a sourced workspace.
 Memory is read from /proc/self/status (VmRSS, VmHWM), so the figures include Python, torch
@@ -33,12 +36,21 @@ def _status_mb(key: str) -> float:
     return float("nan")
 
 
-def child(bundle: str, resolution: float, dtype: str, pairs: int, seed: int, min_distance: float) -> dict[str, Any]:
+def child(
+    bundle: str,
+    resolution: float,
+    dtype: str,
+    budget: float | None,
+    pairs: int,
+    seed: int,
+    min_distance: float,
+    warm: bool,
+) -> dict[str, Any]:
     import numpy as np
     import torch
 
     from mntf_eval.core.pairs import sample_pairs, valid_answer
-    from mntf_fields.core.cache import CacheOptions
+    from mntf_fields.core.cache import CacheOptions, LazyCache
     from mntf_planner.core.clearance import ClearanceMap
     from mntf_planner.core.models import planner_from_bundle
     from mntf_planner.core.planner import PlannerOptions
@@ -47,11 +59,21 @@ def child(bundle: str, resolution: float, dtype: str, pairs: int, seed: int, min
     torch.set_num_threads(1)
     rss0 = _status_mb("VmRSS")
     t0 = time.perf_counter()
-    planner, b = planner_from_bundle(bundle, PlannerOptions(), cache=CacheOptions(resolution, dtype))
+    opts = CacheOptions(resolution, dtype) if budget is None else CacheOptions(resolution, dtype, budget)
+    planner, b = planner_from_bundle(bundle, PlannerOptions(), cache=opts)
     load_s = time.perf_counter() - t0
     rm = planner.roadmap
     assert rm is not None
     rss_loaded = _status_mb("VmRSS")
+    cache_loaded = rm.bank.nbytes if rm.bank is not None else 0
+    pools = {id(c.pool): c.pool for c in (rm.bank.caches if rm.bank is not None else ()) if isinstance(c, LazyCache)}
+    t1 = time.perf_counter()
+    if warm:  # as the planner node does after loading, before the queries
+        for c in rm.bank.caches if rm.bank is not None else ():
+            if isinstance(c, LazyCache):
+                c.pool.warm([c])
+    warm_s = time.perf_counter() - t1
+    built0 = sum(p.builds for p in pools.values())
     cmap = ClearanceMap(b.grid, PlannerOptions().robot_radius)
     pts = sample_pairs(cmap, pairs, seed, min_distance)
     times: list[float] = []
@@ -80,9 +102,15 @@ def child(bundle: str, resolution: float, dtype: str, pairs: int, seed: int, min
         "free_m2": free_m2,
         "subnetworks": rm.subnetworks,
         "load_s": load_s,
-        "cache_mb": (rm.bank.nbytes if rm.bank is not None else 0) / 1e6,
+        "warm_s": warm_s,
+        "budget_mb": opts.budget_mb,
+        "stored_segments": b.segments is not None,
+        "cache_mb": cache_loaded / 1e6,
+        "cache_end_mb": (rm.bank.nbytes if rm.bank is not None else 0) / 1e6,
+        "tables_built_by_queries": sum(p.builds for p in pools.values()) - built0,
         "rss_start_mb": rss0,
         "rss_loaded_mb": rss_loaded,
+        "rss_end_mb": _status_mb("VmRSS"),
         "rss_peak_mb": _status_mb("VmHWM"),
         "query_median_ms": 1e3 * float(np.median(times)),
         "valid": int(sum(valid)),
@@ -98,33 +126,45 @@ def main() -> int:
     ap.add_argument(
         "--settings",
         nargs="+",
-        default=["0.10:float32", "0.10:float16", "0.15:float16", "0.20:float16"],
-        help="cache RESOLUTION[m]:DTYPE settings; the first is the reference for path lengths",
+        default=["0.10:float16:0", "0.10:float16"],
+        help="cache RESOLUTION[m]:DTYPE[:BUDGET[MB]] settings; the first is the reference for path lengths",
     )
     ap.add_argument("--pairs", type=int, default=200)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--min-distance", type=float, default=1.0, help="[m]")
     ap.add_argument("--out", default="", help="write the rows as JSON here")
+    ap.add_argument("--warm", action="store_true", help="fill the cache pool after loading, as the planner node does")
     ap.add_argument("--child", nargs=2, metavar=("BUNDLE", "SETTING"), help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child:
-        res, dtype = args.child[1].split(":")
-        row = child(args.child[0], float(res), dtype, args.pairs, args.seed, args.min_distance)
+        res, dtype, *budget = args.child[1].split(":")
+        row = child(
+            args.child[0],
+            float(res),
+            dtype,
+            float(budget[0]) if budget else None,
+            args.pairs,
+            args.seed,
+            args.min_distance,
+            args.warm,
+        )
         print(json.dumps(row))
         return 0
     if not args.bundles:
         ap.error("name at least one bundle directory")
     rows: list[dict[str, Any]] = []
     print(
-        "| bundle | free [m²] | nets | setting | load [s] | caches [MB] | RSS loaded / peak [MB] "
+        "| bundle | free [m²] | nets | setting | stored segments | load [s] | warm [s] | caches loaded / end [MB] "
+        "| tiles built by queries | RSS loaded / end / peak [MB] "
         "| query p50 [ms] | valid | neural only | length vs first (median, max) |"
     )
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for bundle in args.bundles:
         ref: list[float | None] | None = None
         for setting in args.settings:
             cmd = [sys.executable, __file__, "--child", bundle, setting, "--pairs", str(args.pairs)]
             cmd += ["--seed", str(args.seed), "--min-distance", str(args.min_distance)]
+            cmd += ["--warm"] if args.warm else []
             out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
             row = json.loads(out.strip().splitlines()[-1])
             lengths = row["lengths"]
@@ -137,7 +177,9 @@ def main() -> int:
             lr = "-" if not ratios else f"{row['length_ratio_median']:.3f}, {row['length_ratio_max']:.3f}"
             print(
                 f"| {Path(bundle).name} | {row['free_m2']:.0f} | {row['subnetworks']} | {setting} "
-                f"| {row['load_s']:.1f} | {row['cache_mb']:.0f} | {row['rss_loaded_mb']:.0f} / {row['rss_peak_mb']:.0f} "
+                f"| {'yes' if row['stored_segments'] else 'no'} | {row['load_s']:.1f} | {row['warm_s']:.1f} "
+                f"| {row['cache_mb']:.0f} / {row['cache_end_mb']:.0f} | {row['tables_built_by_queries']} "
+                f"| {row['rss_loaded_mb']:.0f} / {row['rss_end_mb']:.0f} / {row['rss_peak_mb']:.0f} "
                 f"| {row['query_median_ms']:.2f} | {row['valid']}/{row['pairs']} | {row['neural_only']}/{row['pairs']} "
                 f"| {lr} |",
                 flush=True,

@@ -11,6 +11,7 @@
     require_graph: false
     cache_resolution: 0.10  # [m]
     cache_dtype: float16    # float16 | float32
+    cache_budget: 256.0     # [MB] 0: every cache built at load and kept
     rollout_step: 0.20      # [m]
     rebuild_period: 2.0     # [s]
     device: cpu

@@ -174,6 +174,7 @@ def build_bundle(
     from tqdm import tqdm
 
     from mntf_common.core.world import load_world
+    from mntf_fields.core.cache import CacheOptions
     from mntf_fields.core.checkpoint import read_checkpoint
     from mntf_fields.core.config import FieldConfig, SpeedConfig, TrainConfig
     from mntf_fields.errors import CheckpointError
@@ -182,8 +183,15 @@ def build_bundle(
     from mntf_mapping.core.rooms import SegmentationOptions
     from mntf_planner.core.bundle import BundleContent, check_save_path, save_bundle
     from mntf_planner.core.clearance import ClearanceMap
-    from mntf_planner.core.hierarchical import DoorNode, RoadmapOptions, RoomLayout, build_roadmap, roadmap_edges
-    from mntf_planner.core.models import load_field
+    from mntf_planner.core.hierarchical import (
+        DoorNode,
+        RoadmapOptions,
+        RoomLayout,
+        SegmentStore,
+        build_roadmap,
+        roadmap_edges,
+    )
+    from mntf_planner.core.models import load_field, table_pool
 
     t_start = time.perf_counter()
     check_save_path(out)  # before minutes of training, not after
@@ -245,13 +253,17 @@ def build_bundle(
         bar.close()
         fields = []
         checkpoints = {}
+        # The planner's default caches, so that the stored segments are the ones it would roll out.
+        cache = CacheOptions()
+        pool = table_pool(cache)
         for j in job_list:
             if j["id"] in failed:
                 continue
-            fields.append(load_field(paths[j["id"]], grid, labels))
+            fields.append(load_field(paths[j["id"]], grid, labels, cache, pool=pool))
             checkpoints[j["id"]] = paths[j["id"]]
         cmap = ClearanceMap(grid, robot_radius)
-        rm = build_roadmap(grid, cmap, layout, fields, RoadmapOptions())
+        segments = SegmentStore()
+        rm = build_roadmap(grid, cmap, layout, fields, RoadmapOptions(), segments)
         content = BundleContent(
             grid=grid,
             labels=labels,
@@ -267,6 +279,7 @@ def build_bundle(
                 "train_s": {str(k): round(v, 2) for k, v in sorted(train_s.items())},
                 "failed": {str(k): v for k, v in failed.items()},
             },
+            segments=segments,
         )
         path = save_bundle(out, content)
     return BundleReport(path, len(rg.segmentation.rooms), len(fields), failed, train_s, time.perf_counter() - t_start)

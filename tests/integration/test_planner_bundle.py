@@ -37,6 +37,11 @@ def bundle(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("bundle") / "freiburg"
     rep = build_bundle(shared_world(WORLD), out, time_budget=4.0, jobs=2, progress=False)
     assert rep.subnetworks >= 5 and not rep.failed
+    # The roadmap's segments travel with it, so the planner rolls out nothing at load.
+    from mntf_planner.core.bundle import load_bundle
+
+    segments = load_bundle(rep.path).segments
+    assert segments is not None and segments.pairs
     return rep.path
 
 

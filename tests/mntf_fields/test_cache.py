@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from mntf_fields.core.cache import CacheOptions, FieldBank, build_cache
+from mntf_fields.core.cache import CacheOptions, FieldBank, LazyCache, TablePool, build_cache
 from mntf_fields.core.config import ModelConfig, RolloutConfig
 from mntf_fields.core.model import TimeField
 
@@ -94,3 +94,89 @@ def test_half_precision_tables_keep_times_and_paths() -> None:
 def test_cache_options_refuse_bad_values(resolution: float, dtype: str) -> None:
     with pytest.raises(ValueError, match="cache"):
         CacheOptions(resolution, dtype)
+
+
+def _pool(tables: float = 0, tile: int = 16) -> TablePool:
+    """A pool for the test networks; ``tables``: its budget in whole test tables (0: room for all)."""
+    _, probe = _cache(0, 0.1, "float16")
+    budget_mb = 64.0 if not tables else tables * probe.nbytes / 2**20
+    m = ModelConfig()
+    return TablePool(CacheOptions(0.1, budget_mb=budget_mb, tile=tile), 3 * m.latent_groups * m.group_size)
+
+
+def _lazy(pool: TablePool, seed: int = 0) -> LazyCache:
+    opts = CacheOptions(0.1, budget_mb=pool.options.budget_mb, tile=pool.tile)
+    return LazyCache(TimeField(ModelConfig(), seed=seed), (2.0, 1.5), 5.0, (0.0, 0.0, 4.0, 3.0), opts, pool)
+
+
+def test_a_lazy_cache_answers_as_the_built_one_and_builds_only_the_tiles_it_needs() -> None:
+    pool = _pool()
+    lazy = _lazy(pool)
+    built = lazy.build()
+    assert (lazy.rows, lazy.cols, lazy.origin, lazy.step) == (built.rows, built.cols, built.origin, built.step)
+    assert lazy.nbytes == 0 and len(pool) == 0 and not lazy.resident
+    rng = np.random.default_rng(2)
+    a = rng.uniform([0.2, 0.2], [3.8, 2.8], (20, 2))
+    b = rng.uniform([0.2, 0.2], [3.8, 2.8], (20, 2))
+    net = np.zeros(20, dtype=np.int64)
+    assert np.allclose(FieldBank([lazy]).predict_time(a, b, net), FieldBank([built]).predict_time(a, b, net), atol=1e-6)
+    tr, tc = lazy.tiles
+    assert 0 < pool.builds <= tr * tc and lazy.resident
+    before = pool.builds
+    FieldBank([lazy]).predict_time(a, b, net)
+    assert pool.builds == before  # kept
+    # One point: only the tiles of its cell's four corners.
+    one = _lazy(_pool())
+    FieldBank([one]).predict_time(a[:1], a[:1], np.zeros(1, dtype=np.int64))
+    assert 1 <= one.pool.builds <= 4 and one.nbytes == one.pool.builds * one.pool.page_bytes
+    # Every tile built: the same table, node for node.
+    whole = _lazy(_pool())
+    nodes = np.arange(whole.rows * whole.cols)
+    assert np.array_equal(whole.gather(nodes), built.table)
+
+
+def test_the_pool_reuses_the_least_recently_used_pages_beyond_its_budget() -> None:
+    pool = _pool(tables=1.5, tile=4)
+    c = [_lazy(pool, seed=k) for k in range(3)]
+    everything = np.arange(c[0].rows * c[0].cols)
+    c[0].gather(everything)
+    assert pool.evictions == 0 and pool.nbytes <= pool.budget
+    c[1].gather(everything[: 14 * c[1].cols])  # four rows of tiles of network 1: more than is free
+    assert pool.evictions > 0 and c[1].resident and c[0].resident
+    assert pool.nbytes <= pool.budget and pool.held(c[0]) + pool.held(c[1]) == pool.pages
+    assert np.array_equal(c[0].gather(everything), c[0].build().table)  # rebuilt as needed
+    pool.retain([c[0]])
+    assert not c[1].resident and pool.held(c[0]) > 0
+    with pytest.raises(ValueError, match="budget"):
+        TablePool(CacheOptions(budget_mb=0), 192)
+    with pytest.raises(ValueError, match="tile"):
+        CacheOptions(tile=1)
+
+
+def test_rollouts_over_more_tiles_than_the_pool_holds_run_in_groups_with_the_same_answer() -> None:
+    small = _pool(tables=0.25, tile=4)
+    big = _pool()
+    rng = np.random.default_rng(4)
+    n = 16 * small.pages  # several groups
+    a = rng.uniform([0.5, 0.5], [3.5, 2.5], (n, 2))
+    b = rng.uniform([0.5, 0.5], [3.5, 2.5], (n, 2))
+    net = np.arange(n) % 4
+    cfg = RolloutConfig(step=0.1, meet_distance=0.15, max_steps=40)
+    grouped = FieldBank([_lazy(small, seed=k) for k in range(4)]).rollout(a, b, net, cfg)
+    whole = FieldBank([_lazy(big, seed=k) for k in range(4)]).rollout(a, b, net, cfg)
+    assert small.nbytes <= small.budget
+    assert np.array_equal(grouped.met, whole.met) and np.array_equal(grouped.steps, whole.steps)
+    assert all(np.allclose(p, q, atol=1e-9) for p, q in zip(grouped.paths, whole.paths, strict=True))
+
+
+def test_warming_fills_free_pages_and_drops_nothing() -> None:
+    import threading
+
+    pool = _pool(tables=1.5, tile=4)
+    c = [_lazy(pool, seed=k) for k in range(3)]
+    built = pool.warm(c)
+    assert built == pool.pages and pool.evictions == 0 and c[0].resident and c[1].resident
+    assert not c[2].resident
+    stop = threading.Event()
+    stop.set()
+    assert _pool().warm([_lazy(_pool())], stop) == 0

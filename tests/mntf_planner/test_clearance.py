@@ -56,3 +56,14 @@ def test_non_finite_paths_are_unsafe() -> None:
     cm = ClearanceMap(corridor(), 0.1)
     assert not path_is_safe(cm, np.array([[1.0, 0.55], [np.nan, 0.55]]))
     assert not path_is_safe(cm, np.zeros((0, 2)))
+
+
+def test_another_radius_shares_the_edt_and_agrees_with_a_fresh_map() -> None:
+    rng = np.random.default_rng(5)
+    data = np.where(rng.random((60, 70)) < 0.04, 100, 0).astype(np.int8)
+    grid = GridMap(data, 0.05, -1.0, 2.0)
+    base = ClearanceMap(grid, 0.30)
+    for radius in (0.0, 0.12, 0.45):
+        other = base.with_radius(radius)
+        assert other.edt is base.edt and other.robot_radius == radius
+        assert np.array_equal(other.safe, ClearanceMap(grid, radius).safe)

@@ -8,6 +8,8 @@ Layout (format 2)::
       map.yaml, map.png      the occupancy map (map_server trinary format)
       rooms.png              16-bit room labels, same size as the map (0 = no room)
       graph.json             entry points, edges with weights, room -> subnetwork
+      segments.npz           optional: the roadmap's segments under their digests
+                             (hierarchical.SegmentStore), so that loading rolls out nothing
       subnetworks/subnetwork_NNN.safetensors   one checkpoint per subnetwork (weights + config)
 
 A bundle is written into a hidden sibling directory, fsynced and renamed into place (an
@@ -17,16 +19,21 @@ product wrote it is ever replaced; anything else at the path is refused, not del
 
 A bundle is untrusted input: its manifest may name checkpoints only inside its own
 ``subnetworks/``, each must match the SHA-256 the manifest records, and checkpoints are
-safetensors files (``mntf_fields.core.checkpoint``), never pickles.
+safetensors files (``mntf_fields.core.checkpoint``), never pickles. ``segments.npz`` is read
+without pickles (``allow_pickle=False``), must match the SHA-256 the manifest records, and
+every array is checked for type, shape and consistency; its segments are checked against the
+map again before the planner uses any of them.
 """
 
 from __future__ import annotations
 
 import datetime as _dt
 import json
+import math
 import os
 import shutil
 import tempfile
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -38,13 +45,15 @@ from mntf_common.core.files import fsync_dir, fsync_tree, inside, is_within, sha
 from mntf_common.core.grid import GridMap
 from mntf_common.core.world import load_labels, load_world, save_labels, save_world
 from mntf_common.errors import PathError, WorldError
-from mntf_planner.core.hierarchical import DoorNode, RoomLayout
+from mntf_planner.core.hierarchical import DoorNode, RoomLayout, Segment, SegmentStore
 from mntf_planner.errors import BundleNotFound, InvalidBundle, RefusedPath
 
 FORMAT = 2
 MANIFEST = "manifest.json"
 WRITER = "mntf"  # the manifest's "writer": a directory without it is not ours to replace
 SUBNETWORKS = "subnetworks"
+SEGMENTS = "segments.npz"
+SEGMENTS_MAX_BYTES = 1 << 30  # [bytes] uncompressed; larger is refused, not read
 
 
 @dataclass(frozen=True, eq=False)
@@ -56,6 +65,7 @@ class BundleContent:
     edges: tuple[dict[str, Any], ...]  # {a, b, room, length [m], travel_time [s], predicted}
     checkpoints: dict[int, Path]  # subnetwork id -> checkpoint file
     info: dict[str, Any]  # free-form manifest entries (world name, robot radius, config, ...)
+    segments: SegmentStore | None = None  # the roadmap's segments (None: not stored)
 
     @property
     def layout(self) -> RoomLayout:
@@ -134,6 +144,11 @@ def save_bundle(
             "room_subnet": {str(k): int(v) for k, v in sorted(content.room_subnet.items())},
         }
         (tmp / "graph.json").write_text(json.dumps(graph, indent=1))
+        stored = {}
+        if content.segments is not None and len(content.segments):
+            with open(tmp / SEGMENTS, "wb") as f:
+                np.savez(f, allow_pickle=False, **segments_to_arrays(content.segments))
+            stored = {"segments": {"file": SEGMENTS, "sha256": sha256_file(tmp / SEGMENTS)}}
         (tmp / SUBNETWORKS).mkdir()
         nets = []
         for nid, src in sorted(content.checkpoints.items()):
@@ -156,7 +171,8 @@ def save_bundle(
             "rooms": int(len({int(v) for v in np.unique(content.labels)} - {0})),
             "doors": len(content.doors),
             "subnetworks": nets,
-            **{k: v for k, v in content.info.items() if k not in ("format", "writer", "subnetworks")},
+            **stored,
+            **{k: v for k, v in content.info.items() if k not in ("format", "writer", "subnetworks", "segments")},
         }
         with open(tmp / MANIFEST, "w", encoding="utf-8") as f:
             json.dump(manifest, f, indent=1)
@@ -218,9 +234,152 @@ def load_bundle(path: str | os.PathLike[str]) -> BundleContent:
                     f"{root}: checkpoint {net['checkpoint']} of subnetwork {net['id']} does not match the manifest's SHA-256"
                 )
             checkpoints[int(net["id"])] = ck
+        segments = _read_segments(root, manifest.get("segments"))
     except WorldError as exc:
         raise InvalidBundle(f"{root}: {exc}") from None
     except (OSError, KeyError, TypeError, ValueError, json.JSONDecodeError) as exc:
         raise InvalidBundle(f"{root}: malformed bundle ({type(exc).__name__}: {exc})") from None
-    info = {k: v for k, v in manifest.items() if k not in ("format", "subnetworks")}
-    return BundleContent(grid, labels, doors, room_subnet, edges, checkpoints, info)
+    info = {k: v for k, v in manifest.items() if k not in ("format", "subnetworks", "segments")}
+    return BundleContent(grid, labels, doors, room_subnet, edges, checkpoints, info, segments)
+
+
+def _read_segments(root: Path, entry: object) -> SegmentStore | None:
+    """The bundle's segment store, or None when the manifest names none. The file name is
+    always ``segments.npz`` in the bundle's root, whatever the manifest says."""
+    if entry is None:
+        return None
+    if not isinstance(entry, dict):
+        raise InvalidBundle(f"{root}: the manifest's 'segments' entry is not an object")
+    try:
+        path = inside(root, SEGMENTS)  # a link out of the bundle is refused
+    except PathError:
+        raise InvalidBundle(f"{root}: {SEGMENTS} lies outside the bundle") from None
+    if not path.is_file():
+        raise InvalidBundle(f"{root}: {SEGMENTS} is named in the manifest but missing")
+    if sha256_file(path) != str(entry.get("sha256", "")):
+        raise InvalidBundle(f"{root}: {SEGMENTS} does not match the manifest's SHA-256")
+    try:
+        with zipfile.ZipFile(path) as z:
+            size = sum(i.file_size for i in z.infolist())
+        if size > SEGMENTS_MAX_BYTES:
+            raise InvalidBundle(f"{root}: {SEGMENTS} unpacks to {size} bytes, over {SEGMENTS_MAX_BYTES}")
+        with np.load(path, allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+    except (OSError, ValueError, zipfile.BadZipFile) as exc:
+        raise InvalidBundle(f"{root}: {SEGMENTS} unreadable ({type(exc).__name__}: {exc})") from None
+    try:
+        return segments_from_arrays(arrays)
+    except ValueError as exc:
+        raise InvalidBundle(f"{root}: {SEGMENTS}: {exc}") from None
+
+
+def _ragged(points: list[npt.NDArray[np.float64]]) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]]:
+    offsets = np.zeros(len(points) + 1, dtype=np.int64)
+    offsets[1:] = np.cumsum([len(p) for p in points]) if points else []
+    flat = np.vstack([np.asarray(p, np.float64).reshape(-1, 2) for p in points]) if points else np.zeros((0, 2))
+    return offsets, np.asarray(flat, dtype=np.float64).reshape(-1, 2)
+
+
+def segments_to_arrays(store: SegmentStore) -> dict[str, npt.NDArray[Any]]:
+    """Plain arrays of a :class:`SegmentStore` (no objects, so no pickles)."""
+    gk = sorted(store.grid)
+    gp = [store.grid[k] for k in gk]
+    g_off, g_pts = _ragged([np.zeros((0, 2)) if p is None else p for p in gp])
+    pk = sorted(store.pairs)
+    ps = [store.pairs[k] for k in pk]
+    p_off, p_pts = _ragged([np.zeros((0, 2)) if sg is None else sg.points for sg in ps])
+
+    def keys(ks: list[bytes]) -> npt.NDArray[np.uint8]:
+        return np.frombuffer(b"".join(ks), dtype=np.uint8).reshape(len(ks), 16).copy()
+
+    return {
+        "grid_keys": keys(gk),
+        "grid_found": np.array([p is not None for p in gp], dtype=bool),
+        "grid_offsets": g_off,
+        "grid_points": g_pts,
+        "pair_keys": keys(pk),
+        "pair_found": np.array([sg is not None for sg in ps], dtype=bool),
+        "pair_neural": np.array([sg is not None and sg.neural for sg in ps], dtype=bool),
+        "pair_fallback": np.array([sg is not None and sg.fallback for sg in ps], dtype=bool),
+        "pair_room": np.array([0 if sg is None else sg.room for sg in ps], dtype=np.int64),
+        "pair_cost": np.array([0.0 if sg is None else sg.cost for sg in ps], dtype=np.float64),
+        "pair_time": np.array([math.nan if sg is None else sg.time for sg in ps], dtype=np.float64),
+        "pair_offsets": p_off,
+        "pair_points": p_pts,
+    }
+
+
+_SEGMENT_ARRAYS = {
+    "grid_keys": (np.uint8, 2),
+    "grid_found": (np.bool_, 1),
+    "grid_offsets": (np.int64, 1),
+    "grid_points": (np.float64, 2),
+    "pair_keys": (np.uint8, 2),
+    "pair_found": (np.bool_, 1),
+    "pair_neural": (np.bool_, 1),
+    "pair_fallback": (np.bool_, 1),
+    "pair_room": (np.int64, 1),
+    "pair_cost": (np.float64, 1),
+    "pair_time": (np.float64, 1),
+    "pair_offsets": (np.int64, 1),
+    "pair_points": (np.float64, 2),
+}
+
+
+def _split(
+    offsets: npt.NDArray[np.int64], points: npt.NDArray[np.float64], found: npt.NDArray[np.bool_], what: str
+) -> list[npt.NDArray[np.float64] | None]:
+    n = len(found)
+    if offsets.shape != (n + 1,) or offsets[0] != 0 or offsets[-1] != len(points) or (np.diff(offsets) < 0).any():
+        raise ValueError(f"{what}_offsets do not index {what}_points")
+    if points.shape[1:] != (2,) or not np.isfinite(points).all():
+        raise ValueError(f"{what}_points must be finite (N, 2) coordinates")
+    counts = np.diff(offsets)
+    if (counts[found] < 1).any() or (counts[~found] != 0).any():
+        raise ValueError(f"{what}: a stored segment has no points, or a missing one has some")
+    out: list[npt.NDArray[np.float64] | None] = []
+    for i in range(n):
+        out.append(points[offsets[i] : offsets[i + 1]].copy() if found[i] else None)
+    return out
+
+
+def segments_from_arrays(a: dict[str, npt.NDArray[Any]]) -> SegmentStore:
+    """The store of :func:`segments_to_arrays`' output; ValueError naming what is wrong."""
+    for name, (dtype, ndim) in _SEGMENT_ARRAYS.items():
+        if name not in a:
+            raise ValueError(f"array {name!r} is missing")
+        if a[name].dtype != dtype or a[name].ndim != ndim:
+            raise ValueError(f"array {name!r} is {a[name].dtype} with {a[name].ndim} dimensions")
+    for kind in ("grid", "pair"):
+        k = a[f"{kind}_keys"]
+        if k.shape[1:] != (16,) or len(k) != len(a[f"{kind}_found"]):
+            raise ValueError(f"{kind}_keys must be (N, 16), one per entry")
+    n = len(a["pair_found"])
+    if any(len(a[f"pair_{x}"]) != n for x in ("neural", "fallback", "room", "cost", "time")):
+        raise ValueError("pair arrays differ in length")
+    cost, time_ = a["pair_cost"], a["pair_time"]
+    found = a["pair_found"]
+    if not (np.isfinite(cost[found]).all() and (cost[found] >= 0).all()):
+        raise ValueError("pair_cost must be finite and >= 0")
+    if (~np.isnan(time_[found]) & ~(np.isfinite(time_[found]) & (time_[found] >= 0))).any():
+        raise ValueError("pair_time must be NaN or finite and >= 0")
+    store = SegmentStore()
+    for key, pts in zip(
+        a["grid_keys"], _split(a["grid_offsets"], a["grid_points"], a["grid_found"], "grid"), strict=True
+    ):
+        store.grid[key.tobytes()] = pts
+    pair_pts = _split(a["pair_offsets"], a["pair_points"], found, "pair")
+    for i, (key, pts) in enumerate(zip(a["pair_keys"], pair_pts, strict=True)):
+        store.pairs[key.tobytes()] = (
+            None
+            if pts is None
+            else Segment(
+                pts,
+                int(a["pair_room"][i]),
+                neural=bool(a["pair_neural"][i]),
+                fallback=bool(a["pair_fallback"][i]),
+                cost=float(cost[i]),
+                time=float(time_[i]),
+            )
+        )
+    return store

@@ -29,7 +29,6 @@ class ClearanceMap:
     occupied_threshold: int = 50  # [occupancy value] at or above which a cell is an obstacle
     edt: npt.NDArray[np.float64] = field(init=False)  # [m] centre-to-centre distance to obstacles
     safe: npt.NDArray[np.bool_] = field(init=False)
-    _grad: list[npt.NDArray[np.float64]] = field(init=False, default_factory=list, repr=False)
 
     def __post_init__(self) -> None:
         data = self.grid.data
@@ -40,6 +39,20 @@ class ClearanceMap:
             edt = np.full(data.shape, np.inf)
         object.__setattr__(self, "edt", np.asarray(edt, dtype=np.float64))
         object.__setattr__(self, "safe", self.fits(self.robot_radius))
+
+    def with_radius(self, radius: float) -> ClearanceMap:
+        """The same map's clearance for another robot radius [m]: the EDT does not depend on
+        it and is shared, only the safe mask is new (a map-sized float64 array saved per radius)."""
+        out = object.__new__(ClearanceMap)
+        for name, value in (
+            ("grid", self.grid),
+            ("robot_radius", float(radius)),
+            ("occupied_threshold", self.occupied_threshold),
+            ("edt", self.edt),
+        ):
+            object.__setattr__(out, name, value)
+        object.__setattr__(out, "safe", out.fits(float(radius)))
+        return out
 
     def fits(self, radius: float) -> npt.NDArray[np.bool_]:
         """Cells where a disc of ``radius`` [m] is safe by the rule above (``safe`` is this for
@@ -62,6 +75,24 @@ class ClearanceMap:
         """[m] distance to the nearest obstacle cell's face (negative inside), -inf outside."""
         r, c, inside = self.cells(np.asarray(points, dtype=float))
         return np.where(inside, self.edt[r, c] - 0.5 * self.grid.resolution, -np.inf)
+
+    def gradient(
+        self, r: npt.NDArray[np.int64], c: npt.NDArray[np.int64]
+    ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+        """d(EDT)/dx and d(EDT)/dy [m per cell] at cells (r, c): central differences, one-sided
+        on the map's border (``numpy.gradient``'s rule), evaluated only where asked: a whole-map
+        gradient of a 20,000 m^2 map would hold 130 MB for the few cells a path grazes."""
+        rows, cols = self.edt.shape
+
+        def at(rr: npt.NDArray[np.int64], cc: npt.NDArray[np.int64]) -> npt.NDArray[np.float64]:
+            v = self.edt[rr, cc]
+            return np.where(np.isfinite(v), v, 0.0)  # no obstacle on the map: a flat field
+
+        c0, c1 = np.maximum(c - 1, 0), np.minimum(c + 1, cols - 1)
+        r0, r1 = np.maximum(r - 1, 0), np.minimum(r + 1, rows - 1)
+        gx = (at(r, c1) - at(r, c0)) / np.maximum(c1 - c0, 1)
+        gy = (at(r1, c) - at(r0, c)) / np.maximum(r1 - r0, 1)
+        return np.asarray(gx, dtype=np.float64), np.asarray(gy, dtype=np.float64)
 
 
 def densify(points: npt.NDArray[np.float64], step: float) -> npt.NDArray[np.float64]:
@@ -131,10 +162,6 @@ def push_out(
     pts = densify(np.asarray(points, dtype=float).reshape(-1, 2), cmap.grid.resolution)
     if len(pts) < 3:
         return pts
-    if not cmap._grad:
-        gy, gx = np.gradient(np.where(np.isfinite(cmap.edt), cmap.edt, 0.0))
-        cmap._grad.extend([gx, gy])
-    gx, gy = cmap._grad
     need = cmap.robot_radius + 0.5 * cmap.grid.resolution + margin
     for _ in range(iterations):
         inner = pts[1:-1]
@@ -143,7 +170,7 @@ def push_out(
         bad = lack > 0
         if not bad.any():
             break
-        g = np.column_stack([gx[r, c], gy[r, c]])
+        g = np.column_stack(cmap.gradient(r, c))
         norm = np.hypot(g[:, 0], g[:, 1])
         ok = bad & (norm > 1e-9)
         inner[ok] += g[ok] / norm[ok, None] * lack[ok, None]

@@ -26,6 +26,13 @@ Paper Sec. IV.D. A query (start, goal) is answered in five steps:
 
 A room whose subnetwork has no trained network yet is crossed on the grid (FMM in the room).
 The roadmap is immutable once built; the planner swaps a new one in with one assignment.
+
+Entry-to-entry segments are kept across builds in a :class:`SegmentStore`, under a digest of
+everything each depends on (the room's domain and safe cells, the network and its cache, the
+stubs, the options): a live map's rebuild rolls out only rooms that changed, and a bundle that
+carries its store is served without evaluating a single network at load (the networks' tables
+are then built on a query's first visit to their room, :class:`~mntf_fields.core.cache.TablePool`).
+A stored segment is checked against the current map before it is used, like every segment.
 """
 
 from __future__ import annotations
@@ -41,7 +48,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from mntf_common.core.grid import GridMap
-from mntf_fields.core.cache import FieldBank, FieldCache
+from mntf_fields.core.cache import AnyCache, FieldBank
 from mntf_fields.core.config import RolloutConfig
 from mntf_planner.core.clearance import ClearanceMap, path_is_safe, polyline_length, push_out, segments_safe
 from mntf_planner.core.fmm import Window, extract_path, geodesic_field, plan_fmm, shortcut
@@ -73,7 +80,10 @@ class RoomLayout:
 class SubnetField:
     id: int
     rooms: tuple[int, ...]
-    cache: FieldCache
+    cache: AnyCache
+    # Digest of the weights and the cache's geometry and options: segments rolled out with
+    # this network are kept under it (b"": never kept).
+    key: bytes = b""
 
 
 @dataclass(frozen=True)
@@ -176,9 +186,6 @@ class Roadmap:
     dist: npt.NDArray[np.float64]  # (D, D) all-pairs entry-to-entry cost
     pred: npt.NDArray[np.int32]  # (D, D) Dijkstra predecessors
     edge: dict[tuple[int, int], Segment] = field(default_factory=dict)  # (i, j) door indices, i < j
-    snap_r: npt.NDArray[np.int64] | None = None  # nearest labelled cell, per cell
-    snap_c: npt.NDArray[np.int64] | None = None
-    snap_d: npt.NDArray[np.float64] | None = None  # [cells] distance to it
     # Fallback domains by room, built on first use. Filled from planning threads; a race only
     # computes the same read-only mask twice.
     domains: dict[int, Window] = field(default_factory=dict)
@@ -192,13 +199,26 @@ class Roadmap:
         return len(self.bank_index)
 
     def room_at(self, x: float, y: float) -> int:
+        """The room of the cell at (x, y) [m], else of the nearest labelled cell within
+        ``snap_distance`` (searched around the point: a whole-map nearest-label transform
+        would hold three map-sized arrays for the few points that need it), else 0."""
+        labels = self.layout.labels
         r, c = (int(v) for v in self.grid.world_to_cell(x, y))
-        rid = int(self.layout.labels[r, c])
-        if rid or self.snap_d is None or self.snap_r is None or self.snap_c is None:
+        rid = int(labels[r, c])
+        if rid:
             return rid
-        if self.snap_d[r, c] * self.grid.resolution > self.options.snap_distance:
+        lim = self.options.snap_distance / self.grid.resolution  # [cells]
+        reach = int(math.floor(lim + 1e-9))
+        r0, c0 = max(r - reach, 0), max(c - reach, 0)
+        win = labels[r0 : r + reach + 1, c0 : c + reach + 1]
+        rr, cc = np.nonzero(win)
+        if not len(rr):
             return 0
-        return int(self.layout.labels[self.snap_r[r, c], self.snap_c[r, c]])
+        d2 = (rr + r0 - r) ** 2 + (cc + c0 - c) ** 2
+        k = int(np.argmin(d2))
+        if d2[k] > lim * lim + 1e-9:
+            return 0
+        return int(win[rr[k], cc[k]])
 
     def inner(self, door: int, room: int) -> npt.NDArray[np.float64]:
         """[m] where rollouts in ``room`` start or end for entry point ``door``."""
@@ -289,7 +309,21 @@ class RoomBoxes:
         return (min(b[0] for b in got), max(b[1] for b in got), min(b[2] for b in got), max(b[3] for b in got))
 
 
-GridSegments = dict[tuple[object, ...], "npt.NDArray[np.float64] | None"]
+@dataclass(eq=False)
+class SegmentStore:
+    """Segments of earlier roadmap builds, each under a 16-byte digest of what it depends on.
+
+    ``grid``: FMM segments (None: no path) by the room's fallback domain and the safe cells in
+    it, placed in the map frame, and the two ends [m]. ``pairs``: the outcome of an
+    entry-to-entry pair in a room with a network (neural, or the FMM segment that replaced a
+    failed rollout, or None), by the same room digest, the network's key, the two stubs and
+    the roadmap options. A build leaves only what it used (:func:`build_roadmap`)."""
+
+    grid: dict[bytes, npt.NDArray[np.float64] | None] = field(default_factory=dict)
+    pairs: dict[bytes, Segment | None] = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return len(self.grid) + len(self.pairs)
 
 
 def build_roadmap(
@@ -298,15 +332,15 @@ def build_roadmap(
     layout: RoomLayout,
     fields: list[SubnetField],
     options: RoadmapOptions,
-    grid_segments: GridSegments | None = None,
+    store: SegmentStore | None = None,
 ) -> Roadmap:
     """Precompute entry-to-entry segments in every room and the all-pairs route costs.
 
-    ``grid_segments``: FMM segments of earlier builds, by what they depend on (the room's
-    fallback domain and the safe cells in it, in map-frame coordinates, and the two ends
-    [m]); reused when those are unchanged, and left holding only what this build used. While
-    exploring, most rooms wait for a network and are crossed on the grid; a rebuild for a room
-    found elsewhere then marches none of them again."""
+    ``store``: segments of earlier builds (:class:`SegmentStore`); those whose inputs are
+    unchanged and that pass the check on this map are reused, the rest computed and added,
+    and the store is left holding only what this build used. While exploring, most rooms wait
+    for a network and are crossed on the grid, and most networks did not change since the last
+    build: a rebuild for a room found elsewhere then rolls out and marches only that room."""
     if layout.labels.shape != grid.data.shape:
         raise ValueError(f"room labels {layout.labels.shape} do not match the map {grid.data.shape}")
     layout = _snap_doors(grid, cmap, layout, options.door_snap)
@@ -314,11 +348,6 @@ def build_roadmap(
     bank_index = {f.id: i for i, f in enumerate(fields)}
     door_index = {d.id: i for i, d in enumerate(layout.doors)}
     room_doors = _entries(grid, cmap, layout, options.entry_reach)
-    empty = layout.labels == 0
-    if empty.any() and not empty.all():
-        snap_d, (snap_r, snap_c) = ndimage.distance_transform_edt(empty, return_indices=True)
-    else:
-        snap_d, snap_r, snap_c = None, None, None
     rm = Roadmap(
         grid=grid,
         cmap=cmap,
@@ -331,9 +360,6 @@ def build_roadmap(
         door_index=door_index,
         dist=np.zeros((0, 0)),
         pred=np.zeros((0, 0), dtype=np.int32),
-        snap_r=snap_r,
-        snap_c=snap_c,
-        snap_d=snap_d,
     )
     stubs = _stubs(grid, cmap, layout, room_doors, options)
     rm = replace(rm, stubs=stubs, anchors={k: v[-1] for k, v in stubs.items()})
@@ -343,19 +369,38 @@ def build_roadmap(
         for ia in range(len(idx)):
             for ib in range(ia + 1, len(idx)):
                 pairs.append((room, idx[ia], idx[ib]))
-    rolled = _rollouts(rm, cmap, [(room, rm.inner(i, room), rm.inner(j, room)) for room, i, j in pairs])
-    n_doors = len(layout.doors)
-    best: dict[tuple[int, int], tuple[float, Segment]] = {}
-    reuse = _GridReuse(rm, cmap, grid_segments) if grid_segments is not None else None
-    for k, (room, i, j) in enumerate(pairs):
-        seg, cost = _segment(rm, cmap, room, rm.stub(i, room), rm.stub(j, room)[::-1], rolled.get(k), reuse)
-        if seg is None:
-            continue
-        key = (i, j)
-        if key not in best or cost < best[key][0]:
-            best[key] = (cost, seg)
+    reuse = _Reuse(rm, cmap, store) if store is not None else None
+    net_keys = {i: f.key for i, f in enumerate(fields) if f.key}
+    done: dict[int, Segment | None] = {}
+    keys: dict[int, bytes] = {}
+    if reuse is not None:
+        for k, (room, i, j) in enumerate(pairs):
+            nk = net_keys.get(rm.net_of(room))
+            if nk is None:
+                continue  # no network: its grid segment is kept by the grid store
+            keys[k] = key = reuse.pair_key(room, nk, rm.stub(i, room), rm.stub(j, room)[::-1])
+            found, seg = reuse.pair(key)
+            if found and (seg is None or _joins(seg.points, rm.stub(i, room)[0], rm.stub(j, room)[0], cmap)):
+                done[k] = None if seg is None else replace(seg, room=room)
+    todo = [k for k in range(len(pairs)) if k not in done]
+    wanted = [(room, rm.inner(i, room), rm.inner(j, room)) for room, i, j in (pairs[k] for k in todo)]
+    rolled = _rollouts(rm, cmap, wanted)
+    for n, k in enumerate(todo):
+        room, i, j = pairs[k]
+        seg, _ = _segment(rm, cmap, room, rm.stub(i, room), rm.stub(j, room)[::-1], rolled.get(n), reuse)
+        done[k] = seg
+        if reuse is not None and k in keys:
+            reuse.put_pair(keys[k], seg)
     if reuse is not None:
         reuse.finish()
+    n_doors = len(layout.doors)
+    best: dict[tuple[int, int], tuple[float, Segment]] = {}
+    for k, (_room, i, j) in enumerate(pairs):
+        seg = done[k]
+        if seg is None:
+            continue
+        if (i, j) not in best or seg.cost < best[(i, j)][0]:
+            best[(i, j)] = (seg.cost, seg)
     rows = [k[0] for k in best] + [k[1] for k in best]
     cols = [k[1] for k in best] + [k[0] for k in best]
     vals = [max(v[0], 1e-6) for v in best.values()] * 2
@@ -503,7 +548,7 @@ def _segment(
     head: npt.NDArray[np.float64],
     tail: npt.NDArray[np.float64],
     rolled: _Rolled | None,
-    reuse: _GridReuse | None = None,
+    reuse: _Reuse | None = None,
 ) -> tuple[Segment | None, float]:
     """A checked segment from ``head[0]`` to ``tail[-1]`` inside ``room`` and its cost [m at
     unit speed]; ``rolled`` is the rollout from ``head[-1]`` to ``tail[0]`` (their anchors).
@@ -565,13 +610,28 @@ def _grid_segment(
         return None
 
 
-class _GridReuse:
-    """One build's view of the FMM segments kept across builds (``build_roadmap``)."""
+def _joins(
+    pts: npt.NDArray[np.float64], a: npt.NDArray[np.float64], b: npt.NDArray[np.float64], cmap: ClearanceMap
+) -> bool:
+    """A kept segment may stand in for a -> b [m]: it runs from a to b and passes the check on
+    this map (a store can come from a file)."""
+    return (
+        len(pts) >= 1
+        and bool(np.allclose(pts[0], a, atol=1e-6))
+        and bool(np.allclose(pts[-1], b, atol=1e-6))
+        and path_is_safe(cmap, pts)
+    )
 
-    def __init__(self, rm: Roadmap, cmap: ClearanceMap, store: GridSegments) -> None:
+
+class _Reuse:
+    """One build's view of the :class:`SegmentStore` kept across builds (``build_roadmap``)."""
+
+    def __init__(self, rm: Roadmap, cmap: ClearanceMap, store: SegmentStore) -> None:
         self._rm, self._cmap, self._store = rm, cmap, store
         self._rooms: dict[int, bytes] = {}
-        self._used: set[tuple[object, ...]] = set()
+        self._used_grid: set[bytes] = set()
+        self._used_pairs: set[bytes] = set()
+        self._options = hashlib.blake2b(repr(rm.options).encode(), digest_size=16).digest()
 
     def _room_key(self, room: int) -> bytes:
         """The room's fallback domain and its safe cells, placed in the map frame."""
@@ -593,24 +653,50 @@ class _GridReuse:
             key = self._rooms[room] = h.digest()
         return key
 
+    @staticmethod
+    def _digest(*parts: bytes) -> bytes:
+        h = hashlib.blake2b(digest_size=16)
+        for p in parts:
+            h.update(len(p).to_bytes(8, "little"))
+            h.update(p)
+        return h.digest()
+
+    def pair_key(self, room: int, net: bytes, head: npt.NDArray[np.float64], tail: npt.NDArray[np.float64]) -> bytes:
+        return self._digest(
+            b"pair", self._room_key(room), net, self._options, np.round(head, 6).tobytes(), np.round(tail, 6).tobytes()
+        )
+
+    def pair(self, key: bytes) -> tuple[bool, Segment | None]:
+        """(found, segment) for a pair key."""
+        self._used_pairs.add(key)
+        if key in self._store.pairs:
+            return True, self._store.pairs[key]
+        return False, None
+
+    def put_pair(self, key: bytes, seg: Segment | None) -> None:
+        self._used_pairs.add(key)
+        self._store.pairs[key] = seg
+
     def segment(
         self, room: int, a: npt.NDArray[np.float64], b: npt.NDArray[np.float64]
     ) -> npt.NDArray[np.float64] | None:
-        key = (self._room_key(room), np.round(a, 6).tobytes(), np.round(b, 6).tobytes())
-        self._used.add(key)
-        if key in self._store:
-            pts = self._store[key]
+        key = self._digest(b"grid", self._room_key(room), np.round(a, 6).tobytes(), np.round(b, 6).tobytes())
+        self._used_grid.add(key)
+        if key in self._store.grid:
+            pts = self._store.grid[key]
             # Smoothing may cut across cells outside the domain: checked again on this map.
-            if pts is None or path_is_safe(self._cmap, pts):
+            if pts is None or _joins(pts, a, b, self._cmap):
                 return pts
         pts = _grid_segment(self._rm, self._cmap, room, a, b)
-        self._store[key] = pts
+        self._store.grid[key] = pts
         return pts
 
     def finish(self) -> None:
         """Keep only what this build used."""
-        for key in [k for k in self._store if k not in self._used]:
-            del self._store[key]
+        for gk in [k for k in self._store.grid if k not in self._used_grid]:
+            del self._store.grid[gk]
+        for pk in [k for k in self._store.pairs if k not in self._used_pairs]:
+            del self._store.pairs[pk]
 
 
 def plan_hierarchical(

@@ -31,10 +31,10 @@ from mntf_common.core.robot import ROBOT_RADIUS
 from mntf_planner.core.clearance import ClearanceMap, path_is_safe, polyline_length
 from mntf_planner.core.fmm import plan_fmm
 from mntf_planner.core.hierarchical import (
-    GridSegments,
     Roadmap,
     RoadmapOptions,
     RoomLayout,
+    SegmentStore,
     SubnetField,
     build_roadmap,
     plan_hierarchical,
@@ -130,11 +130,18 @@ def _check_endpoint(cmap: ClearanceMap, xy: tuple[float, float], is_start: bool)
 class Planner:
     """Thread-safe planner over the latest map; read-only while a request runs."""
 
-    def __init__(self, options: PlannerOptions) -> None:
+    def __init__(self, options: PlannerOptions, segments: SegmentStore | None = None) -> None:
+        """``segments``: segments of an earlier build to start from (a bundle's)."""
         self._options = options
         self._state: _State | None = None
         self._lock = threading.Lock()  # guards cache fills only, never a whole request
-        self._grid_segments: GridSegments = {}  # FMM segments kept across roadmap builds
+        # Segments kept across roadmap builds; one build at a time writes it.
+        self._segments = segments if segments is not None else SegmentStore()
+
+    @property
+    def segments(self) -> SegmentStore:
+        """What the last roadmap build used (read it between builds, as a bundle does)."""
+        return self._segments
 
     @property
     def options(self) -> PlannerOptions:
@@ -174,15 +181,23 @@ class Planner:
             self._state = _State(grid, {}, s.roadmap, s.rm_cmaps)
 
     def set_roadmap(
-        self, grid: GridMap, layout: RoomLayout, fields: list[SubnetField], keep_map: bool = False
+        self,
+        grid: GridMap,
+        layout: RoomLayout,
+        fields: list[SubnetField],
+        keep_map: bool = False,
+        segments: SegmentStore | None = None,
     ) -> Roadmap:
         """Build the roadmap for ``grid`` (slow: rolls out entry-to-entry segments), then swap
         it in. ``keep_map``: the latest map given to :meth:`set_map` stays the one requests are
         checked on (``grid`` may be older: a live map that changed during the build); else
-        ``grid`` becomes the latest map too (a bundle)."""
+        ``grid`` becomes the latest map too (a bundle). ``segments``: start from these kept
+        segments (a bundle's) instead of the last build's."""
+        if segments is not None:
+            self._segments = segments
         key = round(self._options.robot_radius, 4)
         cmap = ClearanceMap(grid, self._options.robot_radius)
-        rm = build_roadmap(grid, cmap, layout, fields, self._options.roadmap, self._grid_segments)
+        rm = build_roadmap(grid, cmap, layout, fields, self._options.roadmap, self._segments)
         s = self._state
         if keep_map and s is not None and s.grid is not grid:
             self._state = _State(s.grid, s.cmaps, rm, {key: cmap})
@@ -202,7 +217,8 @@ class Planner:
         key = round(radius, 4)
         cmap = cache.get(key)
         if cmap is None:
-            cmap = ClearanceMap(grid, radius)
+            known = next((c for c in list(cache.values()) if c.grid is grid), None)
+            cmap = known.with_radius(radius) if known is not None else ClearanceMap(grid, radius)
             with self._lock:
                 if len(cache) > 4:
                     cache.clear()

@@ -61,14 +61,14 @@ from mntf_common.params import declare_config, param, watch_config
 from mntf_common.qos import LATCHED, RELIABLE, SERVICE
 from mntf_common.spinning import run_node
 from mntf_common.tf import TfListener
-from mntf_fields.core.cache import TABLE_DTYPES, CacheOptions
+from mntf_fields.core.cache import TABLE_DTYPES, CacheOptions, LazyCache
 from mntf_msgs.msg import NavGraph, RoomArray, RoomLabels, SubnetworkStatusArray
 from mntf_msgs.srv import GetWeights, LoadMap, PlanPath, SaveMap
 from mntf_planner.conversions import layout_from_msgs
 from mntf_planner.core.bundle import BundleContent, load_bundle, save_bundle
 from mntf_planner.core.codes import PlanErrorCode, nav2_code
-from mntf_planner.core.hierarchical import RoadmapOptions, RoomBoxes, SubnetField, roadmap_edges
-from mntf_planner.core.models import FieldLoader, load_fields
+from mntf_planner.core.hierarchical import RoadmapOptions, RoomBoxes, SegmentStore, SubnetField, roadmap_edges
+from mntf_planner.core.models import FieldLoader, load_fields, table_pool
 from mntf_planner.core.planner import Planner, PlannerOptions, PlanOutcome
 from mntf_planner.core.weights import WeightStore
 from mntf_planner.errors import (
@@ -105,6 +105,13 @@ class PlannerNodeConfig:
     require_graph: bool = param(False, "Answer EMPTY_GRAPH while no rooms are known instead of planning on the grid")
     cache_resolution: float = param(0.10, "Spacing of each network's encoder grid cache [m]", lo=0.02, hi=1.0)
     cache_dtype: str = param("float16", "Precision of the encoder caches: float16 (half the memory) or float32")
+    cache_budget: float = param(
+        256.0,
+        "Encoder cache memory held at once [MB]; the least recently used are dropped and rebuilt "
+        "on their next use (0: every cache built at load and kept)",
+        lo=0.0,
+        hi=65536.0,
+    )
     rollout_step: float = param(0.20, "Gradient rollout step of planning queries [m]", lo=0.01, hi=0.5)
     rebuild_period: float = param(2.0, "Least time between roadmap rebuilds from live inputs [s]", lo=0.1, hi=600.0)
     device: str = param("cpu", "Torch device used to evaluate networks into caches (cpu or cuda)")
@@ -153,6 +160,14 @@ def _input_signature(key: str, msg: Any) -> object:
     return None
 
 
+def _warm(caches: list[LazyCache], stop: threading.Event) -> None:
+    """Fill each cache's pool with its tiles, in order, while it has free pages."""
+    for c in caches:
+        if stop.is_set():
+            return
+        c.pool.warm([c], stop)
+
+
 class PlannerNode(ManagedNode):
     def __init__(self) -> None:
         super().__init__("planner")
@@ -164,7 +179,9 @@ class PlannerNode(ManagedNode):
             self.get_logger().error(
                 f"cache_dtype '{c.cache_dtype}' is not one of {', '.join(TABLE_DTYPES)}: using float16"
             )
-        self._cache = CacheOptions(c.cache_resolution, c.cache_dtype if c.cache_dtype in TABLE_DTYPES else "float16")
+        self._cache = CacheOptions(
+            c.cache_resolution, c.cache_dtype if c.cache_dtype in TABLE_DTYPES else "float16", c.cache_budget
+        )
         self._planner = Planner(
             PlannerOptions(
                 c.robot_radius,
@@ -188,6 +205,7 @@ class PlannerNode(ManagedNode):
         self._bundle_path: Path | None = None  # the bundle being served, never saved over
         self._checkpoints: dict[int, Path] = {}  # of the roadmap being served
         self._fields = FieldLoader(self._cache, c.device)
+        self._warm_stop = threading.Event()  # ends the table warm-up of the bundle served
         # Roadmap builds, for /diagnostics: duration of the last one, and when the map it was
         # built from arrived (monotonic s) against the latest map.
         self._build_s: float | None = None
@@ -282,6 +300,7 @@ class PlannerNode(ManagedNode):
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Release the bundle and the roadmap; the next configure loads them again."""
         self._serving = False
+        self._warm_stop.set()
         with self._build_lock:
             self._planner = Planner(self._planner.options)
             self._bundle_mode = False
@@ -465,9 +484,17 @@ class PlannerNode(ManagedNode):
 
     def _load_bundle(self, path: str) -> tuple[int, int]:
         b = load_bundle(path)
-        fields = load_fields(b.checkpoints, b.grid, b.labels, self._cache, self.config.device)
+        # A pool of its own: the live loader's is emptied below.
+        pool = table_pool(self._cache)
+        fields = load_fields(b.checkpoints, b.grid, b.labels, self._cache, self.config.device, pool)
         self._bundle_mode = True
-        self._planner.set_roadmap(b.grid, b.layout, fields)
+        self._planner.set_roadmap(b.grid, b.layout, fields, segments=b.segments or SegmentStore())
+        self._warm_stop.set()  # a bundle loaded before: its tables are no longer wanted
+        if pool is not None:
+            # Tables are built on first use; this fills the pool meanwhile, within its budget.
+            self._warm_stop = threading.Event()
+            lazy = [f.cache for f in fields if isinstance(f.cache, LazyCache)]
+            threading.Thread(target=_warm, args=(lazy, self._warm_stop), daemon=True, name="warm").start()
         self._fields.clear()
         self._checkpoints = dict(b.checkpoints)
         self._bundle_path = Path(path).expanduser().resolve()
@@ -718,8 +745,11 @@ class PlannerNode(ManagedNode):
                     self._rebuild_live()
             except Exception as exc:  # noqa: BLE001 - save what is being served instead
                 self.get_logger().warn(f"save_map: roadmap not refreshed ({type(exc).__name__}: {exc})")
-        rm = self._planner.roadmap
-        checkpoints = dict(self._checkpoints)
+        with self._build_lock:  # the store is rewritten by each build
+            rm = self._planner.roadmap
+            checkpoints = dict(self._checkpoints)
+            kept = self._planner.segments
+            segments = SegmentStore(dict(kept.grid), dict(kept.pairs))
         if rm is None:
             response.error_code = SaveMap.Response.NOTHING_TO_SAVE
             response.error_msg = "no map with rooms to save yet"
@@ -732,6 +762,7 @@ class PlannerNode(ManagedNode):
             edges=tuple(roadmap_edges(rm, self.config.nominal_speed)),
             checkpoints={k: v for k, v in checkpoints.items() if k in rm.bank_index},
             info={"robot_radius": self.config.robot_radius, "source": "planner save_map", "host": os.uname().nodename},
+            segments=segments,
         )
         protected = (self._bundle_path,) if self._bundle_path is not None else ()
         try:
@@ -750,6 +781,7 @@ class PlannerNode(ManagedNode):
 
     def destroy_node(self) -> None:
         self._stop.set()
+        self._warm_stop.set()
         self._fresh.set()
         self._worker.join(timeout=5.0)
         if self._own_weights_dir:
