@@ -12,6 +12,10 @@ were neural only (no FMM segment). Path lengths are compared pair by pair with t
 setting's.
 
     python benchmarks/planner_memory.py B [B ...] [--settings 0.10:float16 0.10:float16:0 ...]
+    python benchmarks/planner_memory.py B --paired 0.10:float16:0 0.10:float16 [--warm]
+
+``--paired A B`` loads both settings in one process and plans each pair with A then B, so that
+the machine's drift cancels: it prints both medians and the median of the per-pair ratios B/A.
 
 ``B`` is a bundle directory (``mntf bundle W.yaml --out B``). Run from a sourced workspace.
 Memory is read from /proc/self/status (VmRSS, VmHWM), so the figures include Python, torch
@@ -21,6 +25,7 @@ and the map, as a planner process would hold them.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import subprocess
 import sys
@@ -120,6 +125,50 @@ def child(
     }
 
 
+def _options(setting: str) -> Any:
+    from mntf_fields.core.cache import CacheOptions
+
+    res, dtype, *budget = setting.split(":")
+    return CacheOptions(float(res), dtype, float(budget[0])) if budget else CacheOptions(float(res), dtype)
+
+
+def paired(bundle: str, a: str, b: str, pairs: int, seed: int, min_distance: float, warm: bool) -> dict[str, Any]:
+    import numpy as np
+    import torch
+
+    from mntf_eval.core.pairs import sample_pairs
+    from mntf_fields.core.cache import LazyCache
+    from mntf_planner.core.clearance import ClearanceMap
+    from mntf_planner.core.models import planner_from_bundle
+    from mntf_planner.core.planner import PlannerOptions
+    from mntf_planner.errors import PlanningError
+
+    torch.set_num_threads(1)
+    planners = []
+    for setting in (a, b):
+        planner, content = planner_from_bundle(bundle, PlannerOptions(), cache=_options(setting))
+        rm = planner.roadmap
+        if warm and rm is not None and rm.bank is not None:
+            for c in rm.bank.caches:
+                if isinstance(c, LazyCache):
+                    c.pool.warm([c])
+        planners.append(planner)
+    times: list[list[float]] = [[], []]
+    for s, g in sample_pairs(ClearanceMap(content.grid, PlannerOptions().robot_radius), pairs, seed, min_distance):
+        for k, planner in enumerate(planners):
+            t0 = time.perf_counter()
+            with contextlib.suppress(PlanningError):
+                planner.plan((float(s[0]), float(s[1])), (float(g[0]), float(g[1])))
+            times[k].append(time.perf_counter() - t0)
+    ta, tb = np.array(times[0]), np.array(times[1])
+    return {
+        "median_a_ms": 1e3 * float(np.median(ta)),
+        "median_b_ms": 1e3 * float(np.median(tb)),
+        "ratio_median": float(np.median(tb / ta)),
+        "pairs": len(ta),
+    }
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("bundles", nargs="*", help="bundle directories")
@@ -134,8 +183,18 @@ def main() -> int:
     ap.add_argument("--min-distance", type=float, default=1.0, help="[m]")
     ap.add_argument("--out", default="", help="write the rows as JSON here")
     ap.add_argument("--warm", action="store_true", help="fill the cache pool after loading, as the planner node does")
+    ap.add_argument("--paired", nargs=2, metavar=("A", "B"), help="time settings A and B pair by pair in one process")
     ap.add_argument("--child", nargs=2, metavar=("BUNDLE", "SETTING"), help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.paired:
+        if len(args.bundles) != 1:
+            ap.error("--paired takes one bundle")
+        r = paired(args.bundles[0], *args.paired, args.pairs, args.seed, args.min_distance, args.warm)
+        print(
+            f"{Path(args.bundles[0]).name}: {args.paired[0]} {r['median_a_ms']:.2f} ms, {args.paired[1]} "
+            f"{r['median_b_ms']:.2f} ms median over {r['pairs']} pairs; per-pair ratio B/A median {r['ratio_median']:.3f}"
+        )
+        return 0
     if args.child:
         res, dtype, *budget = args.child[1].split(":")
         row = child(
