@@ -218,7 +218,9 @@ def _room_distances(seg: Segmentation, rid: int, ds: list[Door]) -> npt.NDArray[
     coarse = pad.reshape(h, 2, w, 2).any(axis=(1, 3))
     cpts = [(pr // 2, pc // 2) for pr, pc in pts]
     out = np.full((len(ds), len(ds)), np.inf)
-    for i, (pr, pc) in enumerate(cpts):
+    np.fill_diagonal(out, 0.0)
+    # The distances are symmetric: the last entry point's row is every other one's column.
+    for i, (pr, pc) in enumerate(cpts[:-1]):
         phi = np.ones(coarse.shape)
         phi[pr, pc] = -1.0
         try:
