@@ -100,9 +100,14 @@ def geodesic_field(
         d = skfmm.distance(masked, dx=res)
     except ValueError as exc:  # raised when the zero contour vanishes under the mask
         raise NoValidPath(f"fast marching failed: {exc}") from exc
+    # In place, each input freed as soon as it is used: on a whole large map every temporary
+    # is another map-sized float64 array (64 MB at 20,000 m²).
+    del masked, phi
     filled = np.ma.filled(d, np.inf)
+    del d
     # skfmm measures to the zero contour (half a cell from the goal centre): add it back.
-    filled = np.where(np.isfinite(filled), np.abs(filled) + 0.5 * res, np.inf)
+    np.abs(filled, out=filled)
+    filled += 0.5 * res  # unreachable cells stay inf
     filled[lr - r0, lc - c0] = 0.0
     return GeodesicField(filled, (gr, gc), (br + r0, bc + c0))
 
