@@ -1,0 +1,119 @@
+#!/usr/bin/env python3
+"""Resident memory of every node of the live stack while it explores a building.
+
+Runs ``mntf explore WORLD --out OUT [EXPLORE ARGS]`` (the whole online loop: simulator,
+mapper, room segmenter, trainer, planner, explorer, recorder, each its own process) and
+samples, every ``--every`` seconds, the resident memory (VmRSS) and its high-water mark
+(VmHWM) of each node process it started, found by the ``__node:=NAME`` remapping on its
+command line among the run's descendants. Prints per node the peak and the last sample [MB]
+and writes the series to ``OUT/memory.json`` (with the run's own metrics.json beside it), so
+that memory over a long run (issue 21: the live planner at most 1 GB however long it runs)
+is visible as the map grows.
+
+    python benchmarks/live_memory.py WORLD.yaml --out OUT [--every 1.0] [-- --time-limit 600 ...]
+
+Run from a sourced workspace; ``mntf explore`` sets ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``
+(set here too) and picks a ``ROS_DOMAIN_ID`` of its own for the run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+
+def _status(pid: int) -> dict[str, float]:
+    out: dict[str, float] = {}
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            key, _, value = line.partition(":")
+            if key in ("VmRSS", "VmHWM", "PPid"):
+                out[key] = float(value.split()[0])
+    except (OSError, ValueError, IndexError):
+        return {}
+    return out
+
+
+def _descendants(root: int) -> list[int]:
+    """Processes under ``root`` (from /proc's parent links)."""
+    parent: dict[int, int] = {}
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            ppid = _status(int(d.name)).get("PPid")
+            if ppid is not None:
+                parent[int(d.name)] = int(ppid)
+    out = []
+    for pid in parent:
+        p = pid
+        while p in parent and p != root and p > 1:
+            p = parent[p]
+        if p == root and pid != root:
+            out.append(pid)
+    return out
+
+
+def _node_name(pid: int) -> str | None:
+    try:
+        argv = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+    except OSError:
+        return None
+    for a in argv:
+        if a.startswith(b"__node:="):
+            return a.split(b"=", 1)[1].decode(errors="replace")
+    return None
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("world", help="map_server world YAML")
+    ap.add_argument("--out", required=True, help="output folder of the run")
+    ap.add_argument("--every", type=float, default=1.0, help="[s] sampling period")
+    argv = sys.argv[1:]
+    cut = argv.index("--") if "--" in argv else len(argv)
+    args = ap.parse_args(argv[:cut])
+    extra = argv[cut + 1 :]  # more `mntf explore` arguments, after --
+    env = dict(os.environ)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"  # mntf explore sets it and its own domain id too
+    cmd = ["mntf", "explore", args.world, "--out", args.out, "--quiet", *extra]
+    t0 = time.monotonic()
+    proc = subprocess.Popen(cmd, env=env)
+    series: dict[str, list[tuple[float, float, float]]] = {}  # node -> (t [s], rss, hwm [MB])
+    try:
+        while proc.poll() is None:
+            now = time.monotonic() - t0
+            for pid in _descendants(proc.pid):
+                name = _node_name(pid)
+                if name is None:
+                    continue
+                st = _status(pid)
+                if "VmRSS" in st:
+                    series.setdefault(name, []).append((round(now, 2), st["VmRSS"] / 1024, st["VmHWM"] / 1024))
+            time.sleep(args.every)
+    except KeyboardInterrupt:
+        proc.terminate()
+        proc.wait()
+    rc = proc.returncode
+    wall = time.monotonic() - t0
+    summary: dict[str, Any] = {"command": cmd, "rc": rc, "wall_s": wall, "nodes": {}}
+    print(f"{' '.join(cmd)}: rc {rc}, {wall:.0f} s wall")
+    print("| node | samples | peak RSS [MB] | high-water mark [MB] | last RSS [MB] |")
+    print("| --- | --- | --- | --- | --- |")
+    for name, s in sorted(series.items()):
+        peak = max(v[1] for v in s)
+        hwm = max(v[2] for v in s)
+        summary["nodes"][name] = {"peak_rss_mb": peak, "hwm_mb": hwm, "last_rss_mb": s[-1][1], "series": s}
+        print(f"| {name} | {len(s)} | {peak:.0f} | {hwm:.0f} | {s[-1][1]:.0f} |")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "memory.json").write_text(json.dumps(summary, indent=1))
+    return 0 if rc == 0 else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
