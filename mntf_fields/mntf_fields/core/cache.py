@@ -335,12 +335,13 @@ class TablePool:
         built = 0
         for c in caches:
             tr, tc = c.tiles
-            for start in range(0, tr * tc, 64):
+            # 16 tiles a batch (about 0.1 s): a query waits at most that long for the lock.
+            for start in range(0, tr * tc, 16):
                 if stop is not None and stop.is_set():
                     return built
                 with self._lock:
                     slots = self._slots_of(c)
-                    cold = np.flatnonzero(slots[start : start + 64] < 0) + start
+                    cold = np.flatnonzero(slots[start : start + 16] < 0) + start
                     cold = cold[: len(self._free)]
                     if not len(cold):
                         if not self._free:
