@@ -231,10 +231,14 @@ def main() -> int:
     )
     ap.add_argument("--out", default="", help="write the rows as JSON here")
     args = ap.parse_args()
+    with tempfile.TemporaryDirectory(prefix="mntf_load_") as tmp_dir:
+        return _run(args, Path(tmp_dir))
 
+
+def _run(args: argparse.Namespace, tmp: Path) -> int:
+    """The benchmark, with its generated world and the nodes' logs under ``tmp``."""
     from mntf_bringup.launcher import Launch, LaunchOptions, parse_assignments
 
-    tmp = Path(tempfile.mkdtemp(prefix="mntf_load_"))
     world = args.world
     if args.bundle and not world:
         world = str(Path(args.bundle) / "map.yaml")
@@ -270,6 +274,8 @@ def main() -> int:
         )
         if '"answered": 1' not in probe.stdout:
             print(f"planner did not answer a first request: {probe.stdout[-500:]} {probe.stderr[-2000:]}")
+            log = tmp / "logs" / "planner.log"  # removed with ``tmp``: its tail is shown here
+            print(log.read_text(errors="replace")[-3000:] if log.exists() else "(no planner log)")
             return 1
         print(f"world {world}; planner pid {pid}; ROS_DOMAIN_ID={domain} (LOCALHOST)")
         print(

@@ -46,6 +46,7 @@ def generated_world(folder: Path, name: str, rooms: int, seed: int) -> Path:
 # furniture heights) for every test that does not need a real scan: name -> (rooms, seed).
 BUILDINGS = {"house": (6, 2), "office": (12, 5)}
 _BUILT: dict[str, Path] = {}
+_BUILT_ROOTS: list[Path] = []
 
 
 def building(name: str) -> Path:
@@ -55,6 +56,7 @@ def building(name: str) -> Path:
     if name not in _BUILT:
         rooms, seed = BUILDINGS[name]
         root = Path(tempfile.mkdtemp(prefix=f"mntf_building_{name}_"))
+        _BUILT_ROOTS.append(root)
         _BUILT[name] = generated_world(root, name, rooms=rooms, seed=seed)
     return _BUILT[name]
 
@@ -153,6 +155,14 @@ def launch_stack(tmp_path: Path) -> Iterator[Callable[..., object]]:
     finally:
         for launch in started:
             launch.__exit__(None, None, None)
+
+
+def pytest_sessionfinish(session, exitstatus) -> None:  # type: ignore[no-untyped-def]
+    """Remove the generated buildings (only the directories this session made)."""
+    import shutil
+
+    for root in _BUILT_ROOTS:
+        shutil.rmtree(root, ignore_errors=True)
 
 
 def pytest_terminal_summary(terminalreporter, exitstatus, config) -> None:  # type: ignore[no-untyped-def]

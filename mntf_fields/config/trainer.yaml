@@ -6,6 +6,7 @@
     area_reference: 50.0    # [m^2] budget scale = clip(area / area_reference, 1, max_scale)
     max_scale: 6.0
     retrain_fraction: 0.02  # [1] map changes up to this share of a domain's free cells keep its training
+    converge_validations: 2 # [1] stop after this many validations in a row without a failed rollout (0: whole budget)
     slice_seconds: 1.0      # [s]
     batch_pairs: 256
     width: 64

@@ -166,9 +166,11 @@ def build_bundle(
     progress: bool = True,
     executor: str = "local",
     address: str | None = None,
+    converge_validations: int | None = None,
 ) -> BundleReport:
     """Write the bundle of ``world_yaml`` to ``out``; ``executor`` one of :data:`EXECUTORS`,
-    ``address`` a Ray cluster's (None: a local instance with ``jobs`` CPUs)."""
+    ``address`` a Ray cluster's (None: a local instance with ``jobs`` CPUs);
+    ``converge_validations`` as in :class:`TrainConfig` (None: its default)."""
     if executor not in EXECUTORS:
         raise ValueError(f"executor '{executor}' is not one of {', '.join(EXECUTORS)}")
     from tqdm import tqdm
@@ -204,7 +206,14 @@ def build_bundle(
         nets.setdefault(nid, []).append(rid)
     cfg = FieldConfig(
         speed=SpeedConfig(robot_radius=robot_radius),
-        train=TrainConfig(time_budget=time_budget, iterations=iterations, device=device),
+        train=TrainConfig(
+            time_budget=time_budget,
+            iterations=iterations,
+            device=device,
+            converge_validations=(
+                TrainConfig.converge_validations if converge_validations is None else converge_validations
+            ),
+        ),
         seed=seed,
     )
     layout = RoomLayout(labels, tuple(DoorNode(d.id, d.x, d.y, d.rooms) for d in rg.doors), dict(rg.subnetworks))

@@ -154,6 +154,68 @@ def test_small_map_changes_keep_a_finished_network(changed_cells: int, keeps: bo
         assert net.status == TRAINING and (net.domain.grid.data == data).all()
 
 
+def split_room() -> GridMap:
+    """4 x 2 m with a wall across it: two pieces no path joins."""
+    g = room(80, 40)
+    data = g.data.copy()
+    data[:, 38:42] = OCCUPIED
+    return g.with_data(data)
+
+
+def test_pairs_stay_in_one_piece_of_a_split_room() -> None:
+    g = split_room()
+    dom = build_domain(g, g.data == 0, SpeedConfig())
+    assert set(np.unique(dom.component)) == {0, 1}
+    left = dom.valid[:, 0] < 2.0
+    assert (dom.component[left] == dom.component[left][0]).all()
+    assert (dom.component[~left] != dom.component[left][0]).all()
+    i, j = dom.same_piece_pairs(np.random.default_rng(0), 500)
+    assert (dom.component[i] == dom.component[j]).all()
+    assert 0.3 < left[i].mean() < 0.7  # both pieces are drawn
+    first = np.flatnonzero(~left)[:3]
+    i, j = dom.same_piece_pairs(np.random.default_rng(1), 3, first)
+    assert (i == first).all() and not left[j].any()
+
+
+def test_training_stops_once_converged_and_online_networks_wait_for_confirmation() -> None:
+    # Held-out success does not rise once every validation pair succeeds: training stops
+    # there; online, a network converged on an unconfirmed room waits (nothing to learn until
+    # the room changes) and is finished by the first step after its room is confirmed.
+    from mntf_fields.core.trainer import TRAINED, TRAINING, SubnetTrainer
+    from mntf_fields.core.training import converged
+
+    g = room(60, 40)  # 3 x 2 m, empty: straight lines are the paths
+    cfg = FieldConfig(
+        sampling=SamplingConfig(pool_pairs=2000),
+        train=TrainConfig(iterations=5000, time_budget=600.0, batch_pairs=64, validate_pairs=20, validate_every=25),
+    )
+    dom = build_domain(g, g.data == 0, cfg.speed)
+    state = new_state(cfg)
+    train(state, dom, cfg)
+    assert converged(state, cfg) and state.perfect_streak == 2
+    assert state.iterations < 5000 and state.iterations % 25 == 0
+    before = state.iterations
+    train(state, dom, cfg)
+    assert state.iterations == before  # nothing more to learn
+    assert not converged(state, replace(cfg, train=replace(cfg.train, converge_validations=0)))
+
+    labels = np.where(g.data == 0, 1, 0).astype(np.int32)
+    trainer = SubnetTrainer(cfg, slice_seconds=600.0)
+    trainer.update(g, labels, {1: (1, False)}, {})
+    net = trainer.step()
+    assert net is not None and net.status == TRAINING and net.state is not None
+    assert converged(net.state, cfg) and net.since_change < 5000
+    assert trainer.step() is None  # converged and unconfirmed: not trained on
+    trainer.update(g, labels, {1: (1, True)}, {})
+    net = trainer.step()
+    assert net is not None and net.status == TRAINED and net.since_change == before
+    # The room grows: its network learns again.
+    grown = room(80, 40)
+    trainer.update(grown, np.where(grown.data == 0, 1, 0).astype(np.int32), {1: (1, False)}, {})
+    assert trainer.nets[1].state is not None and trainer.nets[1].state.perfect_streak == 0
+    assert trainer.pending() == [trainer.nets[1]]
+
+
 def test_sampling_mix() -> None:
     g = room()
     dom = build_domain(g, g.data == 0, SpeedConfig())
@@ -167,7 +229,7 @@ def test_training_reduces_loss_and_rollouts_reach_the_goal(tmp_path: Path) -> No
     data = g.data.copy()
     data[25:55, 58:62] = OCCUPIED  # an interior wall; 1.2 m gaps above and below it
     g = g.with_data(data)
-    cfg = FieldConfig(sampling=SamplingConfig(pool_pairs=8000), seed=0)
+    cfg = FieldConfig(sampling=SamplingConfig(pool_pairs=8000), train=TrainConfig(converge_validations=0), seed=0)
     dom = build_domain(g, g.data == 0, cfg.speed)
     state = new_state(cfg)
     train(state, dom, cfg, iterations=600, time_budget=600.0)  # a step count, whatever the load

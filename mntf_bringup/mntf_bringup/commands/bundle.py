@@ -16,6 +16,7 @@ import numpy as np
 
 from mntf_bringup.commands.argtypes import SubParsers, non_negative, non_negative_int, positive_int
 from mntf_common.core.robot import ROBOT_RADIUS
+from mntf_fields.core.config import TrainConfig
 
 
 def add_parser(sub: SubParsers) -> None:
@@ -34,6 +35,13 @@ def add_parser(sub: SubParsers) -> None:
         help="[s] training time per subnetwork, times its area scale (TrainConfig.scale)",
     )
     p.add_argument("--iterations", type=positive_int, default=3000, help="training steps per subnetwork at most")
+    p.add_argument(
+        "--converge-validations",
+        type=non_negative_int,
+        default=TrainConfig.converge_validations,
+        help="a subnetwork stops training after this many validations in a row without a failed rollout "
+        "(0: always the whole budget)",
+    )
     p.add_argument("--robot-radius", type=non_negative, default=ROBOT_RADIUS, help="[m]")
     p.add_argument("--seed", type=non_negative_int, default=0)
     p.add_argument(
@@ -75,6 +83,7 @@ def run(args: argparse.Namespace) -> int:
         progress=not args.quiet,
         executor=args.executor,
         address=args.address,
+        converge_validations=args.converge_validations,
     )
     med = float(np.median(list(rep.train_s.values()))) if rep.train_s else 0.0
     print(

@@ -2,7 +2,8 @@
 and travel-time error against FMM, per subnetwork of a known world (what ``mntf fields-bench``
 runs).
 
-On random start-goal pairs inside a subnetwork (cells where the robot fits): success (the two
+On random start-goal pairs inside a subnetwork (cells where the robot fits, both in one
+connected piece of them): success (the two
 halves of the rollout meet within the step cap and the polyline, densified, passes the stack's
 clearance check), path length over the FMM geodesic through the same domain with the robot
 radius, and the predicted travel time against scikit-fmm's under the same speed field (Eq. 3).
@@ -19,7 +20,8 @@ import numpy.typing as npt
 
 from mntf_common.core.grid import GridMap
 from mntf_fields.core.config import FieldConfig, LossConfig
-from mntf_fields.core.domain import ObstacleTransform
+from mntf_fields.core.domain import Domain, ObstacleTransform
+from mntf_fields.core.model import TimeField
 from mntf_planner.core.clearance import ClearanceMap
 
 
@@ -37,38 +39,69 @@ def evaluate_subnetwork(
     grid: GridMap,
     mask: npt.NDArray[np.bool_],
     cfg: FieldConfig,
-    time_budget: float,
+    time_budget: float | None,
     pairs: int,
     seed: int,
     entries: npt.NDArray[np.float64],
     cm: ClearanceMap,
     transform: ObstacleTransform,
 ) -> dict[str, Any]:
-    """Train one subnetwork and score it; ``cm`` and ``transform`` are per map, shared by all."""
-    import skfmm
-
+    """Train one subnetwork (``time_budget`` None: the config's, scaled by area as a bundle
+    trains) and :func:`score_subnetwork` it; ``cm`` and ``transform`` are per map, shared."""
     from mntf_fields.core.domain import build_domain
-    from mntf_fields.core.rollout import rollout
     from mntf_fields.core.training import new_state, train
-    from mntf_planner.core.clearance import path_is_safe, polyline_length
-    from mntf_planner.core.fmm import geodesic_field
 
     dom = build_domain(grid, mask, cfg.speed, entries, transform=transform)
     state = new_state(cfg)
     t0 = time.perf_counter()
     train(state, dom, cfg, time_budget=time_budget)
     train_s = time.perf_counter() - t0
-    cells = np.argwhere(cm.safe & mask)
+    return {
+        "train_s": train_s,
+        "iterations": state.iterations,
+        "final_loss": state.loss,
+        "rollbacks": state.rollbacks,
+        **score_subnetwork(state.model, dom, cfg, pairs, seed, cm),
+    }
+
+
+def score_subnetwork(
+    model: TimeField, dom: Domain, cfg: FieldConfig, pairs: int, seed: int, cm: ClearanceMap
+) -> dict[str, Any]:
+    """Raw rollouts of ``model`` on ``pairs`` random pairs of safe cells of ``dom.mask`` that a
+    path joins: success, failures by kind, length over the FMM geodesic, travel-time error."""
+    import skfmm
+    from scipy import ndimage
+
+    from mntf_fields.core.rollout import rollout
+    from mntf_planner.core.clearance import path_is_safe, polyline_length
+    from mntf_planner.core.fmm import Window, geodesic_field
+
+    grid, mask = dom.grid, dom.mask
+    # Everything inside the domain's box: whole-map arrays per pair cost seconds on a large map.
+    rows, cols = np.nonzero(mask)
+    r0, c0 = int(rows.min()), int(cols.min())
+    box = np.s_[r0 : int(rows.max()) + 1, c0 : int(cols.max()) + 1]
+    allowed = cm.safe[box] & mask[box]
+    # Both ends in one 4-connected piece of the safe cells: a room that furniture splits into
+    # pieces the robot cannot pass between has no path to find between them.
+    pieces, _ = ndimage.label(allowed)
+    cells = np.argwhere(pieces > 0)
+    piece = pieces[cells[:, 0], cells[:, 1]]
+    order = np.argsort(piece, kind="stable")
+    counts = np.bincount(piece)
+    first = np.concatenate([[0], np.cumsum(counts)[:-1]])
     rng = np.random.default_rng(seed)
-    idx = rng.integers(len(cells), size=(pairs, 2))
-    a = np.column_stack(grid.cell_to_world(cells[idx[:, 0], 0], cells[idx[:, 0], 1]))
-    b = np.column_stack(grid.cell_to_world(cells[idx[:, 1], 0], cells[idx[:, 1], 1]))
+    ia = rng.integers(len(cells), size=pairs)
+    ib = order[first[piece[ia]] + (rng.random(pairs) * counts[piece[ia]]).astype(np.int64)]
+    a = np.column_stack(grid.cell_to_world(cells[ia, 0] + r0, cells[ia, 1] + c0))
+    b = np.column_stack(grid.cell_to_world(cells[ib, 0] + r0, cells[ib, 1] + c0))
     t1 = time.perf_counter()
-    ro = rollout(state.model, dom, a, b, cfg.rollout)
+    ro = rollout(model, dom, a, b, cfg.rollout)
     rollout_s = time.perf_counter() - t1
-    allowed = cm.safe & mask
+    window = Window(r0, c0, mask[box])
     speed = (
-        np.clip(cm.edt - 0.5 * grid.resolution - cfg.speed.robot_radius, cfg.speed.d_min, cfg.speed.d_max)
+        np.clip(cm.edt[box] - 0.5 * grid.resolution - cfg.speed.robot_radius, cfg.speed.d_min, cfg.speed.d_max)
         / cfg.speed.d_max
     )
     ok, ratios, terr, failures = 0, list[float](), list[float](), {"no_meet": 0, "collision": 0}
@@ -86,23 +119,19 @@ def evaluate_subnetwork(
         gr, gc = (int(v) for v in grid.world_to_cell(b[i, 0], b[i, 1]))
         sr, sc = (int(v) for v in grid.world_to_cell(a[i, 0], a[i, 1]))
         try:
-            geo = float(geodesic_field(cm, (gr, gc), mask).at(sr, sc))
+            geo = float(geodesic_field(cm, (gr, gc), window).at(sr, sc))
         except Exception:  # noqa: BLE001 - goal not reachable in the domain: skip the ratio
             continue
         if np.isfinite(geo) and geo > 0.3:
             ratios.append(polyline_length(path) / geo)
             phi = np.ones(allowed.shape)
-            phi[gr, gc] = -1
+            phi[gr - r0, gc - c0] = -1
             tt = np.ma.filled(
                 skfmm.travel_time(np.ma.MaskedArray(phi, mask=~allowed), speed, dx=grid.resolution), np.inf
             )
-            if np.isfinite(tt[sr, sc]) and tt[sr, sc] > 0:
-                terr.append(abs(ro.times[i] - tt[sr, sc]) / tt[sr, sc])
+            if np.isfinite(tt[sr - r0, sc - c0]) and tt[sr - r0, sc - c0] > 0:
+                terr.append(abs(ro.times[i] - tt[sr - r0, sc - c0]) / tt[sr - r0, sc - c0])
     return {
-        "train_s": train_s,
-        "iterations": state.iterations,
-        "final_loss": state.loss,
-        "rollbacks": state.rollbacks,
         "success_rate": ok / pairs,
         "failures": failures,
         "length_ratio_median": float(np.median(ratios)) if ratios else None,
@@ -126,6 +155,7 @@ def summarise(rows: list[dict[str, Any]], pairs_per_net: int) -> dict[str, Any]:
         "subnetworks": len(rows),
         "errors": len(rows) - len(good),
         "train_s_median": med("train_s"),
+        "train_s_total": float(sum(r["train_s"] for r in good if r.get("train_s") is not None)),
         "success_rate": succ / pairs if pairs else None,
         "length_ratio_median": med("length_ratio_median"),
         "time_error_median": med("time_error_median"),

@@ -59,6 +59,9 @@ class TrainConfig:
     snapshot_every: int = 100  # [1] iterations between in-memory snapshots
     validate_pairs: int = 100  # [1] rollout pairs scored to keep the best weights (0: off)
     validate_every: int = 250  # [1] iterations between validations
+    # Training stops once this many validations in a row succeeded on every pair (0: always
+    # the whole budget); online, such a network counts as finished once its rooms are confirmed.
+    converge_validations: int = 2  # [1]
     threads: int = 1  # [1] torch CPU threads (two are slower than one for these small tensors)
     device: str = "cpu"  # "cpu" or "cuda" (used when present)
     # Large domains (a ring corridor of several hundred m^2) need more steps than a room of

@@ -41,11 +41,27 @@ class Domain:
     extent: float  # [m] larger side of the bounding box (plus margin)
     entries: npt.NDArray[np.float64]  # (K, 2) [m] entry points
     speed: SpeedConfig
+    # (N,) which 4-connected piece of C-free each valid cell lies in: a room narrowed by
+    # furniture to less than the robot's width splits, and no path joins two pieces.
+    component: npt.NDArray[np.int32]
 
     @property
     def area(self) -> float:
         """[m^2] of the cells where the robot fits."""
         return float(len(self.valid)) * self.grid.resolution**2
+
+    def same_piece_pairs(
+        self, rng: np.random.Generator, n: int, first: npt.NDArray[np.int64] | None = None
+    ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+        """Indices into ``valid`` of ``n`` random pairs joined by C-free: the first uniform
+        (or ``first``), the second uniform within the first one's piece."""
+        i = rng.integers(len(self.valid), size=n) if first is None else np.asarray(first, dtype=np.int64)
+        order = np.argsort(self.component, kind="stable")
+        counts = np.bincount(self.component)
+        starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+        c = self.component[i]
+        j = order[starts[c] + (rng.random(n) * counts[c]).astype(np.int64)]
+        return i, j
 
     def normalise(self, q: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
         return np.asarray((np.asarray(q, dtype=np.float64) - np.array(self.centre)) / self.extent, dtype=np.float64)
@@ -121,6 +137,11 @@ def build_domain(
     extent = float(max(x1 - x0, y1 - y0) + 2 * margin + grid.resolution)
     vr, vc = np.nonzero(cfree)
     vx, vy = grid.cell_to_world(vr, vc)
+    # Labelled inside the domain's bounding box: a whole-map pass per domain would cost more
+    # than the domain itself on a large map.
+    r0, c0 = int(rows.min()), int(cols.min())
+    pieces, _ = ndimage.label(cfree[r0 : rows.max() + 1, c0 : cols.max() + 1])
+    component = pieces[vr - r0, vc - c0].astype(np.int32) - 1
     return Domain(
         grid=grid,
         mask=mask,
@@ -131,6 +152,7 @@ def build_domain(
         extent=extent,
         entries=np.zeros((0, 2)) if entries is None else np.asarray(entries, dtype=np.float64).reshape(-1, 2),
         speed=speed,
+        component=component,
     )
 
 
@@ -169,12 +191,14 @@ def sample_pairs(dom: Domain, cfg: SamplingConfig, rng: np.random.Generator) -> 
 
     starts = [pts[near[rng.integers(len(near), size=n_near)]]] if n_near else []
     goals = [offset_goals(starts[0])] if n_near else []
-    a = pts[rng.integers(len(pts), size=n_span)]
-    b = pts[rng.integers(len(pts), size=n_span)]
+    ia, ib = dom.same_piece_pairs(rng, n_span)  # T between two pieces has no meaning to learn
+    a, b = pts[ia], pts[ib]
     if len(dom.entries) and n_span:
+        # A third from a doorway to anywhere in the doorway's piece.
         k = n_span // 3
         _, idx = tree.query(dom.entries)
-        b[:k] = pts[idx[rng.integers(len(idx), size=k)]]
+        door = idx[rng.integers(len(idx), size=k)]
+        a[:k], b[:k] = pts[door], pts[dom.same_piece_pairs(rng, k, door)[1]]
     starts.append(a)
     goals.append(b)
     r = pts[rng.integers(len(pts), size=n_rest)]

@@ -4,10 +4,11 @@ The trainer holds, per subnetwork, its domain (the union of its rooms' cells on 
 map), a :class:`~mntf_fields.core.training.TrainState`, and whether its rooms are confirmed.
 ``update`` hands it a new map / rooms; a subnetwork whose domain changed (a room grew, or a
 confirmed room's cells changed on the map) is marked for training and continues from its
-current weights. ``step`` trains one subnetwork for one slice (confirmed ones first, nearest to done first); a network is finished
-when all its rooms are confirmed and it has trained ``iterations`` steps (or ``time_budget``
-seconds of training time, :func:`~mntf_fields.core.training.training_clock`) since its domain
-last changed. A change of the map inside an unchanged domain of at most
+current weights. ``step`` trains one subnetwork for one slice (confirmed ones first, nearest
+to done first); a network is finished when all its rooms are confirmed and, since its domain
+last changed, it has converged (:func:`~mntf_fields.core.training.converged`) or trained
+``iterations`` steps or ``time_budget`` seconds of training time
+(:func:`~mntf_fields.core.training.training_clock`). A change of the map inside an unchanged domain of at most
 ``TrainConfig.retrain_fraction`` of its free cells keeps the progress (the domain follows the map
 while the network trains; a finished one keeps the domain it finished on).
 
@@ -32,7 +33,7 @@ from mntf_common.core.grid import GridMap, anchor_offset
 from mntf_fields.core.config import FieldConfig
 from mntf_fields.core.domain import Domain, ObstacleTransform, build_domain, obstacle_transform
 from mntf_fields.core.rollout import predict_time, rollout
-from mntf_fields.core.training import TrainState, new_state, restore_best, train, training_clock
+from mntf_fields.core.training import TrainState, converged, new_state, restore_best, train, training_clock
 from mntf_fields.errors import EmptyDomain
 
 WAITING, TRAINING, TRAINED, FAILED = 0, 1, 2, 3  # mirrors SubnetworkStatus.STATE_*
@@ -86,7 +87,7 @@ class SubnetTrainer:
 
     def resume(self, nid: int, weights: dict[str, torch.Tensor], extra: dict[str, Any]) -> None:
         """Offer the weights and progress (checkpoint ``extra``: rooms, mask_key, since_change,
-        time_since_change, iterations) a previous run saved for subnetwork ``nid``; used when
+        time_since_change, perfect_streak, iterations) a previous run saved for subnetwork ``nid``; used when
         that subnetwork next appears in :meth:`update`."""
         self._offers[nid] = (weights, extra)
 
@@ -106,6 +107,7 @@ class SubnetTrainer:
         if same:
             net.since_change = int(extra.get("since_change", 0))
             net.time_since_change = float(extra.get("time_since_change", 0.0))
+            state.perfect_streak = int(extra.get("perfect_streak", 0))
         net.status = TRAINED if self.finished(net) else TRAINING
         net.message = "resumed from its checkpoint" if same else "warm start from its checkpoint (domain changed)"
         if net.status == TRAINED:
@@ -170,6 +172,8 @@ class SubnetTrainer:
                 if minor:
                     continue
                 net.since_change, net.time_since_change = 0, 0.0
+                if net.state is not None:
+                    net.state.perfect_streak = 0  # converged on the domain before
                 net.status = TRAINING if net.state is not None else WAITING
                 net.message = ""
                 self._take_offer(net, mask_key)
@@ -177,10 +181,20 @@ class SubnetTrainer:
     def finished(self, net: Subnet) -> bool:
         t = self.cfg.train
         steps, seconds = t.limits(net.domain.area) if net.domain is not None else (t.iterations, t.time_budget)
-        return net.confirmed and (net.since_change >= steps or net.time_since_change >= seconds)
+        done = net.state is not None and converged(net.state, self.cfg)
+        return net.confirmed and (done or net.since_change >= steps or net.time_since_change >= seconds)
 
     def pending(self) -> list[Subnet]:
-        return [n for n in self.nets.values() if n.domain is not None and not self.finished(n)]
+        """Networks to train: not finished, and not converged on a domain that has not changed
+        since (an unconfirmed room's network waits for its room to grow or be confirmed; once
+        confirmed, one more :meth:`step` marks it finished)."""
+        return [
+            n
+            for n in self.nets.values()
+            if n.domain is not None
+            and (not self.finished(n) or n.status != TRAINED)
+            and (n.confirmed or n.state is None or not converged(n.state, self.cfg))
+        ]
 
     def step(self) -> Subnet | None:
         """Train one subnetwork for one slice (confirmed first, nearest done first); None when nothing needs training."""

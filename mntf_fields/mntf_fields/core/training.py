@@ -13,6 +13,10 @@ For a batch of pairs with ground-truth speeds and normals at both ends:
 The loop is seeded, bounded by iterations and training time (:func:`training_clock`), keeps in-memory snapshots and rolls
 back (halving the learning rate) when the loss jumps above ``rollback_factor`` x the recent
 best or turns NaN; training continues from the current weights when called again (a room grew).
+Every ``validate_every`` steps the network rolls out held-out pairs of its domain (Sec. IV.C's
+success criterion: the halves meet, the path stays in C-free); the best weights on them are
+kept, and training stops once it has :func:`converged` (every pair succeeded in
+``converge_validations`` validations in a row).
 """
 
 from __future__ import annotations
@@ -92,6 +96,7 @@ class TrainState:
     validation: float = math.nan  # [1] share of validation rollouts that met without collision
     best_validation: float = -1.0
     best_weights: dict[str, torch.Tensor] | None = None
+    perfect_streak: int = 0  # [1] validations in a row at which every rollout succeeded
 
 
 def new_state(cfg: FieldConfig) -> TrainState:
@@ -103,6 +108,15 @@ def new_state(cfg: FieldConfig) -> TrainState:
 
 def _to_torch(batch: PairBatch, idx: np.ndarray, device: torch.device) -> dict[str, torch.Tensor]:
     return {k: torch.from_numpy(getattr(batch, k)[idx]).to(device) for k in ("qs", "qg", "ss", "sg", "ns", "ng")}
+
+
+def converged(state: TrainState, cfg: FieldConfig) -> bool:
+    """Whether ``state`` has stopped improving: its last ``TrainConfig.converge_validations``
+    validations all succeeded on every pair. Held-out success stays where it is from there on
+    (a network can only get worse on them), and training to the whole budget spent most of a
+    bundle's time on networks already done."""
+    k = cfg.train.converge_validations
+    return k > 0 and cfg.train.validate_pairs > 0 and state.perfect_streak >= k
 
 
 def best_so_far(state: TrainState) -> TimeField:
@@ -167,15 +181,15 @@ def train(
     # the field trains), so the weights kept are the best on held-out rollouts.
     val_pairs = None
     if tc.validate_pairs > 0 and len(dom.valid) > 1:
-        vrng = np.random.default_rng(cfg.seed + 7)
-        ij = vrng.integers(len(dom.valid), size=(tc.validate_pairs, 2))
-        val_pairs = (dom.valid[ij[:, 0]], dom.valid[ij[:, 1]])
+        # Pairs a path joins: a pair across two pieces of C-free fails on every network.
+        vi, vj = dom.same_piece_pairs(np.random.default_rng(cfg.seed + 7), tc.validate_pairs)
+        val_pairs = (dom.valid[vi], dom.valid[vj])
     ema = math.nan
     clock = training_clock(device)
     t0 = clock()
     val_cost = 0.0  # [s] of one validation: kept inside the budget
     for _ in range(n_iter):
-        if clock() - t0 > budget - (val_cost if final_validation else 0.0):
+        if clock() - t0 > budget - (val_cost if final_validation else 0.0) or converged(state, cfg):
             break
         idx = rng.integers(len(pool.qs), size=tc.batch_pairs)
         loss, _ = loss_terms(state.model, _to_torch(pool, idx, device), cfg.loss)
@@ -200,6 +214,7 @@ def train(
             score = validation_score(state.model, dom, cfg, val_pairs)
             val_cost = clock() - tv
             state.validation = score
+            state.perfect_streak = state.perfect_streak + 1 if score >= 1.0 else 0
             if score >= state.best_validation:
                 state.best_validation, state.best_weights = score, copy.deepcopy(state.model.state_dict())
         if state.iterations % tc.snapshot_every == 0:
@@ -208,7 +223,7 @@ def train(
             best = min(best, ema)
             if progress is not None:
                 progress(state, clock() - t0)
-    if val_pairs is not None and final_validation:
+    if val_pairs is not None and final_validation and not converged(state, cfg):
         state.validation = validation_score(state.model, dom, cfg, val_pairs)
         restore_best(state)
     state.train_time += clock() - t0

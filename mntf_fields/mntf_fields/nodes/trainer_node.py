@@ -77,6 +77,12 @@ class TrainerConfig:
         lo=0.0,
         hi=1.0,
     )
+    converge_validations: int = param(
+        TrainConfig.converge_validations,
+        "A network stops training after this many validations in a row without a failed rollout (0: whole budget) [1]",
+        lo=0,
+        hi=1000,
+    )
     slice_seconds: float = param(1.0, "Training time given to one network at a time [s]", lo=0.05, hi=600.0)
     batch_pairs: int = param(256, "Pairs per optimiser step", lo=16, hi=65536)
     width: int = param(64, "Hidden width of the encoder", lo=8, hi=4096)
@@ -115,6 +121,7 @@ class TrainerNode(Node):
                 area_reference=c.area_reference,
                 max_scale=c.max_scale,
                 retrain_fraction=c.retrain_fraction,
+                converge_validations=c.converge_validations,
             ),
             seed=c.seed,
         )
@@ -269,6 +276,7 @@ class TrainerNode(Node):
             "mask_key": net.mask_key,
             "since_change": net.since_change,
             "time_since_change": net.time_since_change,
+            "perfect_streak": net.state.perfect_streak,
         }
         model = net.state.model if net.status == 2 else best_so_far(net.state)  # finished: best restored
         data = checkpoint_bytes(model, self.field_config, extra)
