@@ -35,6 +35,12 @@ def add_parser(sub: SubParsers) -> None:
     )
     p.add_argument("--out", required=True, help="output folder (results.json)")
     p.add_argument("--pairs", type=positive_int, default=200, help="evaluation pairs per subnetwork")
+    p.add_argument(
+        "--reference-pairs",
+        type=non_negative_int,
+        default=None,
+        help="length and time error against FMM on the first N pairs only (default: all; two fast marches per pair)",
+    )
     p.add_argument("--seed", type=non_negative_int, default=0, help="seed of training and pairs")
     p.add_argument("--iterations", type=positive_int, default=3000, help="optimiser steps per subnetwork at most")
     p.add_argument(
@@ -104,7 +110,9 @@ def run(args: argparse.Namespace) -> int:
         entries = np.array([[d.x, d.y] for d in rg.doors if set(d.rooms) & set(nets[nid])]).reshape(-1, 2)
         for name, cfg in variants.items():
             try:
-                r = evaluate_subnetwork(grid, mask, cfg, None, args.pairs, args.seed + nid, entries, cm, transform)
+                r = evaluate_subnetwork(
+                    grid, mask, cfg, None, args.pairs, args.seed + nid, entries, cm, transform, args.reference_pairs
+                )
             except Exception as exc:  # noqa: BLE001 - report the subnetwork, keep benchmarking
                 r = {"error": f"{type(exc).__name__}: {exc}"}
             r.update(subnetwork=nid, rooms=nets[nid])
@@ -158,7 +166,7 @@ def score_bundle(args: argparse.Namespace) -> int:
             r = {
                 "train_s": train_s.get(nid),
                 "iterations": extra.get("iterations"),
-                **score_subnetwork(model, dom, cfg, args.pairs, args.seed + nid, cm),
+                **score_subnetwork(model, dom, cfg, args.pairs, args.seed + nid, cm, args.reference_pairs),
             }
         except Exception as exc:  # noqa: BLE001 - report the subnetwork, keep scoring
             r = {"error": f"{type(exc).__name__}: {exc}"}

@@ -45,6 +45,7 @@ def evaluate_subnetwork(
     entries: npt.NDArray[np.float64],
     cm: ClearanceMap,
     transform: ObstacleTransform,
+    reference_pairs: int | None = None,
 ) -> dict[str, Any]:
     """Train one subnetwork (``time_budget`` None: the config's, scaled by area as a bundle
     trains) and :func:`score_subnetwork` it; ``cm`` and ``transform`` are per map, shared."""
@@ -61,15 +62,23 @@ def evaluate_subnetwork(
         "iterations": state.iterations,
         "final_loss": state.loss,
         "rollbacks": state.rollbacks,
-        **score_subnetwork(state.model, dom, cfg, pairs, seed, cm),
+        **score_subnetwork(state.model, dom, cfg, pairs, seed, cm, reference_pairs),
     }
 
 
 def score_subnetwork(
-    model: TimeField, dom: Domain, cfg: FieldConfig, pairs: int, seed: int, cm: ClearanceMap
+    model: TimeField,
+    dom: Domain,
+    cfg: FieldConfig,
+    pairs: int,
+    seed: int,
+    cm: ClearanceMap,
+    reference_pairs: int | None = None,
 ) -> dict[str, Any]:
     """Raw rollouts of ``model`` on ``pairs`` random pairs of safe cells of ``dom.mask`` that a
-    path joins: success, failures by kind, length over the FMM geodesic, travel-time error."""
+    path joins: success and failures by kind on all, length over the FMM geodesic and
+    travel-time error on the successful ones among the first ``reference_pairs`` (None: all;
+    two fast marches per pair, the benchmark's main cost in large rooms)."""
     import skfmm
     from scipy import ndimage
 
@@ -116,6 +125,8 @@ def score_subnetwork(
         if not (ro.met[i] and safe):
             continue
         ok += 1
+        if reference_pairs is not None and i >= reference_pairs:
+            continue
         gr, gc = (int(v) for v in grid.world_to_cell(b[i, 0], b[i, 1]))
         sr, sc = (int(v) for v in grid.world_to_cell(a[i, 0], a[i, 1]))
         try:
