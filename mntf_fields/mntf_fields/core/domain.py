@@ -42,7 +42,8 @@ class Domain:
     entries: npt.NDArray[np.float64]  # (K, 2) [m] entry points
     speed: SpeedConfig
     # (N,) which 4-connected piece of C-free each valid cell lies in: a room narrowed by
-    # furniture to less than the robot's width splits, and no path joins two pieces.
+    # furniture to less than the robot's width splits, and no path inside the domain joins two
+    # pieces (4-connected as the FMM stencil the grid fallback and the benchmarks march on).
     component: npt.NDArray[np.int32]
 
     @property
