@@ -11,7 +11,8 @@
     frame_id: map
     dbscan_eps: 0.3             # [m]
     dbscan_min_samples: 6
-    min_cluster_cells: 15       # [cells] 0.75 m of frontier (explore_lite's min_frontier_size: 0.5 m)
+    min_cluster_cells: 15       # [cells] 0.75 m of frontier (explore_lite's min_frontier_size: 0.5 m); smaller ones last
+    small_cluster_cells: 5      # [cells] smallest frontier visited before exploration ends (0: none below min_cluster_cells)
     view_search: 1.5            # [m]
     approach_views: true        # no view within view_search anywhere: the reachable cell nearest each frontier
     min_unknown_width: 0.4      # [m] thinner unknown space (wall insides, wall holes) is no frontier

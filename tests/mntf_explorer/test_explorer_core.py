@@ -143,6 +143,33 @@ def test_thin_unknown_space_makes_no_frontier_but_a_doorway_does() -> None:
     assert any(w.centre[0] < 6.0 for w in walls)  # without the rule the dotted wall is one
 
 
+def slanted_doorway() -> GridMap:
+    """A 10 x 2 m corridor under a wall with a doorway at x 8 m into an unknown room, seen at
+    a slant: the rays hit its jambs and saw 8 cells of it free."""
+    data = np.zeros((100, 200), np.int8)
+    data[0, :] = data[:, 0] = data[:, -1] = OCCUPIED
+    data[40, :] = OCCUPIED
+    data[41:, 1:-1] = UNKNOWN  # the room beyond
+    data[40, 160:168] = 0  # what the slanted rays saw of the doorway
+    return GridMap(data, 0.05, 0.0, 0.0)
+
+
+def test_a_short_frontier_through_a_doorway_is_offered_as_small() -> None:
+    # Freiburg52: exploration ended "no frontier left" with a room behind such a doorway
+    # unseen (91 % coverage), because its frontier had fewer than min_cluster_cells cells.
+    grid = slanted_doorway()
+    cmap = ClearanceMap(grid, 0.3)
+    reach = reachable_mask(cmap, (2.0, 1.0))
+    clusters, _ = cluster_frontiers(grid, reach, FrontierOptions())
+    assert len(clusters) == 1
+    (c,) = clusters
+    assert c.small and 5 <= c.cells < FrontierOptions().min_cluster_cells
+    assert abs(c.centre[0] - 8.2) < 0.3 and c.view is not None and reach[grid.world_to_cell(*c.view)]
+    assert cluster_frontiers(grid, reach, FrontierOptions(small_cluster_cells=0))[0] == []
+    big, _ = cluster_frontiers(_half_known(), ClearanceMap(_half_known(), 0.3).safe, FrontierOptions())
+    assert [b.small for b in big] == [False]
+
+
 def test_a_view_visited_again_and_again_is_given_up() -> None:
     mem = ViewMemory(ExplorerOptions(max_attempts=3, retry_period=10.0))
     (v,) = mem.update([((2.0, 1.0), 12)], (0.0, 0.0))

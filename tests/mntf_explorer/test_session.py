@@ -305,3 +305,24 @@ def test_views_can_be_ranked_by_path_length_instead_of_time() -> None:
         picked[rank] = math.dist((0.6, 2.0), s.target.xy)
         assert s.view_choices == 1
     assert picked["length"] < 2.0 <= picked["time"]
+
+
+def test_small_frontiers_are_visited_only_when_no_larger_one_is_left() -> None:
+    # A room whose right part is unknown, and a short frontier (8 cells) at a gap in the wall
+    # on the left: the large frontier is chosen while it lasts, the short one after, and
+    # exploration ends only when both are gone.
+    data = _half_known().data.copy()
+    data[30:50, 0] = UNKNOWN
+    data[30:50, 1] = OCCUPIED
+    data[36:44, 1] = 0  # 8 free cells looking out through the gap
+    grid = GridMap(data, 0.05, 0.0, 0.0)
+    s = _session(grid, (2.0, 2.0, 0.0))
+    cmds, asked = decide(s, 0.0, straight)
+    assert asked and all(r.goal[0] > 2.5 for r in asked)  # only the large frontier's view
+    assert _follows(cmds)
+    data[1:-1, 70:-1] = 0  # the large frontier seen: only the short one is left
+    s.on_map(GridMap(data, 0.05, 0.0, 0.0))
+    s.on_arrived()
+    cmds, asked = decide(s, 1.0, straight)
+    assert asked and all(r.goal[0] < 1.0 for r in asked)  # the short one, not the end
+    assert not any(isinstance(c, Stop) for c in cmds)

@@ -11,7 +11,9 @@ robot fits and that it can reach on the current map (a frontier hugs walls and u
 the view must be plannable), searched within ``view_search`` of the mean. A cluster whose mean
 has no such cell near (a long thin wedge of rays seen through a doorway: its mean lies metres
 beyond the door, where the robot does not fit) gets the reachable cell nearest to any of its
-cells instead, again within ``view_search``: the doorway, from which the rest can be seen.
+cells instead, again within ``view_search``: the doorway, from which the rest can be seen. Clusters smaller than ``min_cluster_cells``
+(down to ``small_cluster_cells``, with DBSCAN's noise regrouped) are returned marked ``small``:
+the explorer visits them only when no larger cluster is left, before it calls the map done.
 When no cluster has a view that near (``approach``), each gets the reachable cell nearest its
 mean, however far: in a large room a sparse scan (1 deg azimuth steps are 17 cm apart at 10 m)
 leaves unknown stripes between the rays, so the reachable area ends metres short of the real
@@ -43,6 +45,10 @@ class FrontierOptions:
     view_search: float = 1.5  # [m] a view is searched this far from the cluster mean (else from its nearest cell)
     min_unknown_width: float = 0.4  # [m] unknown space thinner than this makes no frontier (wall insides, wall holes)
     approach: bool = True  # no view within view_search anywhere: use the nearest reachable cell, however far
+    # Clusters down to this size, DBSCAN's noise regrouped with 2 samples included, are offered
+    # as well and visited when no larger one is left: a doorway seen at a slant leaves a short,
+    # sparse frontier, and ignoring it ended exploration with a room behind it unseen (0: never).
+    small_cluster_cells: int = 5  # [1]
 
 
 @dataclass(frozen=True)
@@ -50,6 +56,7 @@ class FrontierCluster:
     centre: tuple[float, float]  # [m] mean of the cluster's cells, frame map
     view: tuple[float, float] | None  # [m] where the robot would go to look (None: no safe cell near)
     cells: int
+    small: bool = False  # fewer than min_cluster_cells: only visited when no larger cluster is left
 
 
 def reachable_mask(
@@ -123,8 +130,19 @@ def cluster_frontiers(
     safe_rc = np.argwhere(safe)
     safe_xy = np.column_stack(grid.cell_to_world(safe_rc[:, 0], safe_rc[:, 1])) if len(safe_rc) else np.zeros((0, 2))
     tree: cKDTree | None = None
-    groups = [xy[labels == k] for k in sorted(set(labels.tolist()) - {-1})]
-    groups = [pts for pts in groups if len(pts) >= opts.min_cluster_cells]
+    found = [xy[labels == k] for k in sorted(set(labels.tolist()) - {-1})]
+    groups = [pts for pts in found if len(pts) >= opts.min_cluster_cells]
+    n_big = len(groups)
+    if 0 < opts.small_cluster_cells < opts.min_cluster_cells:
+        groups += [pts for pts in found if opts.small_cluster_cells <= len(pts) < opts.min_cluster_cells]
+        noise = xy[labels == -1]
+        if len(noise) >= opts.small_cluster_cells:
+            again = DBSCAN(eps=opts.eps, min_samples=2).fit_predict(noise)
+            groups += [
+                pts
+                for k in sorted(set(again.tolist()) - {-1})
+                if len(pts := noise[again == k]) >= opts.small_cluster_cells
+            ]
     centres = [pts.mean(axis=0) for pts in groups]
     views: list[tuple[float, float] | None] = []
     for pts, centre in zip(groups, centres, strict=True):
@@ -146,7 +164,7 @@ def cluster_frontiers(
             i = int(np.argmin(np.hypot(*(safe_xy - centre).T)))
             views[n] = (float(safe_xy[i, 0]), float(safe_xy[i, 1]))
     out = [
-        FrontierCluster((float(centre[0]), float(centre[1])), view, len(pts))
-        for pts, centre, view in zip(groups, centres, views, strict=True)
+        FrontierCluster((float(centre[0]), float(centre[1])), view, len(pts), n >= n_big)
+        for n, (pts, centre, view) in enumerate(zip(groups, centres, views, strict=True))
     ]
     return out, len(rc)

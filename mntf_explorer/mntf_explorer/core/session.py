@@ -396,6 +396,9 @@ class ExplorationSession:
             out.append(Log("info", f"exploration finished: {self.message}", "finished"))
             return out
         self._idle_since = None
+        # Short frontiers only once no larger one is left (frontiers.py: a slanted doorway).
+        big = [v for v in live if v.cells >= o.frontier.min_cluster_cells]
+        live = big or live
         best: tuple[PlanAnswer, float, View] | None = None
         shortest: tuple[float, View] | None = None
         reachable = 0

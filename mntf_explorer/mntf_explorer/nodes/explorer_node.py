@@ -85,8 +85,16 @@ class ExplorerNodeConfig:
     dbscan_min_samples: int = param(6, "DBSCAN core-point neighbours [1]", lo=1, hi=1000)
     min_cluster_cells: int = param(
         15,
-        "Frontier clusters with fewer cells are ignored (15: 0.75 m; explore_lite's min_frontier_size is 0.5 m) [1]",
+        "Frontier clusters with fewer cells are visited only when no larger one is left (15: 0.75 m; explore_lite's "
+        "min_frontier_size is 0.5 m) [1]",
         lo=1,
+        hi=100000,
+    )
+    small_cluster_cells: int = param(
+        5,
+        "Smallest frontier cluster visited before exploration ends (DBSCAN noise regrouped; a doorway seen at a "
+        "slant leaves a short frontier; 0: none below min_cluster_cells) [1]",
+        lo=0,
         hi=100000,
     )
     view_search: float = param(
@@ -165,6 +173,7 @@ def session_options(c: ExplorerNodeConfig) -> SessionOptions:
             c.view_search,
             c.min_unknown_width,
             c.approach_views,
+            c.small_cluster_cells,
         ),
         views=ExplorerOptions(
             c.match_distance,
