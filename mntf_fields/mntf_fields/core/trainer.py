@@ -8,9 +8,10 @@ current weights. ``step`` trains one subnetwork for one slice (confirmed ones fi
 to done first); a network is finished when all its rooms are confirmed and, since its domain
 last changed, it has converged (:func:`~mntf_fields.core.training.converged`) or trained
 ``iterations`` steps or ``time_budget`` seconds of training time
-(:func:`~mntf_fields.core.training.training_clock`). A change of the map inside an unchanged domain of at most
-``TrainConfig.retrain_fraction`` of its free cells keeps the progress (the domain follows the map
-while the network trains; a finished one keeps the domain it finished on).
+(:func:`~mntf_fields.core.training.training_clock`). A change of the map inside an unchanged
+domain of at most ``TrainConfig.retrain_fraction`` of its free cells keeps the progress (the
+domain follows the map while the network trains; a finished one keeps the domain it finished
+on).
 
 A restarted trainer resumes from the checkpoints of the run before (:meth:`SubnetTrainer.resume`):
 a subnetwork that comes back with the same rooms and the same domain cells continues with its
@@ -87,8 +88,8 @@ class SubnetTrainer:
 
     def resume(self, nid: int, weights: dict[str, torch.Tensor], extra: dict[str, Any]) -> None:
         """Offer the weights and progress (checkpoint ``extra``: rooms, mask_key, since_change,
-        time_since_change, perfect_streak, iterations) a previous run saved for subnetwork ``nid``; used when
-        that subnetwork next appears in :meth:`update`."""
+        time_since_change, perfect_streak, iterations) a previous run saved for subnetwork
+        ``nid``; used when that subnetwork next appears in :meth:`update`."""
         self._offers[nid] = (weights, extra)
 
     def _take_offer(self, net: Subnet, mask_key: str) -> None:

@@ -111,10 +111,10 @@ def _to_torch(batch: PairBatch, idx: np.ndarray, device: torch.device) -> dict[s
 
 
 def converged(state: TrainState, cfg: FieldConfig) -> bool:
-    """Whether ``state`` has stopped improving: its last ``TrainConfig.converge_validations``
-    validations all succeeded on every pair. Held-out success stays where it is from there on
-    (a network can only get worse on them), and training to the whole budget spent most of a
-    bundle's time on networks already done."""
+    """Whether ``state`` has converged: its last ``TrainConfig.converge_validations``
+    validations all succeeded on every pair. Measured on kth_50010535_PLAN1 (docs/benchmarks.md,
+    "Training until converged"), held-out success did not rise after that point, while training
+    on to the whole area-scaled budget took two thirds of a bundle's time."""
     k = cfg.train.converge_validations
     return k > 0 and cfg.train.validate_pairs > 0 and state.perfect_streak >= k
 
