@@ -20,7 +20,7 @@ import numpy.typing as npt
 
 from mntf_common.core.grid import GridMap
 from mntf_fields.core.config import FieldConfig, LossConfig
-from mntf_fields.core.domain import Domain, ObstacleTransform
+from mntf_fields.core.domain import Domain, ObstacleTransform, pairs_within
 from mntf_fields.core.model import TimeField
 from mntf_planner.core.clearance import ClearanceMap
 
@@ -96,13 +96,7 @@ def score_subnetwork(
     # pieces the robot cannot pass between has no path to find between them.
     pieces, _ = ndimage.label(allowed)
     cells = np.argwhere(pieces > 0)
-    piece = pieces[cells[:, 0], cells[:, 1]]
-    order = np.argsort(piece, kind="stable")
-    counts = np.bincount(piece)
-    first = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    rng = np.random.default_rng(seed)
-    ia = rng.integers(len(cells), size=pairs)
-    ib = order[first[piece[ia]] + (rng.random(pairs) * counts[piece[ia]]).astype(np.int64)]
+    ia, ib = pairs_within(pieces[cells[:, 0], cells[:, 1]], np.random.default_rng(seed), pairs)
     a = np.column_stack(grid.cell_to_world(cells[ia, 0] + r0, cells[ia, 1] + c0))
     b = np.column_stack(grid.cell_to_world(cells[ib, 0] + r0, cells[ib, 1] + c0))
     t1 = time.perf_counter()

@@ -30,6 +30,20 @@ from mntf_fields.core.config import SamplingConfig, SpeedConfig
 from mntf_fields.errors import EmptyDomain
 
 
+def pairs_within(
+    piece: npt.NDArray[np.integer], rng: np.random.Generator, n: int, first: npt.NDArray[np.int64] | None = None
+) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+    """Indices of ``n`` random pairs of points that share a ``piece`` label (non-negative, one
+    per point): the first uniform (or ``first``), the second uniform among its piece's points."""
+    i = rng.integers(len(piece), size=n) if first is None else np.asarray(first, dtype=np.int64)
+    order = np.argsort(piece, kind="stable")
+    counts = np.bincount(piece)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    c = piece[i]
+    j = order[starts[c] + (rng.random(n) * counts[c]).astype(np.int64)]
+    return i, j
+
+
 @dataclass(frozen=True, eq=False)
 class Domain:
     grid: GridMap  # the whole map
@@ -56,13 +70,7 @@ class Domain:
     ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
         """Indices into ``valid`` of ``n`` random pairs joined by C-free: the first uniform
         (or ``first``), the second uniform within the first one's piece."""
-        i = rng.integers(len(self.valid), size=n) if first is None else np.asarray(first, dtype=np.int64)
-        order = np.argsort(self.component, kind="stable")
-        counts = np.bincount(self.component)
-        starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-        c = self.component[i]
-        j = order[starts[c] + (rng.random(n) * counts[c]).astype(np.int64)]
-        return i, j
+        return pairs_within(self.component, rng, n, first)
 
     def normalise(self, q: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
         return np.asarray((np.asarray(q, dtype=np.float64) - np.array(self.centre)) / self.extent, dtype=np.float64)
