@@ -273,7 +273,7 @@ def test_wavefront_flood_equals_ring_passes(seed: int) -> None:
 def test_segmenting_the_box_of_what_is_left_gives_the_same_rooms(top: int, left: int) -> None:
     """Frozen rooms leave part of the map to segment: its bounding box alone gives the same
     labels, numbered alike, as the whole grid (odd offsets included)."""
-    from mntf_mapping.core.rooms import _cropped_rooms, _rooms, free_mask
+    from mntf_mapping.core.rooms import _cropped_rooms, _rooms, door_lines, free_mask
 
     b = generate_building(BuildingOptions(rooms=10, seed=4, furniture_per_room=(0, 2)))
     o = SegmentationOptions(max_room_length=8.0)  # cut long rooms too
@@ -282,7 +282,69 @@ def test_segmenting_the_box_of_what_is_left_gives_the_same_rooms(top: int, left:
     rows, cols = free.shape
     left_over[top : top + rows * 2 // 3, left : left + cols * 3 // 4] = True
     open_free = free & left_over
-    whole, cut_whole = _rooms(open_free, o, b.grid.resolution)
-    boxed, cut_boxed = _cropped_rooms(open_free, o, b.grid.resolution)
-    assert whole.max() > 3 and cut_whole  # several rooms, some of them cut pieces
+    doors = door_lines(b.grid.data > o.free_threshold, open_free, o, b.grid.resolution)
+    whole, cut_whole = _rooms(open_free, doors, o, b.grid.resolution)
+    boxed, cut_boxed = _cropped_rooms(open_free, doors, o, b.grid.resolution)
+    assert whole.max() > 3 and cut_whole and doors.any()  # several rooms, some cut pieces, doors
     assert np.array_equal(whole, boxed) and cut_whole == cut_boxed
+
+
+def _walled(rows: int, cols: int) -> np.ndarray:
+    data = np.full((rows, cols), FREE, np.int8)
+    data[0, :] = data[-1, :] = data[:, 0] = data[:, -1] = 100
+    return data
+
+
+@pytest.mark.parametrize(("gap_m", "is_door"), [(0.9, True), (1.45, True), (1.6, False), (3.0, False)])
+def test_door_lines_close_gaps_between_collinear_walls(gap_m: float, is_door: bool) -> None:
+    from mntf_mapping.core.rooms import door_lines
+
+    res = 0.05
+    data = _walled(120, 200)
+    gap = round(gap_m / res)
+    data[60:63, 1:80] = 100  # a wall from the left, 3 cells thick
+    data[60:63, 80 + gap : -1] = 100  # and its continuation after the gap
+    free = data == FREE
+    lines = door_lines(data > 0, free, SegmentationOptions(max_door_width=1.5), res)
+    if is_door:
+        expected = np.zeros_like(free)
+        expected[60:63, 80 : 80 + gap] = True  # the gap, as thick as the wall
+        assert np.array_equal(lines, expected)
+    else:
+        assert not lines.any()
+
+
+def test_door_lines_never_cross_a_corridor_between_thick_walls() -> None:
+    """Two 0.5 m walls 1 m apart: cut across, each is a 10-cell run, shorter than it is long
+    along the corridor, so no door line spans the corridor."""
+    from mntf_mapping.core.rooms import door_lines
+
+    res = 0.05
+    data = _walled(200, 120)
+    data[1:-1, 20:30] = 100
+    data[1:-1, 50:60] = 100  # corridor: columns 30-49, 1 m wide
+    lines = door_lines(data > 0, data == FREE, SegmentationOptions(), res)
+    assert not lines[:, 30:50].any()
+
+
+def test_rooms_meet_at_the_door_line_and_closets_join_their_room() -> None:
+    """A 4 m x 3 m room behind a 1.2 m door in the wall of a hall ends exactly at the door
+    line; a 1.5 m x 1.2 m closet behind a 0.8 m door (under min_closed_room_area) is part of
+    the hall."""
+    res = 0.05
+    data = _walled(260, 300)
+    data[100:103, 1:-1] = 100  # wall between hall (rows 103-258) and the rooms above it
+    data[1:100, 100:103] = 100  # the room (columns 1-99) and the closet (103-132) side by side
+    data[1:100, 133:136] = 100
+    data[1:76, 103:133] = 100  # the closet is only 1.2 m deep (rows 76-99)
+    data[100:103, 40:64] = FREE  # the room's 1.2 m door
+    data[100:103, 108:124] = FREE  # the closet's 0.8 m door
+    data[1:100, 136:-1] = 100  # nothing else above the wall
+    seg = segment_once(GridMap(data, res, 0.0, 0.0))
+    labels = seg.labels
+    room, hall = int(labels[50, 50]), int(labels[200, 150])
+    assert room != hall and room > 0 and hall > 0
+    assert np.all(labels[1:100, 1:100][data[1:100, 1:100] == FREE] == room)
+    assert np.all(labels[103:, :][data[103:, :] == FREE] == hall)
+    assert set(np.unique(labels[100:103, 40:64])) <= {room, hall}  # the door itself: either side
+    assert int(labels[90, 118]) == hall  # the closet

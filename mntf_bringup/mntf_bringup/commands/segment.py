@@ -46,6 +46,12 @@ def add_parser(sub: SubParsers) -> None:
         default=d.max_room_length,
         help="[m] longer rooms (corridors) are cut into pieces, each its own label (0: never)",
     )
+    p.add_argument(
+        "--max-door-width",
+        type=float,
+        default=d.max_door_width,
+        help="[m] gaps between two collinear walls up to this wide are doorways (0: off)",
+    )
     p.set_defaults(func=run)
 
 
@@ -57,6 +63,7 @@ def run(args: argparse.Namespace) -> int:
         max_grown_area=args.max_grown_area,
         min_component_area=args.min_component_area,
         max_room_length=args.max_room_length,
+        max_door_width=args.max_door_width,
     )
     t0 = time.perf_counter()
     rg = RoomGraphBuilder(opts, GraphOptions()).update(world.grid)

@@ -4,6 +4,11 @@
    exact EDT, by growing radii so that doorways close; connected components of what is left
    become candidate rooms as soon as they are small enough (see ``_seeds``: the iterative
    scheme of ipa_room_segmentation, which copes with doorways of different widths).
+   Before that, *door lines* close the gaps of at most ``max_door_width`` between two
+   collinear stretches of wall (``door_lines``): in a floor plan a doorway is where a wall
+   stops and goes on, and the erosion alone meets the fronts of two rooms wherever they happen
+   to meet, often a metre into one of them, or not at all when a doorway is as wide as the
+   room behind it. Door lines are walls for steps 1-2 and free again afterwards.
 2. Rooms are grown back over ``F`` by a geodesic wavefront from the seeds (``_flood``), so no
    room reaches through a wall. Free regions no seed reaches become rooms of their own if at
    least ``min_room_area``; smaller ones stay unlabelled (unreachable specks).
@@ -59,6 +64,16 @@ class SegmentationOptions:
     min_unknown_width: float = (
         0.4  # [m] thinner unknown space (wall insides, wall holes) opens no room (the explorer's rule)
     )
+    # Gaps between two collinear wall stretches at most this wide are doorways (door lines, step
+    # 1); 0 turns them off. Double doors are about 1.5 m; wider gaps are openings the erosion
+    # decides on.
+    max_door_width: float = 1.5  # [m]
+    # A wall stretch is at least this long along its direction, and longer along it than
+    # across it (so a thick wall seen end-on is no stretch across a corridor).
+    min_wall_run: float = 0.3  # [m]
+    # Rooms smaller than this that door lines close off (closets, shafts) join the room their
+    # door opens on: one network each would be mostly boundary.
+    min_closed_room_area: float = 4.0  # [m^2]
     # One room over all free space, no doorways: the non-modular baseline (ANTFields, one network
     # over the whole growing map, Table I). Confirmed when no opening is left, never frozen:
     # free space seen later joins it.
@@ -100,6 +115,63 @@ def free_mask(grid: GridMap, opts: SegmentationOptions) -> npt.NDArray[np.bool_]
 
 
 _CROSS = ndimage.generate_binary_structure(2, 1)
+
+
+def _runs(mask: npt.NDArray[np.bool_]) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], int]:
+    """Runs of True along each row: flat start and end (exclusive) indices in a frame of
+    ``cols + 1`` columns (a False column closes every row), and that frame's width."""
+    rows, cols = mask.shape
+    padded = np.zeros((rows, cols + 2), np.int8)
+    padded[:, 1:-1] = mask
+    step = np.diff(padded, axis=1).ravel()  # (rows, cols + 1): +1 where a run starts, -1 after it ends
+    return np.flatnonzero(step == 1), np.flatnonzero(step == -1), cols + 1
+
+
+def _run_length(mask: npt.NDArray[np.bool_]) -> npt.NDArray[np.int64]:
+    """For every True cell, the length of the run along its row it belongs to (0 elsewhere)."""
+    rows, cols = mask.shape
+    starts, ends, width = _runs(mask)
+    acc = np.zeros(rows * width + 1, np.int64)
+    np.add.at(acc, starts, ends - starts)
+    np.add.at(acc, ends, starts - ends)
+    return np.cumsum(acc[:-1]).reshape(rows, width)[:, :cols]
+
+
+def _row_door_lines(
+    wall: npt.NDArray[np.bool_], along: npt.NDArray[np.int64], across: npt.NDArray[np.int64], min_run: int, max_gap: int
+) -> npt.NDArray[np.bool_]:
+    """Door lines along rows: gaps of at most ``max_gap`` cells between two wall stretches
+    (wall cells whose run along the row is at least ``min_run`` and longer than across)."""
+    rows, cols = wall.shape
+    stretch = wall & (along >= min_run) & (along > across)
+    starts, ends, width = _runs(~stretch)
+    col0, col1 = starts % width, ends % width
+    bounded = (col0 > 0) & (col1 < cols) & (ends - starts <= max_gap)  # a stretch on both sides
+    acc = np.zeros(rows * width + 1, np.int64)
+    np.add.at(acc, starts[bounded], 1)
+    np.add.at(acc, ends[bounded], -1)
+    return np.asarray(np.cumsum(acc[:-1]).reshape(rows, width)[:, :cols] > 0)
+
+
+def door_lines(
+    wall: npt.NDArray[np.bool_], free: npt.NDArray[np.bool_], opts: SegmentationOptions, res: float
+) -> npt.NDArray[np.bool_]:
+    """Free cells on a doorway: between the ends of two collinear wall stretches, across a gap
+    of at most ``max_door_width``, along rows and along columns (step 1).
+
+    A stretch must be longer along the gap's direction than across it, so the two walls of a
+    narrow corridor, each thick but short when cut across, never count as one wall with a gap.
+    Walls at an angle to the grid are found only where they run within a cell of a row or
+    column; elsewhere the erosion decides alone, as without door lines."""
+    if opts.max_door_width <= 0:
+        return np.zeros(free.shape, dtype=bool)
+    min_run = max(2, round(opts.min_wall_run / res))
+    max_gap = int(opts.max_door_width / res)
+    horizontal = _run_length(wall)
+    vertical = _run_length(wall.T).T
+    lines = _row_door_lines(wall, horizontal, vertical, min_run, max_gap)
+    lines |= _row_door_lines(wall.T, vertical.T, horizontal.T, min_run, max_gap).T
+    return lines & free
 
 
 def _flood(labels: npt.NDArray[np.int32], free: npt.NDArray[np.bool_]) -> npt.NDArray[np.int32]:
@@ -289,22 +361,24 @@ def _seeds(edt: npt.NDArray[np.float64], opts: SegmentationOptions, res: float) 
 
 
 def _rooms(
-    open_free: npt.NDArray[np.bool_], o: SegmentationOptions, res: float
+    open_free: npt.NDArray[np.bool_], doors: npt.NDArray[np.bool_], o: SegmentationOptions, res: float
 ) -> tuple[npt.NDArray[np.int32], dict[int, int]]:
-    """Candidate rooms on the free space outside the frozen ones (steps 1-2)."""
-    rows, cols = open_free.shape
+    """Candidate rooms on the free space outside the frozen ones (steps 1-2); ``doors``: door
+    lines, walls until the rooms are grown and then taken by the rooms beside them."""
+    walled = open_free & ~doors
+    rows, cols = walled.shape
     # 1. erosion -> seeds, at half resolution (a cell of the coarse grid is free only if its
     #    four fine cells are): seeds need not be exact, and it is four times cheaper.
     r2, c2 = rows // 2 * 2, cols // 2 * 2
-    coarse = open_free[:r2:2, :c2:2] & open_free[1:r2:2, :c2:2] & open_free[:r2:2, 1:c2:2] & open_free[1:r2:2, 1:c2:2]
+    coarse = walled[:r2:2, :c2:2] & walled[1:r2:2, :c2:2] & walled[:r2:2, 1:c2:2] & walled[1:r2:2, 1:c2:2]
     edt = ndimage.distance_transform_edt(coarse) * (2 * res)
     seeds_c = _seeds(edt, o, 2 * res)
     seeds = np.zeros((rows, cols), np.int32)
     seeds[:r2, :c2] = np.repeat(np.repeat(seeds_c, 2, axis=0), 2, axis=1)
-    seeds[~open_free] = 0
+    seeds[~walled] = 0
     # 2. grow back over free space; free regions no seed reaches become rooms if big enough
-    labels = _grow(seeds, open_free)
-    pockets, k = ndimage.label(open_free & (labels == 0))
+    labels = _grow(seeds, walled)
+    pockets, k = ndimage.label(walled & (labels == 0))
     if k:
         base = int(labels.max()) + 1
         sizes = np.bincount(pockets.ravel(), minlength=k + 1)
@@ -313,11 +387,29 @@ def _rooms(
         remap = np.zeros(k + 1, np.int32)
         remap[big] = np.arange(base, base + len(big), dtype=np.int32)
         labels = np.where(labels == 0, remap[pockets], labels)
+    if doors.any():
+        labels = _through_doors(labels, open_free, o.min_closed_room_area / (res * res))
     return _split_long(labels, o, res)
 
 
+def _through_doors(
+    labels: npt.NDArray[np.int32], free: npt.NDArray[np.bool_], min_cells: float
+) -> npt.NDArray[np.int32]:
+    """Door lines given back to the rooms beside them; rooms under ``min_cells`` that the door
+    lines closed off (a closet, a shaft, a door's niche) join the room in front of them."""
+    sizes = np.bincount(labels.ravel())
+    small = sizes < min_cells
+    small[0] = False
+    kept = np.where(small[labels], 0, labels).astype(np.int32)
+    out = _flood(kept, free)
+    # A small room no door joins to another keeps its own label.
+    alone = (out == 0) & (labels > 0)
+    out[alone] = labels[alone]
+    return _flood(out, free)
+
+
 def _cropped_rooms(
-    open_free: npt.NDArray[np.bool_], o: SegmentationOptions, res: float
+    open_free: npt.NDArray[np.bool_], doors: npt.NDArray[np.bool_], o: SegmentationOptions, res: float
 ) -> tuple[npt.NDArray[np.int32], dict[int, int]]:
     """``_rooms`` on the bounding box of the free space left to segment, placed back on the grid.
 
@@ -332,8 +424,8 @@ def _cropped_rooms(
     c0 = max(int(cols_any[0]) - 2, 0) // 2 * 2
     r1, c1 = int(rows_any[-1]) + 3, int(cols_any[-1]) + 3
     if r0 == 0 and c0 == 0 and r1 >= open_free.shape[0] and c1 >= open_free.shape[1]:
-        return _rooms(open_free, o, res)
-    part, cut_from = _rooms(open_free[r0:r1, c0:c1], o, res)
+        return _rooms(open_free, doors, o, res)
+    part, cut_from = _rooms(open_free[r0:r1, c0:c1], doors[r0:r1, c0:c1], o, res)
     labels = np.zeros(open_free.shape, np.int32)
     labels[r0:r1, c0:c1] = part
     return labels, cut_from
@@ -379,7 +471,10 @@ class RoomSegmenter:
         if o.single_room:
             labels = open_free.astype(np.int32)
         else:
-            labels, cut_from = _cropped_rooms(open_free, o, res)
+            # Door lines come from the whole map's walls: a wall stretch may reach far outside
+            # the free space left to segment.
+            doors = door_lines(grid.data > o.free_threshold, open_free, o, res)
+            labels, cut_from = _cropped_rooms(open_free, doors, o, res)
         return self._identify(grid, labels, cut_from, fixed, complete)
 
     def _identify(

@@ -59,6 +59,15 @@ class RoomSegmenterConfig:
         lo=0.0,
         hi=5.0,
     )
+    max_door_width: float = param(
+        1.5, "Gaps between two collinear wall stretches up to this wide are doorways (0: off) [m]", lo=0.0, hi=10.0
+    )
+    min_wall_run: float = param(
+        0.3, "A wall stretch is at least this long, and longer along than across [m]", lo=0.05, hi=10.0
+    )
+    min_closed_room_area: float = param(
+        4.0, "Rooms under this that doorways close off (closets) join the room in front [m^2]", lo=0.0, hi=1000.0
+    )
     single_room: bool = param(
         False, "One room over all free space, no doorways: the one-network baseline (ANTFields, Table I)"
     )
@@ -88,6 +97,9 @@ class RoomSegmenterNode(Node):
                 max_open_gap=c.max_open_gap,
                 max_room_length=c.max_room_length,
                 min_unknown_width=c.min_unknown_width,
+                max_door_width=c.max_door_width,
+                min_wall_run=c.min_wall_run,
+                min_closed_room_area=c.min_closed_room_area,
                 single_room=c.single_room,
             ),
             GraphOptions(
