@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from conftest import shared_world
+from scipy import ndimage
 
 from mntf_common.core.grid import FREE, UNKNOWN, GridMap
 from mntf_common.core.world import labels_path_for, load_labels, load_world
@@ -269,24 +270,36 @@ def test_wavefront_flood_equals_ring_passes(seed: int) -> None:
         assert np.array_equal(_flood(labels, free), _flood_by_rings(labels, free))
 
 
+def _same_partition(a: np.ndarray, b: np.ndarray) -> dict[int, int]:
+    """The label of ``b`` for each label of ``a`` when both cut the same cells into the same
+    rooms (numbered differently); fails otherwise."""
+    assert np.array_equal(a > 0, b > 0)
+    pairs = np.unique(np.column_stack([a[a > 0], b[b > 0]]), axis=0)
+    assert len(np.unique(pairs[:, 0])) == len(pairs) == len(np.unique(pairs[:, 1]))
+    return {int(x): int(y) for x, y in pairs}
+
+
 @pytest.mark.parametrize(("top", "left"), [(0, 0), (7, 13), (30, 2)])
-def test_segmenting_the_box_of_what_is_left_gives_the_same_rooms(top: int, left: int) -> None:
-    """Frozen rooms leave part of the map to segment: its bounding box alone gives the same
-    labels, numbered alike, as the whole grid (odd offsets included)."""
+def test_segmenting_each_piece_of_what_is_left_gives_the_same_rooms(top: int, left: int) -> None:
+    """Frozen rooms leave parts of the map to segment, here two far apart: each piece in its
+    own box gives the same rooms as the whole grid at once (odd offsets included)."""
     from mntf_mapping.core.rooms import _cropped_rooms, _rooms, door_lines, free_mask
 
-    b = generate_building(BuildingOptions(rooms=10, seed=4, furniture_per_room=(0, 2)))
+    b = generate_building(BuildingOptions(rooms=16, seed=4, furniture_per_room=(0, 2)))
     o = SegmentationOptions(max_room_length=8.0)  # cut long rooms too
     free = free_mask(b.grid, o)
     left_over = np.zeros_like(free)
     rows, cols = free.shape
-    left_over[top : top + rows * 2 // 3, left : left + cols * 3 // 4] = True
+    left_over[top : top + rows // 2, left : left + cols // 3] = True
+    left_over[rows // 2 :, cols * 2 // 3 :] = True
     open_free = free & left_over
     doors = door_lines(b.grid.data > o.free_threshold, open_free, o, b.grid.resolution)
     whole, cut_whole = _rooms(open_free, doors, o, b.grid.resolution)
     boxed, cut_boxed = _cropped_rooms(open_free, doors, o, b.grid.resolution)
     assert whole.max() > 3 and cut_whole and doors.any()  # several rooms, some cut pieces, doors
-    assert np.array_equal(whole, boxed) and cut_whole == cut_boxed
+    assert ndimage.label(open_free, structure=np.ones((3, 3)))[1] >= 2  # several pieces
+    same = _same_partition(whole, boxed)
+    assert {same[k]: same[v] for k, v in cut_whole.items()} == cut_boxed
 
 
 def _walled(rows: int, cols: int) -> np.ndarray:
@@ -348,3 +361,28 @@ def test_rooms_meet_at_the_door_line_and_closets_join_their_room() -> None:
     assert np.all(labels[103:, :][data[103:, :] == FREE] == hall)
     assert set(np.unique(labels[100:103, 40:64])) <= {room, hall}  # the door itself: either side
     assert int(labels[90, 118]) == hall  # the closet
+
+
+def test_updates_keep_doorways_and_distances_of_confirmed_rooms() -> None:
+    """Once every room is confirmed, a later update (a speck of new obstacle beside a doorway,
+    as a re-observed map has) keeps every doorway, entry point and estimated edge, and solves
+    no room's distances again."""
+    from mntf_mapping.core.graph import RoomDistances, room_edges
+
+    b = generate_building(BuildingOptions(rooms=8, seed=2, furniture_per_room=(0, 1)))
+    builder = RoomGraphBuilder(SegmentationOptions(), GraphOptions())
+    first = builder.update(b.grid, complete=True)
+    assert all(r.confirmed for r in first.segmentation.rooms.values()) and len(first.doors) >= 6
+    data = b.grid.data.copy()
+    d = first.doors[0]
+    r, c = (int(v) for v in b.grid.world_to_cell(d.x, d.y))
+    data[r + 3, c + 3] = 100
+    again = builder.update(GridMap(data, b.grid.resolution, b.grid.origin_x, b.grid.origin_y))
+    assert again.doors == first.doors
+    assert again.edges == first.edges
+    kept = builder.distances
+    solved = {rid: v[2] for rid, v in kept._kept.items()}
+    room_edges(again.segmentation, again.doors, GraphOptions(), kept)
+    assert all(kept._kept[rid][2] is arr for rid, arr in solved.items())
+    fresh = room_edges(again.segmentation, again.doors, GraphOptions(), RoomDistances())
+    assert fresh == again.edges  # what was kept is what a fresh solve gives

@@ -27,7 +27,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy import ndimage
 
-from mntf_mapping.core.rooms import Segmentation
+from mntf_mapping.core.rooms import Room, Segmentation
 
 _EIGHT = np.ones((3, 3), dtype=bool)
 
@@ -82,10 +82,8 @@ class BBox:
 
 
 def room_bbox(seg: Segmentation, room_id: int) -> BBox:
-    cells = seg.rooms[room_id].cells
+    r0, c0, r1, c1 = seg.rooms[room_id].bounds
     res = seg.grid.resolution
-    r0, c0 = cells.min(axis=0)
-    r1, c1 = cells.max(axis=0) + 1
     return BBox(float(c0 * res), float(r0 * res), float(c1 * res), float(r1 * res))
 
 
@@ -121,31 +119,49 @@ class DoorRegistry:
         self.opts = opts
         self._known: list[Door] = []
         self._next = 1
+        # (room a, room b) -> (their Room objects, entry points (x, y, width)): two confirmed
+        # rooms never change, so neither do the doorways between them (nor their entry points,
+        # which the networks trained on them rely on).
+        self._between: dict[tuple[int, int], tuple[Room, Room, list[tuple[float, float, float]]]] = {}
 
     def doors(self, seg: Segmentation) -> list[Door]:
-        grid = seg.grid
-        res = grid.resolution
         found: list[Door] = []
         used: set[int] = set()
+        between: dict[tuple[int, int], tuple[Room, Room, list[tuple[float, float, float]]]] = {}
         for pair, cells in sorted(find_contacts(seg.labels).items()):
-            r0, c0 = cells.min(axis=0)
-            r1, c1 = cells.max(axis=0) + 1
-            raster = np.zeros((r1 - r0, c1 - c0), bool)
-            raster[cells[:, 0] - r0, cells[:, 1] - c0] = True
-            comp, n = ndimage.label(raster, structure=_EIGHT)
-            for k in range(1, n + 1):
-                pts = np.argwhere(comp == k) + (r0, c0)
-                span = pts.max(axis=0) - pts.min(axis=0) + 1
-                width = float(math.hypot(*span) * res) if min(span) > 2 else float(max(span) * res)
-                if width < self.opts.min_door_width:
-                    continue
-                best = _widest_cell(grid.data, pts)
-                x, y = (float(v) for v in grid.cell_to_world(best[0], best[1]))
+            a, b = seg.rooms[pair[0]], seg.rooms[pair[1]]
+            kept = self._between.get(pair)
+            same = kept is not None and kept[0] is a and kept[1] is b
+            entries = kept[2] if kept is not None and same else self._entries(seg, cells)
+            between[pair] = (a, b, entries)
+            for x, y, width in entries:
                 did = self._match(pair, x, y, used)
                 used.add(did)
                 found.append(Door(did, pair, x, y, width))
+        self._between = between
         self._known = found + [d for d in self._known if d.id not in used and set(d.rooms) <= set(seg.rooms)]
         return found
+
+    def _entries(self, seg: Segmentation, cells: npt.NDArray[np.int64]) -> list[tuple[float, float, float]]:
+        """Entry point and width of each doorway along one contact between two rooms."""
+        grid = seg.grid
+        res = grid.resolution
+        r0, c0 = cells.min(axis=0)
+        r1, c1 = cells.max(axis=0) + 1
+        raster = np.zeros((r1 - r0, c1 - c0), bool)
+        raster[cells[:, 0] - r0, cells[:, 1] - c0] = True
+        comp, n = ndimage.label(raster, structure=_EIGHT)
+        out = []
+        for k in range(1, n + 1):
+            pts = np.argwhere(comp == k) + (r0, c0)
+            span = pts.max(axis=0) - pts.min(axis=0) + 1
+            width = float(math.hypot(*span) * res) if min(span) > 2 else float(max(span) * res)
+            if width < self.opts.min_door_width:
+                continue
+            best = _widest_cell(grid.data, pts)
+            x, y = (float(v) for v in grid.cell_to_world(best[0], best[1]))
+            out.append((x, y, width))
+        return out
 
     def _match(self, pair: tuple[int, int], x: float, y: float, used: set[int]) -> int:
         best, best_d = 0, self.opts.match_distance
@@ -173,17 +189,47 @@ def _widest_cell(data: npt.NDArray[np.int8], pts: npt.NDArray[np.int64], pad: in
     return np.asarray(pts[int(np.argmax(score))])
 
 
-def room_edges(seg: Segmentation, doors: list[Door], opts: GraphOptions) -> list[Edge]:
-    """Edges between every two entry points of each room, with estimated travel times."""
+class RoomDistances:
+    """Entry-to-entry distances through each room (``estimate = "grid"``), kept between updates
+    for a room whose cells and entry points are unchanged: a confirmed room is the same
+    ``Room`` object in every later segmentation, so on a large map nearly every room's FMM
+    solves are done once."""
+
+    def __init__(self) -> None:
+        self._kept: dict[int, tuple[Room, tuple[tuple[float, float], ...], npt.NDArray[np.float64]]] = {}
+
+    def get(self, seg: Segmentation, rid: int, ds: list[Door]) -> npt.NDArray[np.float64]:
+        room = seg.rooms[rid]
+        key = tuple((d.x, d.y) for d in ds)
+        kept = self._kept.get(rid)
+        if kept is not None and kept[0] is room and kept[1] == key:
+            return kept[2]
+        dist = _room_distances(seg, rid, ds)
+        self._kept[rid] = (room, key, dist)
+        return dist
+
+    def forget_missing(self, seg: Segmentation) -> None:
+        for rid in [r for r in self._kept if r not in seg.rooms]:
+            del self._kept[rid]
+
+
+def room_edges(
+    seg: Segmentation, doors: list[Door], opts: GraphOptions, kept: RoomDistances | None = None
+) -> list[Edge]:
+    """Edges between every two entry points of each room, with estimated travel times
+    (``kept``: distances of unchanged rooms from earlier updates)."""
     by_room: dict[int, list[Door]] = {}
     for d in doors:
         for r in d.rooms:
             by_room.setdefault(r, []).append(d)
+    if kept is None:
+        kept = RoomDistances()
+    kept.forget_missing(seg)
     edges: list[Edge] = []
     for rid, ds in sorted(by_room.items()):
         if len(ds) < 2:
             continue
-        dist = _room_distances(seg, rid, ds) if opts.estimate == "grid" else None
+        dist = kept.get(seg, rid, ds) if opts.estimate == "grid" else None
         for i in range(len(ds)):
             for j in range(i + 1, len(ds)):
                 a, b = ds[i], ds[j]
@@ -262,9 +308,9 @@ class SubnetworkAssigner:
             boxes = [room_bbox(seg, r) for r in net.rooms]
             net.bbox = _union(boxes)
         for rid in sorted(seg.rooms):
-            box = room_bbox(seg, rid)
             if rid in self.room_to_net:
                 continue
+            box = room_bbox(seg, rid)
             chosen = None
             # Only a network holding a neighbour of the room can take it (connected): those are
             # looked up through the neighbours instead of testing every network of the building.

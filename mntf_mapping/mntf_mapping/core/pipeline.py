@@ -9,7 +9,15 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 from mntf_common.core.grid import GridMap
-from mntf_mapping.core.graph import Door, DoorRegistry, Edge, GraphOptions, SubnetworkAssigner, room_edges
+from mntf_mapping.core.graph import (
+    Door,
+    DoorRegistry,
+    Edge,
+    GraphOptions,
+    RoomDistances,
+    SubnetworkAssigner,
+    room_edges,
+)
 from mntf_mapping.core.rooms import RoomSegmenter, Segmentation, SegmentationOptions
 
 
@@ -26,6 +34,7 @@ class RoomGraphBuilder:
         self.segmenter = RoomSegmenter(seg_opts)
         self.doors = DoorRegistry(graph_opts)
         self.assigner = SubnetworkAssigner(graph_opts)
+        self.distances = RoomDistances()
         self.graph_opts = graph_opts
         # Travel times the trainer predicted: (door a, door b) with a < b -> (seconds, metres).
         self.predicted: dict[tuple[int, int], tuple[float, float]] = {}
@@ -36,7 +45,7 @@ class RoomGraphBuilder:
         """``complete``: exploration has finished, every room is confirmed (``RoomSegmenter.segment``)."""
         seg = self.segmenter.segment(grid, complete)
         doors = self.doors.doors(seg)
-        self._estimated = room_edges(seg, doors, self.graph_opts)
+        self._estimated = room_edges(seg, doors, self.graph_opts, self.distances)
         nets = self.assigner.assign(seg, doors)
         self._last = RoomGraph(seg, doors, [self._with_prediction(e) for e in self._estimated], nets)
         return self._last

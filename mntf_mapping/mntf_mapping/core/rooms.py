@@ -32,6 +32,7 @@ map whose origin moves as it grows keeps every frozen room in place.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, replace
 
@@ -91,6 +92,14 @@ class Room:
     def area_cells(self) -> int:
         return len(self.cells)
 
+    @functools.cached_property
+    def bounds(self) -> tuple[int, int, int, int]:
+        """World-anchored (row0, col0, row1, col1) of the cells, ends exclusive. Cached: a
+        frozen room is the same object in every later segmentation."""
+        r0, c0 = self.cells.min(axis=0)
+        r1, c1 = self.cells.max(axis=0) + 1
+        return int(r0), int(c0), int(r1), int(c1)
+
 
 @dataclass(frozen=True, eq=False)
 class Segmentation:
@@ -127,30 +136,39 @@ def _runs(mask: npt.NDArray[np.bool_]) -> tuple[npt.NDArray[np.int64], npt.NDArr
     return np.flatnonzero(step == 1), np.flatnonzero(step == -1), cols + 1
 
 
-def _run_length(mask: npt.NDArray[np.bool_]) -> npt.NDArray[np.int64]:
+def _paint_runs(
+    shape: tuple[int, int],
+    width: int,
+    starts: npt.NDArray[np.int64],
+    ends: npt.NDArray[np.int64],
+    values: npt.NDArray[np.int32],
+) -> npt.NDArray[np.int32]:
+    """Each run's value on its cells, 0 elsewhere (runs from ``_runs``: a start is never
+    another run's end, so plain assignment suffices)."""
+    acc = np.zeros(shape[0] * width + 1, np.int32)
+    acc[starts] = values
+    acc[ends] -= values
+    return np.cumsum(acc[:-1], dtype=np.int32).reshape(shape[0], width)[:, : shape[1]]
+
+
+def _run_length(mask: npt.NDArray[np.bool_]) -> npt.NDArray[np.int32]:
     """For every True cell, the length of the run along its row it belongs to (0 elsewhere)."""
-    rows, cols = mask.shape
     starts, ends, width = _runs(mask)
-    acc = np.zeros(rows * width + 1, np.int64)
-    np.add.at(acc, starts, ends - starts)
-    np.add.at(acc, ends, starts - ends)
-    return np.cumsum(acc[:-1]).reshape(rows, width)[:, :cols]
+    return _paint_runs(mask.shape, width, starts, ends, (ends - starts).astype(np.int32))
 
 
 def _row_door_lines(
-    wall: npt.NDArray[np.bool_], along: npt.NDArray[np.int64], across: npt.NDArray[np.int64], min_run: int, max_gap: int
+    wall: npt.NDArray[np.bool_], along: npt.NDArray[np.int32], across: npt.NDArray[np.int32], min_run: int, max_gap: int
 ) -> npt.NDArray[np.bool_]:
     """Door lines along rows: gaps of at most ``max_gap`` cells between two wall stretches
     (wall cells whose run along the row is at least ``min_run`` and longer than across)."""
-    rows, cols = wall.shape
+    cols = wall.shape[1]
     stretch = wall & (along >= min_run) & (along > across)
     starts, ends, width = _runs(~stretch)
     col0, col1 = starts % width, ends % width
     bounded = (col0 > 0) & (col1 < cols) & (ends - starts <= max_gap)  # a stretch on both sides
-    acc = np.zeros(rows * width + 1, np.int64)
-    np.add.at(acc, starts[bounded], 1)
-    np.add.at(acc, ends[bounded], -1)
-    return np.asarray(np.cumsum(acc[:-1]).reshape(rows, width)[:, :cols] > 0)
+    ones = np.ones(int(bounded.sum()), np.int32)
+    return _paint_runs(wall.shape, width, starts[bounded], ends[bounded], ones) > 0
 
 
 def door_lines(
@@ -167,10 +185,11 @@ def door_lines(
         return np.zeros(free.shape, dtype=bool)
     min_run = max(2, round(opts.min_wall_run / res))
     max_gap = int(opts.max_door_width / res)
+    wall_t = np.ascontiguousarray(wall.T)  # columns as rows: runs are read along memory
     horizontal = _run_length(wall)
-    vertical = _run_length(wall.T).T
-    lines = _row_door_lines(wall, horizontal, vertical, min_run, max_gap)
-    lines |= _row_door_lines(wall.T, vertical.T, horizontal.T, min_run, max_gap).T
+    vertical_t = _run_length(wall_t)
+    lines = _row_door_lines(wall, horizontal, np.ascontiguousarray(vertical_t.T), min_run, max_gap)
+    lines |= _row_door_lines(wall_t, vertical_t, np.ascontiguousarray(horizontal.T), min_run, max_gap).T
     return lines & free
 
 
@@ -408,26 +427,39 @@ def _through_doors(
     return _flood(out, free)
 
 
+def _box(mask: npt.NDArray[np.bool_], sl: tuple[slice, slice]) -> tuple[int, int, int, int]:
+    """``sl`` grown by a wall cell of margin on every side, starting on an even row and column
+    (the erosion's coarse cells stay aligned), clipped to ``mask``."""
+    r0 = max(sl[0].start - 2, 0) // 2 * 2
+    c0 = max(sl[1].start - 2, 0) // 2 * 2
+    return r0, c0, min(sl[0].stop + 2, mask.shape[0]), min(sl[1].stop + 2, mask.shape[1])
+
+
 def _cropped_rooms(
     open_free: npt.NDArray[np.bool_], doors: npt.NDArray[np.bool_], o: SegmentationOptions, res: float
 ) -> tuple[npt.NDArray[np.int32], dict[int, int]]:
-    """``_rooms`` on the bounding box of the free space left to segment, placed back on the grid.
+    """``_rooms`` on each connected piece of the free space left to segment, each in its own
+    bounding box, placed back on the grid with labels numbered on from piece to piece.
 
-    Once rooms are frozen, what is left is often a small part of a large map. Every step of
-    ``_rooms`` depends only on the free cells and the walls next to them, so a box with a wall
-    cell of margin on every side, starting on an even row and column (the erosion's coarse
-    cells stay aligned), gives the same rooms, numbered in the same order."""
-    rows_any, cols_any = np.flatnonzero(open_free.any(axis=1)), np.flatnonzero(open_free.any(axis=0))
-    if not len(rows_any):
-        return np.zeros(open_free.shape, np.int32), {}
-    r0 = max(int(rows_any[0]) - 2, 0) // 2 * 2
-    c0 = max(int(cols_any[0]) - 2, 0) // 2 * 2
-    r1, c1 = int(rows_any[-1]) + 3, int(cols_any[-1]) + 3
-    if r0 == 0 and c0 == 0 and r1 >= open_free.shape[0] and c1 >= open_free.shape[1]:
-        return _rooms(open_free, doors, o, res)
-    part, cut_from = _rooms(open_free[r0:r1, c0:c1], doors[r0:r1, c0:c1], o, res)
+    Once rooms are frozen, what is left is a few unconfirmed rooms, often far apart (two ends of
+    a long building): their joint bounding box can be most of the map, their own boxes are
+    small. Every step of ``_rooms`` depends only on a piece's free cells and the walls next to
+    them (free space of another piece lies behind a wall: it is never nearer than that wall),
+    so each piece gives the rooms it would give with the others beside it."""
+    pieces, n = ndimage.label(open_free, structure=_EIGHT)
     labels = np.zeros(open_free.shape, np.int32)
-    labels[r0:r1, c0:c1] = part
+    cut_from: dict[int, int] = {}
+    base = 0
+    for k, sl in enumerate(ndimage.find_objects(pieces), start=1):
+        if sl is None:
+            continue
+        r0, c0, r1, c1 = _box(open_free, sl)
+        mine = pieces[r0:r1, c0:c1] == k
+        part, cut = _rooms(mine, doors[r0:r1, c0:c1] & mine, o, res)
+        sel = part > 0
+        labels[r0:r1, c0:c1][sel] = part[sel] + base
+        cut_from.update({lab + base: src + base for lab, src in cut.items()})
+        base += int(part.max())
     return labels, cut_from
 
 

@@ -1,0 +1,113 @@
+#!/usr/bin/env python3
+"""Cost of the online room segmenter per map update while a map grows (paper Sec. IV.A).
+
+The map is revealed the way a robot sweeping outward from a start reveals it: at step k every
+free cell within a geodesic distance of k x ``--step`` metres of the start is known, with the
+walls next to it (``--wall-depth`` cells deep); everything else is unknown. Each step is handed
+to one ``RoomGraphBuilder`` (the room_segmenter node's code: segmentation with frozen confirmed
+rooms, doorways, edges, subnetworks) and timed; the last step is the full map with
+``complete=True``, as when exploration finishes. Printed per step: known free area, rooms
+(confirmed), subnetworks, seconds; then the median, the 90th percentile and the worst.
+
+    python benchmarks/segmentation_online.py WORLD.yaml [--step 10] [--start X Y] [--out R.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import skfmm
+from scipy import ndimage
+
+from mntf_common.core.grid import UNKNOWN
+from mntf_common.core.world import load_world
+from mntf_mapping.core.graph import GraphOptions
+from mntf_mapping.core.pipeline import RoomGraphBuilder
+from mntf_mapping.core.rooms import SegmentationOptions
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("world", help="map_server world YAML")
+    ap.add_argument("--step", type=float, default=10.0, help="[m] geodesic growth of the known map per update")
+    ap.add_argument(
+        "--start",
+        type=float,
+        nargs=2,
+        default=None,
+        help="[m] start (default: the free cell nearest the map's centre of free space)",
+    )
+    ap.add_argument("--wall-depth", type=int, default=3, help="[cells] walls known next to known free space")
+    ap.add_argument(
+        "--estimate", default="grid", choices=["grid", "euclidean"], help="edge estimate (the node's default: grid)"
+    )
+    ap.add_argument("--out", default="")
+    args = ap.parse_args()
+
+    world = load_world(args.world)
+    grid = world.grid
+    free = grid.data == 0
+    if args.start is None:
+        rr, cc = np.nonzero(free)
+        k = int(np.argmin((rr - rr.mean()) ** 2 + (cc - cc.mean()) ** 2))
+        start = (int(rr[k]), int(cc[k]))
+    else:
+        start = tuple(int(v) for v in grid.world_to_cell(*args.start))
+    phi = np.ones(free.shape)
+    phi[start] = -1.0
+    dist = np.ma.filled(np.abs(skfmm.distance(np.ma.MaskedArray(phi, mask=~free), dx=grid.resolution)), np.inf)
+    reach = float(dist[np.isfinite(dist)].max())
+    builder = RoomGraphBuilder(SegmentationOptions(), GraphOptions(estimate=args.estimate))
+    rows = []
+    radii = list(np.arange(args.step, reach + args.step, args.step))
+    for i, radius in enumerate(radii):
+        last = i == len(radii) - 1
+        known_free = dist <= radius
+        near = ndimage.binary_dilation(known_free, iterations=args.wall_depth)
+        data = np.where(near, grid.data, UNKNOWN).astype(grid.data.dtype)
+        data[free & ~known_free] = UNKNOWN
+        g = replace(grid, data=data)
+        t0 = time.perf_counter()
+        rg = builder.update(g, complete=last)
+        dt = time.perf_counter() - t0
+        rooms = rg.segmentation.rooms
+        rows.append(
+            {
+                "radius_m": float(radius),
+                "free_m2": float(known_free.sum()) * grid.resolution**2,
+                "rooms": len(rooms),
+                "confirmed": sum(1 for r in rooms.values() if r.confirmed),
+                "subnetworks": len(set(rg.subnetworks.values())),
+                "seconds": dt,
+                "complete": last,
+            }
+        )
+        r = rows[-1]
+        print(
+            f"{r['radius_m']:7.0f} m {r['free_m2']:8.0f} m^2 {r['rooms']:4d} rooms ({r['confirmed']:4d} confirmed) "
+            f"{r['subnetworks']:4d} nets {dt:6.2f} s{'  (complete)' if last else ''}",
+            flush=True,
+        )
+    secs = np.array([r["seconds"] for r in rows])
+    summary = {
+        "world": world.name,
+        "updates": len(rows),
+        "median_s": float(np.median(secs)),
+        "p90_s": float(np.percentile(secs, 90)),
+        "max_s": float(secs.max()),
+        "steps": rows,
+    }
+    print(
+        f"{world.name}: {len(rows)} updates, median {summary['median_s']:.2f} s, p90 {summary['p90_s']:.2f} s, worst {summary['max_s']:.2f} s"
+    )
+    if args.out:
+        Path(args.out).write_text(json.dumps(summary, indent=2))
+
+
+if __name__ == "__main__":
+    main()
