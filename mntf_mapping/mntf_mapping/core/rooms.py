@@ -36,6 +36,7 @@ import functools
 import math
 from dataclasses import dataclass, replace
 
+import cv2
 import numpy as np
 import numpy.typing as npt
 from scipy import ndimage
@@ -123,7 +124,32 @@ def free_mask(grid: GridMap, opts: SegmentationOptions) -> npt.NDArray[np.bool_]
     return np.asarray((grid.data >= 0) & (grid.data <= opts.free_threshold))
 
 
-_CROSS = ndimage.generate_binary_structure(2, 1)
+def _dilate(mask: npt.NDArray[np.bool_], eight: bool, iterations: int = 1) -> npt.NDArray[np.bool_]:
+    """Binary dilation by the 3x3 cross (4-neighbours) or square (8-neighbours), nothing from
+    beyond the border (scipy's ``binary_dilation``, done by OpenCV several times faster)."""
+    kernel = cv2.getStructuringElement(cv2.MORPH_RECT if eight else cv2.MORPH_CROSS, (3, 3))
+    return np.asarray(cv2.dilate(mask.astype(np.uint8), kernel, iterations=iterations), dtype=bool)
+
+
+def _edt(mask: npt.NDArray[np.bool_]) -> npt.NDArray[np.float32]:
+    """[cells] exact Euclidean distance of each True cell to the nearest False one (OpenCV's
+    precise transform: scipy's result, an order of magnitude faster on large maps)."""
+    return np.asarray(cv2.distanceTransform(mask.astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE))
+
+
+def _nearest_label(labels: npt.NDArray[np.int32]) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.int32]]:
+    """For every cell, the [cells] distance to the nearest labelled cell and that cell's label.
+
+    OpenCV's labelled transform uses a 5x5 chamfer mask: about 1 % of cells get a labelled cell
+    up to two cells farther than the nearest. Both uses tolerate it: the seeds' grown area is a
+    threshold test, and ``_grow`` repairs what its nearest-seed guess gets wrong."""
+    zero = labels > 0
+    dist, idx = cv2.distanceTransformWithLabels(
+        (~zero).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_5, labelType=cv2.DIST_LABEL_PIXEL
+    )
+    lut = np.zeros(int(idx.max()) + 1, np.int32)
+    lut[idx[zero]] = labels[zero]
+    return np.asarray(dist), lut[idx]
 
 
 def _runs(mask: npt.NDArray[np.bool_]) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], int]:
@@ -205,7 +231,7 @@ def _flood(labels: npt.NDArray[np.int32], free: npt.NDArray[np.bool_]) -> npt.ND
     todo = np.ascontiguousarray(free & (lab == 0))
     rows, cols = lab.shape
     flat, open_ = lab.ravel(), todo.ravel()  # views: filled in place
-    front = np.flatnonzero(ndimage.binary_dilation(todo, structure=_CROSS) & (lab > 0))
+    front = np.flatnonzero(_dilate(todo, eight=False) & (lab > 0))
     while len(front):
         r, c = np.divmod(front, cols)
         cand, vals = [], []
@@ -237,8 +263,8 @@ def _grow(seeds: npt.NDArray[np.int32], free: npt.NDArray[np.bool_]) -> npt.NDAr
     """
     if not seeds.any():
         return np.zeros_like(seeds)
-    _, (ir, ic) = ndimage.distance_transform_edt(seeds == 0, return_indices=True)
-    labels = np.where(free, seeds[ir, ic], 0).astype(np.int32)
+    _, nearest = _nearest_label(seeds)
+    labels = np.where(free, nearest, 0).astype(np.int32)
     for lab, sl in enumerate(ndimage.find_objects(labels), start=1):
         if sl is None:
             continue
@@ -358,16 +384,16 @@ def _seeds(edt: npt.NDArray[np.float64], opts: SegmentationOptions, res: float) 
         small = sizes <= opts.max_room_area
         if opts.max_grown_area > 0:
             # Each free cell within r (plus a cell) of a component counts for the nearest one.
-            d, (ir, ic) = ndimage.distance_transform_edt(comp == 0, return_indices=True)
+            d, nearest = _nearest_label(comp.astype(np.int32))
             near = free & (d * res <= r + res)
-            grown = np.bincount(comp[ir[near], ic[near]], minlength=n + 1) * cell_area
+            grown = np.bincount(nearest[near], minlength=n + 1) * cell_area
             small &= grown <= opts.max_grown_area
         last = i == len(levels) - 1
         accept = (sizes >= opts.min_seed_area) & (small | last)
         accept[0] = False
         if n_seeds:
             # A component still touching an accepted seed at this level is its remnant.
-            near = ndimage.binary_dilation(seeds > 0, structure=_EIGHT, iterations=2)
+            near = _dilate(seeds > 0, eight=True, iterations=2)
             accept[np.unique(comp[near & (comp > 0)])] = False
         ids = np.flatnonzero(accept)
         if len(ids):
@@ -390,7 +416,7 @@ def _rooms(
     #    four fine cells are): seeds need not be exact, and it is four times cheaper.
     r2, c2 = rows // 2 * 2, cols // 2 * 2
     coarse = walled[:r2:2, :c2:2] & walled[1:r2:2, :c2:2] & walled[:r2:2, 1:c2:2] & walled[1:r2:2, 1:c2:2]
-    edt = ndimage.distance_transform_edt(coarse) * (2 * res)
+    edt = _edt(coarse).astype(np.float64) * (2 * res)
     seeds_c = _seeds(edt, o, 2 * res)
     seeds = np.zeros((rows, cols), np.int32)
     seeds[:r2, :c2] = np.repeat(np.repeat(seeds_c, 2, axis=0), 2, axis=1)
@@ -527,7 +553,7 @@ class RoomSegmenter:
         # space too thin to see into is left out, as the explorer leaves it out of frontiers:
         # else a room behind a dotted wall stays open after exploration ended.
         unknown = open_unknown(grid, o.min_unknown_width)
-        near_unknown = ndimage.binary_dilation(unknown, structure=_EIGHT)
+        near_unknown = _dilate(unknown, eight=True)
         out = fixed.copy()
         rooms: dict[int, Room] = dict(self._frozen)
         prev_lookup = np.zeros((rows, cols), np.int32)
