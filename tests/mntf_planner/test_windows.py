@@ -82,3 +82,45 @@ def test_rooms_bbox_with_and_without_the_boxes(office) -> None:  # type: ignore[
     assert np.isclose(y1, cmap.grid.origin_y + (rr.max() + 2) * res)
     with pytest.raises(ValueError, match="no cell"):
         rooms_bbox(cmap.grid, labels, (10**6,), boxes)
+
+
+def test_windowed_fmm_gives_the_whole_grids_shortest_path(office) -> None:  # type: ignore[no-untyped-def]
+    """Random pairs of a generated office: the windowed plan's geodesic is the whole grid's
+    (its box's path when provably shortest, else the whole grid solved)."""
+    from mntf_planner.core.fmm import plan_fmm, plan_fmm_windowed
+
+    cmap, _ = office
+    rng = np.random.default_rng(3)
+    cells = np.argwhere(cmap.safe)
+    checked = 0
+    for _ in range(12):
+        a, b = cells[rng.integers(len(cells), size=2)]
+        s = tuple(float(v) for v in cmap.grid.cell_to_world(a[0], a[1]))
+        g = tuple(float(v) for v in cmap.grid.cell_to_world(b[0], b[1]))
+        try:
+            whole = plan_fmm(cmap, s, g)  # type: ignore[arg-type]
+        except NoValidPath:
+            with pytest.raises(NoValidPath):
+                plan_fmm_windowed(cmap, s, g, min_margin=1.0)  # type: ignore[arg-type]
+            continue
+        boxed = plan_fmm_windowed(cmap, s, g, min_margin=1.0)  # type: ignore[arg-type]
+        assert boxed.geodesic == pytest.approx(whole.geodesic, rel=1e-9)
+        checked += 1
+    assert checked >= 8
+
+
+def test_windowed_fmm_leaves_a_box_whose_path_is_a_detour() -> None:
+    """A wall with its one gap far outside the box: the box holds only a long way round (or
+    none), which is no proof; the whole grid is solved and its shorter path returned."""
+    from mntf_common.core.grid import GridMap
+    from mntf_planner.core.fmm import plan_fmm, plan_fmm_windowed
+
+    data = np.zeros((400, 400), np.int8)
+    data[200:204, 0:390] = 100  # a wall across, open only at its right end
+    data[150:200, 100:104] = 100  # and a pocket wall near the start
+    cmap = ClearanceMap(GridMap(data, 0.05, 0.0, 0.0), 0.1)
+    s, g = (5.5, 9.0), (5.5, 10.6)  # 1.6 m apart, the wall between them
+    whole = plan_fmm(cmap, s, g)
+    boxed = plan_fmm_windowed(cmap, s, g, min_margin=1.0)
+    assert whole.geodesic > 20.0  # round the wall's end
+    assert boxed.geodesic == pytest.approx(whole.geodesic, rel=1e-9)

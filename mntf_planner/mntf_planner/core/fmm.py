@@ -6,10 +6,16 @@ planner's fallback). ``extract_path`` descends the field from the start over 8-c
 cells (a diagonal move only where both orthogonal neighbours are safe, so no corner is cut)
 and ``shortcut`` then straightens the staircase with line-of-sight checks against the same
 collision rule, which keeps clearance by construction.
+
+``plan_fmm_windowed`` plans in a box around start and goal first and keeps that path only when
+it is provably the whole grid's shortest: any path that leaves the box is at least as long as
+the straight distances from start and from goal to the box's open edges. On a large map the
+box is a small part of it, and so are the solver's arrays.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -212,3 +218,43 @@ def plan_fmm(
     if not path_is_safe(cmap, pts):
         raise NoValidPath("grid path failed the clearance check")
     return GridPath(pts, polyline_length(pts), geodesic)
+
+
+def plan_fmm_windowed(
+    cmap: ClearanceMap,
+    start: tuple[float, float],
+    goal: tuple[float, float],
+    min_margin: float = 10.0,  # [m]
+    smooth: bool = True,
+) -> GridPath:
+    """``plan_fmm`` on the whole grid, solved in a box first: start and goal's bounding box
+    grown on every side by their distance (at least ``min_margin``). The box's path is the
+    answer when its geodesic is no longer than the shortest way out of the box and back (the
+    straight distance from start to the nearest box edge inside the grid, plus goal's): then no
+    path through the rest of the grid can be shorter. Otherwise, or when the box holds no path,
+    the whole grid is solved."""
+    grid = cmap.grid
+    res = grid.resolution
+    sr, sc = (int(v) for v in grid.world_to_cell(start[0], start[1]))
+    gr, gc = (int(v) for v in grid.world_to_cell(goal[0], goal[1]))
+    margin = max(min_margin, math.hypot(start[0] - goal[0], start[1] - goal[1])) / res
+    rows, cols = cmap.safe.shape
+    r0, r1 = max(int(min(sr, gr) - margin), 0), min(int(max(sr, gr) + margin) + 1, rows)
+    c0, c1 = max(int(min(sc, gc) - margin), 0), min(int(max(sc, gc) + margin) + 1, cols)
+    # Edges on the grid's border cannot be crossed: they bound nothing.
+    edges = [(r0 > 0, 0, r0), (r1 < rows, 0, r1 - 1), (c0 > 0, 1, c0), (c1 < cols, 1, c1 - 1)]
+    open_edges = [(axis, at) for is_open, axis, at in edges if is_open]
+    if not open_edges:
+        return plan_fmm(cmap, start, goal, smooth=smooth)
+
+    def way_out(cell: tuple[int, int]) -> float:
+        return float(min(abs(cell[axis] - at) for axis, at in open_edges) * res)
+
+    try:
+        gp = plan_fmm(cmap, start, goal, Window(r0, c0, np.ones((r1 - r0, c1 - c0), dtype=bool)), smooth=smooth)
+    except NoValidPath:
+        pass
+    else:
+        if gp.geodesic <= way_out((sr, sc)) + way_out((gr, gc)):
+            return gp
+    return plan_fmm(cmap, start, goal, smooth=smooth)

@@ -3,7 +3,8 @@
 ``Planner`` validates a request (finite coordinates, inside the map, not unknown, not within
 the robot radius of an obstacle) and plans it: hierarchically with the mNTFields roadmap
 (:mod:`mntf_planner.core.hierarchical`, paper Sec. IV.D) once one is set, else on the whole
-grid with FMM (``fmm.plan_fmm``). The whole-grid FMM is also the last resort when the graph
+grid with FMM (``fmm.plan_fmm_windowed``: the whole grid's shortest path, solved in a box
+around start and goal when that provably suffices). The grid FMM is also the last resort when the graph
 route fails its check (reported as planner "fmm", every segment fallen back). A map or roadmap
 update replaces the immutable planning state in one reference assignment, so a request in
 flight always sees one consistent map and model set.
@@ -29,7 +30,7 @@ import numpy.typing as npt
 from mntf_common.core.grid import GridMap
 from mntf_common.core.robot import ROBOT_RADIUS
 from mntf_planner.core.clearance import ClearanceMap, path_is_safe, polyline_length
-from mntf_planner.core.fmm import plan_fmm
+from mntf_planner.core.fmm import plan_fmm_windowed
 from mntf_planner.core.hierarchical import (
     Roadmap,
     RoadmapOptions,
@@ -294,7 +295,7 @@ class Planner:
             if graph_error is not None and not self._options.grid_fallback:
                 raise graph_error
             try:
-                gp = plan_fmm(cmap, start, goal, smooth=self._options.smooth)
+                gp = plan_fmm_windowed(cmap, start, goal, smooth=self._options.smooth)
             except NoValidPath:
                 if graph_error is not None:
                     raise graph_error from None
