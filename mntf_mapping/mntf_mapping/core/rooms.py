@@ -97,9 +97,8 @@ class Room:
     def bounds(self) -> tuple[int, int, int, int]:
         """World-anchored (row0, col0, row1, col1) of the cells, ends exclusive. Cached: a
         frozen room is the same object in every later segmentation."""
-        r0, c0 = self.cells.min(axis=0)
-        r1, c1 = self.cells.max(axis=0) + 1
-        return int(r0), int(c0), int(r1), int(c1)
+        cols = self.cells[:, 1]  # rows are sorted: the first and the last cell hold theirs
+        return int(self.cells[0, 0]), int(cols.min()), int(self.cells[-1, 0]) + 1, int(cols.max()) + 1
 
 
 @dataclass(frozen=True, eq=False)
