@@ -142,12 +142,12 @@ def _nearest_label(labels: npt.NDArray[np.int32]) -> tuple[npt.NDArray[np.float3
     OpenCV's labelled transform uses a 5x5 chamfer mask: about 1 % of cells get a labelled cell
     up to two cells farther than the nearest. Both uses tolerate it: the seeds' grown area is a
     threshold test, and ``_grow`` repairs what its nearest-seed guess gets wrong."""
-    zero = labels > 0
+    labelled = labels > 0  # OpenCV measures to its zero pixels: these
     dist, idx = cv2.distanceTransformWithLabels(
-        (~zero).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_5, labelType=cv2.DIST_LABEL_PIXEL
+        (~labelled).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_5, labelType=cv2.DIST_LABEL_PIXEL
     )
-    lut = np.zeros(int(idx.max()) + 1, np.int32)
-    lut[idx[zero]] = labels[zero]
+    lut = np.zeros(int(idx.max()) + 1, np.int32)  # OpenCV's index of each labelled cell -> its label
+    lut[idx[labelled]] = labels[labelled]
     return np.asarray(dist), lut[idx]
 
 
