@@ -13,8 +13,9 @@ For every world (never two runs at once: they share the cores) and every system 
 Columns: SR strictly neural (a pair counts only when every segment is a network rollout that
 passed the clearance check; what joins rollouts to entry points are anchors and their straight
 or grid stubs), SR lenient (any valid answer), FT (training time per incoming map frame while
-exploring), MT (simulated time until exploration finished and every network converged; TDM:
-the modular exploration's time plus its offline training), coverage of the reachable free
+exploring), MT (time until exploration finished and every network converged, simulated and
+wall clock; TDM: the modular exploration's time plus its offline training, which has no
+simulated clock, so only the wall figure compares on one clock), coverage of the reachable free
 area, collisions, distance, backtracks. Arguments after ``--`` go to every ``mntf explore``.
 
 ``--replan`` explores nothing: it plans the same random pairs again with the current planner
@@ -50,23 +51,27 @@ def rows(m: dict[str, Any]) -> list[str]:
     name = {"modular": "mNTFields (ours)", "antfields": "ANTFields-style"}[m.get("system", "modular")]
     out = [
         f"| {m['world']} | {name} | {_pct(m['neural_success_rate'])} | {_pct(m['success_rate'])} "
-        f"| {_num(m.get('ft_s'), '.3f')} | {_num(m.get('mt_s'))} | {_pct(m['coverage'])} | {m['collisions']} "
-        f"| {m['distance_m']:.0f} | {m.get('backtracks', '-')} | {m['subnetworks_trained']}/{m['subnetworks']} |"
+        f"| {_num(m.get('ft_s'), '.3f')} | {_num(m.get('mt_s'))} | {_num(m.get('mt_wall_s'))} | {_pct(m['coverage'])} "
+        f"| {m['collisions']} | {m['distance_m']:.0f} | {m.get('backtracks', '-')} "
+        f"| {m['subnetworks_trained']}/{m['subnetworks']} |"
     ]
     single = m.get("single_network")
     if single:
+        # Offline training has no simulated clock: its simulated MT adds wall seconds to the
+        # exploration's simulated ones (at RTF 2 that favours TDM); the wall MT is one clock.
         mt = m["mapping_time_s"] + single["train_s"]
+        mt_wall = m["mapping_wall_s"] + single["train_s"]
         out.append(
             f"| {m['world']} | TDM-style (offline) | {_pct(single['success_rate'])} | - | - (offline, "
-            f"{single['train_s']:.0f} s) | {mt:.0f} | (modular's) | - | - | - | 1/1 |"
+            f"{single['train_s']:.0f} s) | {mt:.0f} | {mt_wall:.0f} | (modular's) | - | - | - | 1/1 |"
         )
     return out
 
 
 HEADER = (
-    "| world | system | SR neural | SR any | FT [s] | MT [s sim] | coverage | collisions | distance [m] "
-    "| backtracks | nets converged |\n"
-    "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
+    "| world | system | SR neural | SR any | FT [s] | MT [s sim] | MT [s wall] | coverage | collisions "
+    "| distance [m] | backtracks | nets converged |\n"
+    "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
 )
 
 

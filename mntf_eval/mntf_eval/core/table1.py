@@ -133,7 +133,7 @@ def report_markdown(m: dict[str, Any]) -> str:
     """The run's metrics as the Markdown report ``mntf explore`` writes."""
     s = m.get("single_network")
     system = "one network, online (ANTFields-style)" if m.get("system") == "antfields" else "modular (mNTFields)"
-    mt = m.get("mt_s")
+    mt, mt_wall = m.get("mt_s"), m.get("mt_wall_s")
     head = f"| | {system} |" + (" one network, offline (TDM-style) |" if s else "")
     sep = "| --- | --- |" + (" --- |" if s else "")
     lines = [
@@ -153,7 +153,9 @@ def report_markdown(m: dict[str, Any]) -> str:
         f"| FT (training per map frame while exploring) | {m.get('ft_s', m['frame_train_s_mean']):.2f} s |"
         + (" - (offline) |" if s else ""),
         f"| MT (until explored and converged, simulated) | {'-' if mt is None else f'{mt:.0f} s'} |"
-        + (f" {m['mapping_time_s'] + s['train_s']:.0f} s (exploring + offline training) |" if s else ""),
+        + (f" {m['mapping_time_s'] + s['train_s']:.0f} s (exploring simulated + offline training wall) |" if s else ""),
+        f"| MT, wall clock (one clock for both) | {'-' if mt_wall is None else f'{mt_wall:.0f} s'} |"
+        + (f" {m['mapping_wall_s'] + s['train_s']:.0f} s (exploring + offline training) |" if s else ""),
         "",
         f"Mapping time: {m['mapping_time_s']:.0f} s simulated, {m['mapping_wall_s']:.0f} s wall "
         f"(simulator at RTF {m['rtf']}, LiDAR azimuth step {m['azimuth_step_deg']}°); rooms found "
