@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import array
+import math
 
 import cv2
 import numpy as np
@@ -119,8 +120,10 @@ def labels_from_msg(msg: RoomLabels) -> np.ndarray:
     return flat.reshape(h, w).astype(np.int32)
 
 
-def markers_msg(rg: RoomGraph, stamp: Time, frame_id: str = "map") -> MarkerArray:
-    """Room colours (cell cubes, subsampled), entry points, edges and their weights."""
+def markers_msg(rg: RoomGraph, stamp: Time, frame_id: str = "map", max_cubes: int = 20_000) -> MarkerArray:
+    """Room colours (cell cubes every 0.2 m, sparser where that would be more than
+    ``max_cubes``: each cube is a Python message, and a 20,000 m^2 map at 0.2 m would be half a
+    million of them), entry points, edges and their weights."""
     out = MarkerArray()
     out.markers.append(Marker(action=Marker.DELETEALL))
     seg = rg.segmentation
@@ -129,7 +132,8 @@ def markers_msg(rg: RoomGraph, stamp: Time, frame_id: str = "map") -> MarkerArra
     rooms = Marker()
     rooms.header.stamp, rooms.header.frame_id = stamp, frame_id
     rooms.ns, rooms.id, rooms.type = "rooms", 0, Marker.CUBE_LIST
-    step = max(1, int(round(0.2 / res)))
+    labelled = int(np.count_nonzero(seg.labels))
+    step = max(1, int(round(0.2 / res)), math.ceil(math.sqrt(labelled / max(max_cubes, 1))))
     rooms.scale.x = rooms.scale.y = step * res
     rooms.scale.z = 0.01
     rooms.pose.orientation.w = 1.0

@@ -105,6 +105,19 @@ def test_live_mapping_and_rooms_on_a_shared_world(launch_stack, ros_node) -> Non
         v, n = np.unique(gt[wr[ok], wc[ok]], return_counts=True)
         assert n[v > 0].max() / len(rr) > 0.85, f"room {room.id} spans several ground-truth rooms"
     confirmed_cells_never_change(col.labels, col.rooms)
+    # RViz's markers are built only once someone subscribes: a late subscriber gets them.
+    from visualization_msgs.msg import MarkerArray
+
+    from mntf_common.qos import LATCHED
+
+    markers: list = []
+    ros_node.create_subscription(MarkerArray, "/mntf/room_markers", markers.append, LATCHED)
+    end = time.monotonic() + 10
+    while not markers and time.monotonic() < end:
+        rclpy.spin_once(ros_node, timeout_sec=0.05)
+    assert markers, "no room markers for a subscriber that came late"
+    cubes = next(m for m in markers[-1].markers if m.ns == "rooms")
+    assert 0 < len(cubes.points) <= 20_000
     sim.supervisor.check()
 
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
+from builtin_interfaces.msg import Time
 from nav_msgs.msg import OccupancyGrid
 from rclpy.node import Node
 from visualization_msgs.msg import MarkerArray
@@ -25,7 +26,7 @@ from mntf_common.qos import LATCHED, RELIABLE
 from mntf_common.spinning import run_node
 from mntf_mapping.conversions import graph_msg, labels_msg, markers_msg, rooms_msg
 from mntf_mapping.core.graph import GraphOptions
-from mntf_mapping.core.pipeline import RoomGraphBuilder
+from mntf_mapping.core.pipeline import RoomGraph, RoomGraphBuilder
 from mntf_mapping.core.rooms import SegmentationOptions
 from mntf_msgs.msg import EdgeWeights, ExplorationStatus, NavGraph, RoomArray, RoomLabels
 
@@ -111,6 +112,9 @@ class RoomSegmenterNode(Node):
         self._fresh = False  # a new map (or exploration finished): segment again
         self._reweigh = False  # new predictions only: re-weigh the last graph
         self._complete = False
+        # RViz markers are built only for a subscriber: a cube per 0.2 m of room is tens of
+        # thousands of Python messages, as costly as the segmentation itself on a large map.
+        self._markers_of: tuple[RoomGraph, Time] | None = None  # graph whose markers are not out yet
         self._rooms_pub = self.create_publisher(RoomArray, "rooms", LATCHED)
         self._graph_pub = self.create_publisher(NavGraph, "nav_graph", LATCHED)
         self._labels_pub = self.create_publisher(RoomLabels, "room_labels", LATCHED)
@@ -164,7 +168,16 @@ class RoomSegmenterNode(Node):
         self._fresh = self._fresh or (complete != self._complete and self._map is not None)
         self._complete = complete
 
+    def _publish_markers(self) -> None:
+        """The last graph's markers, once someone subscribes to them (latched: a late RViz
+        gets them on its first timer tick)."""
+        if self._markers_of is None or self._markers_pub.get_subscription_count() == 0:
+            return
+        (rg, stamp), self._markers_of = self._markers_of, None
+        self._markers_pub.publish(markers_msg(rg, stamp, self.config.map_frame))
+
     def _update(self) -> None:
+        self._publish_markers()
         if self._map is None or not (self._fresh or self._reweigh):
             return
         stamp = self._map.header.stamp
@@ -174,7 +187,8 @@ class RoomSegmenterNode(Node):
             rg = self.builder.reweigh()
             if rg is not None:
                 self._graph_pub.publish(graph_msg(rg, stamp, f))
-                self._markers_pub.publish(markers_msg(rg, stamp, f))
+                self._markers_of = (rg, stamp)
+                self._publish_markers()
             return
         self._fresh = self._reweigh = False
         try:
@@ -189,7 +203,8 @@ class RoomSegmenterNode(Node):
         self._rooms_pub.publish(rooms_msg(rg, stamp, f))
         self._graph_pub.publish(graph_msg(rg, stamp, f))
         self._labels_pub.publish(labels_msg(rg, stamp, f))
-        self._markers_pub.publish(markers_msg(rg, stamp, f))
+        self._markers_of = (rg, stamp)
+        self._publish_markers()
         n_conf = sum(r.confirmed for r in rg.segmentation.rooms.values())
         self._summary = {
             "rooms": len(rg.segmentation.rooms),
