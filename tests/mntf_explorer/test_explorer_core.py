@@ -163,11 +163,11 @@ def test_a_short_frontier_through_a_doorway_is_offered_as_small() -> None:
     clusters, _ = cluster_frontiers(grid, reach, FrontierOptions())
     assert len(clusters) == 1
     (c,) = clusters
-    assert c.small and 5 <= c.cells < FrontierOptions().min_cluster_cells
+    assert 5 <= c.cells < FrontierOptions().min_cluster_cells  # small: visited only when nothing larger is left
     assert abs(c.centre[0] - 8.2) < 0.3 and c.view is not None and reach[grid.world_to_cell(*c.view)]
     assert cluster_frontiers(grid, reach, FrontierOptions(small_cluster_cells=0))[0] == []
     big, _ = cluster_frontiers(_half_known(), ClearanceMap(_half_known(), 0.3).safe, FrontierOptions())
-    assert [b.small for b in big] == [False]
+    assert [b.cells >= FrontierOptions().min_cluster_cells for b in big] == [True]
 
 
 def test_a_view_visited_again_and_again_is_given_up() -> None:

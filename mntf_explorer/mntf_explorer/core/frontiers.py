@@ -12,8 +12,9 @@ the view must be plannable), searched within ``view_search`` of the mean. A clus
 has no such cell near (a long thin wedge of rays seen through a doorway: its mean lies metres
 beyond the door, where the robot does not fit) gets the reachable cell nearest to any of its
 cells instead, again within ``view_search``: the doorway, from which the rest can be seen. Clusters smaller than ``min_cluster_cells``
-(down to ``small_cluster_cells``, with DBSCAN's noise regrouped) are returned marked ``small``:
-the explorer visits them only when no larger cluster is left, before it calls the map done.
+(down to ``small_cluster_cells``, with DBSCAN's noise regrouped) are returned too: the explorer
+visits a cluster under ``min_cluster_cells`` only when no larger one is left, before it calls
+the map done (session.py, the one place that rule lives).
 When no cluster has a view that near (``approach``), each gets the reachable cell nearest its
 mean, however far: in a large room a sparse scan (1 deg azimuth steps are 17 cm apart at 10 m)
 leaves unknown stripes between the rays, so the reachable area ends metres short of the real
@@ -56,7 +57,6 @@ class FrontierCluster:
     centre: tuple[float, float]  # [m] mean of the cluster's cells, frame map
     view: tuple[float, float] | None  # [m] where the robot would go to look (None: no safe cell near)
     cells: int
-    small: bool = False  # fewer than min_cluster_cells: only visited when no larger cluster is left
 
 
 def reachable_mask(
@@ -132,7 +132,6 @@ def cluster_frontiers(
     tree: cKDTree | None = None
     found = [xy[labels == k] for k in sorted(set(labels.tolist()) - {-1})]
     groups = [pts for pts in found if len(pts) >= opts.min_cluster_cells]
-    n_big = len(groups)
     if 0 < opts.small_cluster_cells < opts.min_cluster_cells:
         groups += [pts for pts in found if opts.small_cluster_cells <= len(pts) < opts.min_cluster_cells]
         noise = xy[labels == -1]
@@ -164,7 +163,7 @@ def cluster_frontiers(
             i = int(np.argmin(np.hypot(*(safe_xy - centre).T)))
             views[n] = (float(safe_xy[i, 0]), float(safe_xy[i, 1]))
     out = [
-        FrontierCluster((float(centre[0]), float(centre[1])), view, len(pts), n >= n_big)
-        for n, (pts, centre, view) in enumerate(zip(groups, centres, views, strict=True))
+        FrontierCluster((float(centre[0]), float(centre[1])), view, len(pts))
+        for pts, centre, view in zip(groups, centres, views, strict=True)
     ]
     return out, len(rc)
