@@ -57,10 +57,9 @@ def rows(m: dict[str, Any]) -> list[str]:
     ]
     single = m.get("single_network")
     if single:
-        # Offline training has no simulated clock: its simulated MT adds wall seconds to the
-        # exploration's simulated ones (at RTF 2 that favours TDM); the wall MT is one clock.
-        mt = m["mapping_time_s"] + single["train_s"]
-        mt_wall = m["mapping_wall_s"] + single["train_s"]
+        from mntf_eval.core.table1 import tdm_mt
+
+        mt, mt_wall = tdm_mt(m)
         out.append(
             f"| {m['world']} | TDM-style (offline) | {_pct(single['success_rate'])} | - | - (offline, "
             f"{single['train_s']:.0f} s) | {mt:.0f} | {mt_wall:.0f} | (modular's) | - | - | - | 1/1 |"

@@ -129,11 +129,20 @@ def evaluate_bundle(
     return {**modular, "single_network": single_network_success(load_bundle(bundle).grid, pairs, seed, budget, step)}
 
 
+def tdm_mt(m: dict[str, Any]) -> tuple[float, float]:
+    """TDM-style MT of a modular run's metrics [s]: its exploration plus the offline training of
+    the one network, (simulated exploration + wall training, wall + wall). Offline training has
+    no simulated clock, so only the second is on one clock with the online systems' wall MT."""
+    train = float(m["single_network"]["train_s"])
+    return float(m["mapping_time_s"]) + train, float(m["mapping_wall_s"]) + train
+
+
 def report_markdown(m: dict[str, Any]) -> str:
     """The run's metrics as the Markdown report ``mntf explore`` writes."""
     s = m.get("single_network")
     system = "one network, online (ANTFields-style)" if m.get("system") == "antfields" else "modular (mNTFields)"
     mt, mt_wall = m.get("mt_s"), m.get("mt_wall_s")
+    tdm_sim, tdm_wall = tdm_mt(m) if s else (0.0, 0.0)
     head = f"| | {system} |" + (" one network, offline (TDM-style) |" if s else "")
     sep = "| --- | --- |" + (" --- |" if s else "")
     lines = [
@@ -153,9 +162,9 @@ def report_markdown(m: dict[str, Any]) -> str:
         f"| FT (training per map frame while exploring) | {m.get('ft_s', m['frame_train_s_mean']):.2f} s |"
         + (" - (offline) |" if s else ""),
         f"| MT (until explored and converged, simulated) | {'-' if mt is None else f'{mt:.0f} s'} |"
-        + (f" {m['mapping_time_s'] + s['train_s']:.0f} s (exploring simulated + offline training wall) |" if s else ""),
+        + (f" {tdm_sim:.0f} s (exploring simulated + offline training wall) |" if s else ""),
         f"| MT, wall clock (one clock for both) | {'-' if mt_wall is None else f'{mt_wall:.0f} s'} |"
-        + (f" {m['mapping_wall_s'] + s['train_s']:.0f} s (exploring + offline training) |" if s else ""),
+        + (f" {tdm_wall:.0f} s (exploring + offline training) |" if s else ""),
         "",
         f"Mapping time: {m['mapping_time_s']:.0f} s simulated, {m['mapping_wall_s']:.0f} s wall "
         f"(simulator at RTF {m['rtf']}, LiDAR azimuth step {m['azimuth_step_deg']}°); rooms found "
