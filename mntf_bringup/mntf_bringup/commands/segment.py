@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import time
 
+import numpy as np
+
 from mntf_bringup.commands.argtypes import SubParsers, positive
 from mntf_common.core.world import load_world, save_labels
 from mntf_mapping.core.graph import GraphOptions
@@ -69,10 +71,12 @@ def run(args: argparse.Namespace) -> int:
     rg = RoomGraphBuilder(opts, GraphOptions()).update(world.grid)
     dt = time.perf_counter() - t0
     seg = rg.segmentation
-    # Renumber 1..N in id order so that the file follows the ground-truth convention.
-    labels = seg.labels.copy()
-    for new, rid in enumerate(sorted(seg.rooms), start=1):
-        labels[seg.labels == rid] = new
+    # Renumber 1..N in id order so that the file follows the ground-truth convention; one
+    # lookup table, as a mask per room costs rooms x cells (1.4 s for 782 rooms on 20,000 m^2).
+    ids = sorted(seg.rooms)
+    table = np.zeros(max(int(seg.labels.max(initial=0)), ids[-1] if ids else 0) + 1, dtype=np.int32)
+    table[ids] = np.arange(1, len(ids) + 1, dtype=np.int32)
+    labels = table[seg.labels]
     save_labels(labels, args.out)
     nets = len(set(rg.subnetworks.values()))
     pieces = sum(1 for r in seg.rooms.values() if r.part_of)

@@ -112,11 +112,12 @@ class Segmentation:
 
     def whole_room_labels(self) -> npt.NDArray[np.int32]:
         """``labels`` with the pieces of each cut room joined again (scoring against ground truth)."""
-        out = self.labels.copy()
+        # One lookup table: a mask per piece would cost pieces x cells.
+        table = np.arange(max(int(self.labels.max(initial=0)), max(self.rooms, default=0)) + 1, dtype=np.int32)
         for room in self.rooms.values():
             if room.part_of and room.part_of != room.id:
-                out[out == room.id] = room.part_of
-        return out
+                table[room.id] = room.part_of
+        return table[self.labels]
 
 
 def free_mask(grid: GridMap, opts: SegmentationOptions) -> npt.NDArray[np.bool_]:
@@ -448,6 +449,8 @@ def _through_doors(
     out = _flood(kept, free)
     # A small room no door joins to another keeps its own label.
     alone = (out == 0) & (labels > 0)
+    if not alone.any():
+        return out  # the flood already filled all it can reach
     out[alone] = labels[alone]
     return _flood(out, free)
 
