@@ -62,6 +62,42 @@ def test_ground_truth_speed_and_normals() -> None:
         build_domain(g, np.zeros_like(mask), SpeedConfig())
 
 
+def test_a_domain_holds_only_its_crop_with_the_whole_maps_ground_truth() -> None:
+    """A 4 x 3 m room in a 60 x 40 m map with walls and a pillar outside the room: the domain's
+    arrays cover its normalised square, not the map, and read the whole map's nearest
+    obstacles, those outside the crop included."""
+    from mntf_fields.core.domain import obstacle_transform
+
+    data = np.zeros((800, 1200), np.int8)
+    data[0, :] = data[-1, :] = data[:, 0] = data[:, -1] = OCCUPIED
+    r0, c0 = 300, 500
+    data[r0, c0 : c0 + 80] = data[r0 + 60, c0 : c0 + 80] = OCCUPIED
+    data[r0 : r0 + 61, c0] = OCCUPIED
+    data[r0 : r0 + 25, c0 + 80] = data[r0 + 45 : r0 + 61, c0 + 80] = OCCUPIED  # a 1 m doorway
+    data[r0 + 28 : r0 + 33, c0 + 84 : c0 + 88] = OCCUPIED  # a pillar just outside it
+    g = GridMap(data, 0.05, -3.0, 2.0)
+    mask = np.zeros(data.shape, bool)
+    mask[r0 + 1 : r0 + 60, c0 + 1 : c0 + 80] = True
+    speed = SpeedConfig(robot_radius=0.3, d_min=0.05, d_max=0.6)
+    dom = build_domain(g, mask, speed)
+    assert dom.mask.size < 0.02 * mask.size and dom.nearest_r.shape == dom.mask.shape == dom.grid.data.shape
+    assert dom.mask.sum() == mask.sum()
+    # The normalised square lies inside the crop.
+    corners = dom.denormalise(np.array([[-0.5, -0.5], [0.5, 0.5]]))
+    assert dom.grid.in_bounds(*dom.grid.world_to_cell(corners[:, 0], corners[:, 1])).all()
+    # Ground truth equal to the whole map's at random points of the square.
+    t = obstacle_transform(g)
+    q = dom.denormalise(np.random.default_rng(0).uniform(-0.5, 0.5, (2000, 2)))
+    r, c = g.world_to_cell(q[:, 0], q[:, 1])
+    bx, by = g.cell_to_world(t.nearest_r[r, c], t.nearest_c[r, c])
+    clear = np.hypot(bx - q[:, 0], by - q[:, 1]) - 0.5 * g.resolution - speed.robot_radius
+    assert dom.clearance(q) == pytest.approx(clear)
+    s, _ = dom.ground_truth(q)
+    assert s == pytest.approx(np.clip(clear, speed.d_min, speed.d_max) / speed.d_max)
+    # Outside the crop no point belongs to the domain.
+    assert dom.clearance(np.array([[25.0, 30.0]]))[0] == -np.inf
+
+
 @pytest.mark.parametrize(
     ("area", "reference", "expected"),
     [(10.0, 50.0, 1.0), (50.0, 50.0, 1.0), (125.0, 50.0, 2.5), (330.0, 50.0, 6.0), (330.0, 0.0, 1.0)],
@@ -148,10 +184,11 @@ def test_small_map_changes_keep_a_finished_network(changed_cells: int, keeps: bo
     assert (net.status == TRAINED) == keeps
     assert (net.since_change > 0) == keeps
     assert net.domain is not None
+    (r0, c0), (h, w) = net.domain.offset, net.domain.grid.data.shape
     if keeps:  # finished: nothing trains on it again, it keeps the domain it finished on
-        assert (net.domain.grid.data == g.data).all()
+        assert (net.domain.grid.data == g.data[r0 : r0 + h, c0 : c0 + w]).all()
     else:
-        assert net.status == TRAINING and (net.domain.grid.data == data).all()
+        assert net.status == TRAINING and (net.domain.grid.data == data[r0 : r0 + h, c0 : c0 + w]).all()
 
 
 def split_room() -> GridMap:

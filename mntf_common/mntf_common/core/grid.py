@@ -90,6 +90,18 @@ class GridMap:
     def with_data(self, data: npt.NDArray[np.int8]) -> GridMap:
         return GridMap(data, self.resolution, self.origin_x, self.origin_y)
 
+    def crop(self, r0: int, c0: int, r1: int, c1: int) -> GridMap:
+        """Cells ``[r0, r1) x [c0, c1)`` (clipped to the grid) as a grid of their own, placed
+        where they are: a copy, so that holding it does not hold the whole map's array."""
+        r0, c0 = max(int(r0), 0), max(int(c0), 0)
+        r1, c1 = max(min(int(r1), self.rows), r0), max(min(int(c1), self.cols), c0)
+        return GridMap(
+            self.data[r0:r1, c0:c1].copy(),
+            self.resolution,
+            self.origin_x + c0 * self.resolution,
+            self.origin_y + r0 * self.resolution,
+        )
+
 
 def open_unknown(grid: GridMap, min_width: float) -> npt.NDArray[np.bool_]:
     """Unknown cells of ``grid`` in unknown space at least ``min_width`` [m] across.

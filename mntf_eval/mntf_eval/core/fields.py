@@ -86,12 +86,14 @@ def score_subnetwork(
     from mntf_planner.core.clearance import path_is_safe, polyline_length
     from mntf_planner.core.fmm import Window, geodesic_field
 
-    grid, mask = dom.grid, dom.mask
+    grid = cm.grid  # the whole map, which ``cm`` indexes (the domain holds a crop of it)
     # Everything inside the domain's box: whole-map arrays per pair cost seconds on a large map.
-    rows, cols = np.nonzero(mask)
-    r0, c0 = int(rows.min()), int(cols.min())
-    box = np.s_[r0 : int(rows.max()) + 1, c0 : int(cols.max()) + 1]
-    allowed = cm.safe[box] & mask[box]
+    rows, cols = np.nonzero(dom.mask)
+    own = np.s_[int(rows.min()) : int(rows.max()) + 1, int(cols.min()) : int(cols.max()) + 1]
+    r0, c0 = int(rows.min()) + dom.offset[0], int(cols.min()) + dom.offset[1]
+    box = np.s_[r0 : int(rows.max()) + dom.offset[0] + 1, c0 : int(cols.max()) + dom.offset[1] + 1]
+    mask = dom.mask[own]
+    allowed = cm.safe[box] & mask
     # Both ends in one 4-connected piece of the safe cells: a room that furniture splits into
     # pieces the robot cannot pass between has no path to find between them.
     pieces, _ = ndimage.label(allowed)
@@ -102,7 +104,7 @@ def score_subnetwork(
     t1 = time.perf_counter()
     ro = rollout(model, dom, a, b, cfg.rollout)
     rollout_s = time.perf_counter() - t1
-    window = Window(r0, c0, mask[box])
+    window = Window(r0, c0, mask)
     speed = (
         np.clip(cm.edt[box] - 0.5 * grid.resolution - cfg.speed.robot_radius, cfg.speed.d_min, cfg.speed.d_max)
         / cfg.speed.d_max

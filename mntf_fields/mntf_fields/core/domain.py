@@ -46,11 +46,22 @@ def pairs_within(
 
 @dataclass(frozen=True, eq=False)
 class Domain:
-    grid: GridMap  # the whole map
-    mask: npt.NDArray[np.bool_]  # (rows, cols) cells of the domain
+    """A subnetwork's cells and the ground truth around them, on a crop of the map.
+
+    The crop covers the normalised square (``q*`` in [-0.5, 0.5]^2) and its nearest-obstacle
+    indices come from the whole map's transform, so every point the network represents reads
+    what the whole map gives it; holding a domain does not hold the map it was built on (a
+    trainer keeps hundreds, each from another version of a map of millions of cells).
+    """
+
+    grid: GridMap  # the map inside the normalised square (a crop, placed where it is)
+    offset: tuple[int, int]  # whole-map (row, col) of ``grid``'s cell (0, 0)
+    mask: npt.NDArray[np.bool_]  # (rows, cols) of ``grid``: cells of the domain
     valid: npt.NDArray[np.float64]  # (N, 2) [m] centres of domain cells in C-free
-    nearest_r: npt.NDArray[np.int64]  # (rows, cols) row of the nearest obstacle cell
-    nearest_c: npt.NDArray[np.int64]
+    # (rows, cols) of ``grid``: row and column of the nearest obstacle cell, in ``grid``'s
+    # cells (it may lie outside the crop)
+    nearest_r: npt.NDArray[np.int32]
+    nearest_c: npt.NDArray[np.int32]
     centre: tuple[float, float]  # [m]
     extent: float  # [m] larger side of the bounding box (plus margin)
     entries: npt.NDArray[np.float64]  # (K, 2) [m] entry points
@@ -79,16 +90,21 @@ class Domain:
         return np.asarray(np.asarray(q, dtype=np.float64) * self.extent + np.array(self.centre), dtype=np.float64)
 
     def clearance(self, q: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
-        """[m] C-space clearance at points ``q`` (negative: the robot would touch an obstacle)."""
+        """[m] C-space clearance at points ``q`` (negative: the robot would touch an obstacle;
+        -inf outside the crop, where no point of the domain lies)."""
         g = self.grid
         r, c = g.world_to_cell(q[:, 0], q[:, 1])
+        inside = g.in_bounds(r, c)
         r = np.clip(r, 0, g.rows - 1)
         c = np.clip(c, 0, g.cols - 1)
         bx, by = g.cell_to_world(self.nearest_r[r, c], self.nearest_c[r, c])
-        return np.asarray(np.hypot(bx - q[:, 0], by - q[:, 1]) - 0.5 * g.resolution - self.speed.robot_radius)
+        clear = np.hypot(bx - q[:, 0], by - q[:, 1]) - 0.5 * g.resolution - self.speed.robot_radius
+        return np.asarray(np.where(inside, clear, -np.inf))
 
     def ground_truth(self, q: npt.NDArray[np.float64]) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
-        """(S*, N*) at points ``q`` [m]; N* is a unit vector in the (isotropic) normalised frame."""
+        """(S*, N*) at points ``q`` [m]; N* is a unit vector in the (isotropic) normalised frame.
+        Points outside the crop read its nearest border cell's obstacle (training samples all
+        lie in the domain's cells)."""
         g = self.grid
         r, c = g.world_to_cell(q[:, 0], q[:, 1])
         r = np.clip(r, 0, g.rows - 1)
@@ -133,31 +149,39 @@ def build_domain(
     ``transform`` is the map's :func:`obstacle_transform`, computed here when not given.
     """
     t = transform if transform is not None else obstacle_transform(grid)
-    edt, ir, ic = t.edt, t.nearest_r, t.nearest_c
-    clearance = edt * grid.resolution - 0.5 * grid.resolution - speed.robot_radius
-    cfree = mask & (clearance >= 0.0) & (grid.data == 0)
+    rows, cols = np.nonzero(mask)
+    if not len(rows):
+        raise EmptyDomain(f"no cell of the domain (0 cells) has room for a {speed.robot_radius} m robot")
+    x0, y0 = grid.cell_to_world(rows.min(), cols.min())
+    x1, y1 = grid.cell_to_world(rows.max(), cols.max())
+    extent = float(max(x1 - x0, y1 - y0) + 2 * margin + grid.resolution)
+    centre = (float((x0 + x1) / 2), float((y0 + y1) / 2))
+    # The normalised square in cells, one cell more on every side, clipped to the map.
+    lo_r, lo_c = grid.world_to_cell(centre[0] - extent / 2, centre[1] - extent / 2)
+    hi_r, hi_c = grid.world_to_cell(centre[0] + extent / 2, centre[1] + extent / 2)
+    r0, c0 = max(int(lo_r) - 1, 0), max(int(lo_c) - 1, 0)
+    r1, c1 = min(int(hi_r) + 2, grid.rows), min(int(hi_c) + 2, grid.cols)
+    box = np.s_[r0:r1, c0:c1]
+    sub = grid.crop(r0, c0, r1, c1)
+    sub_mask = mask[box].copy()
+    clearance = t.edt[box] * grid.resolution - 0.5 * grid.resolution - speed.robot_radius
+    cfree = sub_mask & (clearance >= 0.0) & (sub.data == 0)
     if not cfree.any():
         raise EmptyDomain(
             f"no cell of the domain ({int(mask.sum())} cells) has room for a {speed.robot_radius} m robot"
         )
-    rows, cols = np.nonzero(mask)
-    x0, y0 = grid.cell_to_world(rows.min(), cols.min())
-    x1, y1 = grid.cell_to_world(rows.max(), cols.max())
-    extent = float(max(x1 - x0, y1 - y0) + 2 * margin + grid.resolution)
     vr, vc = np.nonzero(cfree)
-    vx, vy = grid.cell_to_world(vr, vc)
-    # Labelled inside the domain's bounding box: a whole-map pass per domain would cost more
-    # than the domain itself on a large map.
-    r0, c0 = int(rows.min()), int(cols.min())
-    pieces, _ = ndimage.label(cfree[r0 : rows.max() + 1, c0 : cols.max() + 1])
-    component = pieces[vr - r0, vc - c0].astype(np.int32) - 1
+    vx, vy = sub.cell_to_world(vr, vc)
+    pieces, _ = ndimage.label(cfree)
+    component = pieces[vr, vc].astype(np.int32) - 1
     return Domain(
-        grid=grid,
-        mask=mask,
+        grid=sub,
+        offset=(r0, c0),
+        mask=sub_mask,
         valid=np.column_stack([vx, vy]),
-        nearest_r=ir,
-        nearest_c=ic,
-        centre=(float((x0 + x1) / 2), float((y0 + y1) / 2)),
+        nearest_r=(t.nearest_r[box] - r0).astype(np.int32),
+        nearest_c=(t.nearest_c[box] - c0).astype(np.int32),
+        centre=centre,
         extent=extent,
         entries=np.zeros((0, 2)) if entries is None else np.asarray(entries, dtype=np.float64).reshape(-1, 2),
         speed=speed,
