@@ -9,7 +9,12 @@ rooms, doorways, edges, subnetworks) and timed; the last step is the full map wi
 ``complete=True``, as when exploration finishes. Printed per step: known free area, rooms
 (confirmed), subnetworks, seconds; then the median, the 90th percentile and the worst.
 
-    python benchmarks/segmentation_online.py WORLD.yaml [--step 10] [--start X Y] [--out R.json]
+``--trainer`` also hands each step to one ``SubnetTrainer`` (the trainer node's core, default
+config, no training step) and times its update (domain checks and rebuilds), and prints the
+bytes its training domains hold (arrays shared between domains counted once) and the process's
+resident memory: what the trainer's map handling costs as the map grows.
+
+    python benchmarks/segmentation_online.py WORLD.yaml [--step 10] [--start X Y] [--trainer] [--out R.json]
 """
 
 from __future__ import annotations
@@ -31,6 +36,26 @@ from mntf_mapping.core.pipeline import RoomGraphBuilder
 from mntf_mapping.core.rooms import SegmentationOptions
 
 
+def _domain_bytes(trainer) -> int:  # type: ignore[no-untyped-def]
+    """Bytes of the arrays the trainer's domains hold, each array (or its base) once."""
+    seen: dict[int, int] = {}
+    for net in trainer.nets.values():
+        d = net.domain
+        if d is None:
+            continue
+        for arr in (d.grid.data, d.mask, d.nearest_r, d.nearest_c, d.valid, d.component):
+            base = arr if arr.base is None else arr.base
+            seen[id(base)] = base.nbytes
+    return sum(seen.values())
+
+
+def _rss_mb() -> float:
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return float(line.split()[1]) / 1024.0
+    return float("nan")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("world", help="map_server world YAML")
@@ -46,8 +71,15 @@ def main() -> None:
     ap.add_argument(
         "--estimate", default="grid", choices=["grid", "euclidean"], help="edge estimate (the node's default: grid)"
     )
+    ap.add_argument("--trainer", action="store_true", help="also time the trainer core's update per step")
     ap.add_argument("--out", default="")
     args = ap.parse_args()
+    trainer = None
+    if args.trainer:
+        from mntf_fields.core.config import FieldConfig
+        from mntf_fields.core.trainer import SubnetTrainer
+
+        trainer = SubnetTrainer(FieldConfig())
 
     world = load_world(args.world)
     grid = world.grid
@@ -88,9 +120,23 @@ def main() -> None:
             }
         )
         r = rows[-1]
+        extra = ""
+        if trainer is not None:
+            info = {rid: (rg.subnetworks.get(rid, -1), room.confirmed) for rid, room in rooms.items()}
+            entries: dict[int, list[tuple[float, float]]] = {}
+            for d in rg.doors:
+                for rid in d.rooms:
+                    if rg.subnetworks.get(rid, -1) >= 0:
+                        entries.setdefault(rg.subnetworks[rid], []).append((d.x, d.y))
+            t1 = time.perf_counter()
+            trainer.update(g, rg.segmentation.labels, info, entries)
+            r["trainer_s"] = time.perf_counter() - t1
+            r["domains_mb"] = _domain_bytes(trainer) / 1e6
+            r["rss_mb"] = _rss_mb()
+            extra = f"  trainer {r['trainer_s']:5.2f} s, domains {r['domains_mb']:7.1f} MB, RSS {r['rss_mb']:6.0f} MB"
         print(
             f"{r['radius_m']:7.0f} m {r['free_m2']:8.0f} m^2 {r['rooms']:4d} rooms ({r['confirmed']:4d} confirmed) "
-            f"{r['subnetworks']:4d} nets {dt:6.2f} s{'  (complete)' if last else ''}",
+            f"{r['subnetworks']:4d} nets {dt:6.2f} s{extra}{'  (complete)' if last else ''}",
             flush=True,
         )
     secs = np.array([r["seconds"] for r in rows])
@@ -105,6 +151,14 @@ def main() -> None:
     print(
         f"{world.name}: {len(rows)} updates, median {summary['median_s']:.2f} s, p90 {summary['p90_s']:.2f} s, worst {summary['max_s']:.2f} s"
     )
+    if trainer is not None:
+        tsecs = np.array([r["trainer_s"] for r in rows])
+        summary.update(trainer_median_s=float(np.median(tsecs)), trainer_max_s=float(tsecs.max()))
+        summary.update(domains_mb_end=rows[-1]["domains_mb"], rss_mb_max=max(r["rss_mb"] for r in rows))
+        print(
+            f"trainer: median {summary['trainer_median_s']:.2f} s, worst {summary['trainer_max_s']:.2f} s per update; "
+            f"domains {summary['domains_mb_end']:.0f} MB at the end, RSS up to {summary['rss_mb_max']:.0f} MB"
+        )
     if args.out:
         Path(args.out).write_text(json.dumps(summary, indent=2))
 
