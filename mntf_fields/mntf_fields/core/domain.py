@@ -149,11 +149,14 @@ def build_domain(
     ``transform`` is the map's :func:`obstacle_transform`, computed here when not given.
     """
     t = transform if transform is not None else obstacle_transform(grid)
-    rows, cols = np.nonzero(mask)
+    # The bounding box from row and column reductions: a whole-map nonzero() per domain cost
+    # the trainer seconds per map update on 11,000 m^2.
+    rows = np.flatnonzero(mask.any(axis=1))
+    cols = np.flatnonzero(mask.any(axis=0))
     if not len(rows):
         raise EmptyDomain(f"no cell of the domain (0 cells) has room for a {speed.robot_radius} m robot")
-    x0, y0 = grid.cell_to_world(rows.min(), cols.min())
-    x1, y1 = grid.cell_to_world(rows.max(), cols.max())
+    x0, y0 = grid.cell_to_world(rows[0], cols[0])
+    x1, y1 = grid.cell_to_world(rows[-1], cols[-1])
     extent = float(max(x1 - x0, y1 - y0) + 2 * margin + grid.resolution)
     centre = (float((x0 + x1) / 2), float((y0 + y1) / 2))
     # The normalised square in cells, one cell more on every side, clipped to the map.
