@@ -27,17 +27,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-
-def _status(pid: int) -> dict[str, float]:
-    out: dict[str, float] = {}
-    try:
-        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-            key, _, value = line.partition(":")
-            if key in ("VmRSS", "VmHWM", "PPid"):
-                out[key] = float(value.split()[0])
-    except (OSError, ValueError, IndexError):
-        return {}
-    return out
+from procstatus import status
 
 
 def _descendants(root: int) -> list[int]:
@@ -45,7 +35,7 @@ def _descendants(root: int) -> list[int]:
     parent: dict[int, int] = {}
     for d in Path("/proc").iterdir():
         if d.name.isdigit():
-            ppid = _status(int(d.name)).get("PPid")
+            ppid = status(int(d.name)).get("PPid")
             if ppid is not None:
                 parent[int(d.name)] = int(ppid)
     out = []
@@ -91,7 +81,7 @@ def main() -> int:
                 name = _node_name(pid)
                 if name is None:
                     continue
-                st = _status(pid)
+                st = status(pid)
                 if "VmRSS" in st:
                     series.setdefault(name, []).append((round(now, 2), st["VmRSS"] / 1024, st["VmHWM"] / 1024))
             time.sleep(args.every)

@@ -29,6 +29,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from procstatus import memory_mb
+
 CLIENT = r"""
 import json, sys, time
 import numpy as np
@@ -118,16 +120,6 @@ def free_pairs(world: str, n: int, seed: int) -> list[list[list[float]]]:
     return out
 
 
-def rss_mb(pid: int) -> float:
-    try:
-        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) / 1024.0
-    except OSError:
-        pass
-    return float("nan")
-
-
 def run_scenario(
     name: str, pairs: list, processes: int, give_up: float, env: dict, planner_pid: int, client_qos: str, resend: float
 ) -> dict:
@@ -166,7 +158,7 @@ def run_scenario(
         assert p.stdout is not None
         if p.stdout.readline().strip() != "ready":
             raise RuntimeError("a client process did not become ready")
-    rss0 = rss_mb(planner_pid)
+    rss0 = memory_mb("VmRSS", planner_pid)
     t0 = time.monotonic()
     for p in children:
         assert p.stdin is not None
@@ -202,7 +194,7 @@ def run_scenario(
         "planning_p99_ms": round(q(0.99, srv), 2),
         "wall_s": round(wall, 2),
         "rss_before_mb": round(rss0, 1),
-        "rss_after_mb": round(rss_mb(planner_pid), 1),
+        "rss_after_mb": round(memory_mb("VmRSS", planner_pid), 1),
     }
 
 

@@ -33,12 +33,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-
-def _status_mb(key: str) -> float:
-    for line in Path("/proc/self/status").read_text().splitlines():
-        if line.startswith(key + ":"):
-            return float(line.split()[1]) / 1024.0
-    return float("nan")
+from procstatus import memory_mb
 
 
 def child(
@@ -62,14 +57,14 @@ def child(
     from mntf_planner.errors import PlanningError
 
     torch.set_num_threads(1)
-    rss0 = _status_mb("VmRSS")
+    rss0 = memory_mb("VmRSS")
     t0 = time.perf_counter()
     opts = CacheOptions(resolution, dtype) if budget is None else CacheOptions(resolution, dtype, budget)
     planner, b = planner_from_bundle(bundle, PlannerOptions(), cache=opts)
     load_s = time.perf_counter() - t0
     rm = planner.roadmap
     assert rm is not None
-    rss_loaded = _status_mb("VmRSS")
+    rss_loaded = memory_mb("VmRSS")
     cache_loaded = rm.bank.nbytes if rm.bank is not None else 0
     pools = {id(c.pool): c.pool for c in (rm.bank.caches if rm.bank is not None else ()) if isinstance(c, LazyCache)}
     t1 = time.perf_counter()
@@ -115,8 +110,8 @@ def child(
         "tables_built_by_queries": sum(p.builds for p in pools.values()) - built0,
         "rss_start_mb": rss0,
         "rss_loaded_mb": rss_loaded,
-        "rss_end_mb": _status_mb("VmRSS"),
-        "rss_peak_mb": _status_mb("VmHWM"),
+        "rss_end_mb": memory_mb("VmRSS"),
+        "rss_peak_mb": memory_mb("VmHWM"),
         "query_median_ms": 1e3 * float(np.median(times)),
         "valid": int(sum(valid)),
         "neural_only": int(sum(neural)),

@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 import skfmm
+from procstatus import memory_mb
 from scipy import ndimage
 
 from mntf_common.core.grid import UNKNOWN
@@ -47,13 +48,6 @@ def _domain_bytes(trainer) -> int:  # type: ignore[no-untyped-def]
             base = arr if arr.base is None else arr.base
             seen[id(base)] = base.nbytes
     return sum(seen.values())
-
-
-def _rss_mb() -> float:
-    for line in Path("/proc/self/status").read_text().splitlines():
-        if line.startswith("VmRSS:"):
-            return float(line.split()[1]) / 1024.0
-    return float("nan")
 
 
 def main() -> None:
@@ -132,7 +126,7 @@ def main() -> None:
             trainer.update(g, rg.segmentation.labels, info, entries)
             r["trainer_s"] = time.perf_counter() - t1
             r["domains_mb"] = _domain_bytes(trainer) / 1e6
-            r["rss_mb"] = _rss_mb()
+            r["rss_mb"] = memory_mb()
             extra = f"  trainer {r['trainer_s']:5.2f} s, domains {r['domains_mb']:7.1f} MB, RSS {r['rss_mb']:6.0f} MB"
         print(
             f"{r['radius_m']:7.0f} m {r['free_m2']:8.0f} m^2 {r['rooms']:4d} rooms ({r['confirmed']:4d} confirmed) "
