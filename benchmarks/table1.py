@@ -118,12 +118,13 @@ def main() -> int:
 
 
 def replan(out: Path, worlds: list[str]) -> int:
-    from mntf_eval.core.table1 import modular_success
+    from mntf_eval.core.table1 import modular_success, not_neural_summary
 
     lines = [
         "| world | pairs | success (any), run | success (any), now | success (neural), run | success (neural), now |",
         "| --- | --- | --- | --- | --- | --- |",
     ]
+    notes: list[str] = []
     for w in worlds:
         d = out / Path(w).stem / "modular"
         f = d / "metrics.json"
@@ -136,7 +137,10 @@ def replan(out: Path, worlds: list[str]) -> int:
             f"| {m['world']} | {now['pairs']} | {100 * m['success_rate']:.1f} % | {100 * now['success_rate']:.1f} % "
             f"| {100 * m['neural_success_rate']:.1f} % | {100 * now['neural_success_rate']:.1f} % |"
         )
-    table = "\n".join(lines)
+        why = not_neural_summary(now)
+        if why:
+            notes.append(f"{m['world']}: {why}")
+    table = "\n".join(lines + [""] + notes)
     print(table)
     (out / "replan.md").write_text(table + "\n")
     return 0

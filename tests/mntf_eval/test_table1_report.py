@@ -46,3 +46,23 @@ def test_unconverged_run_has_no_mt() -> None:
     md = report_markdown(_metrics(None, None))
     wall = next(line for line in md.splitlines() if line.startswith("| MT, wall clock"))
     assert wall.startswith("| MT, wall clock (one clock for both) | - |")
+
+
+def test_report_says_why_pairs_were_not_neural() -> None:
+    m = _metrics(2550.0, 1280.0)
+    m["not_neural"] = {
+        "planning_error": {"NoValidPath": 1},
+        "unsafe": 0,
+        "grid_route": 2,
+        "grid_segments": 3,
+        "fallback_rooms": {"7": 3, "4": 1},
+        "no_network_rooms": {},
+        "room_subnet": {"4": 2, "7": 5},
+    }
+    why = next(line for line in report_markdown(m).splitlines() if line.startswith("Not strictly neural"))
+    assert "NoValidPath 1" in why and "2 without a graph route" in why
+    assert "room 7 (subnetwork 5) 3, room 4 (subnetwork 2) 1" in why and "without a network" not in why
+
+
+def test_report_of_older_metrics_has_no_reasons() -> None:
+    assert "Not strictly neural" not in report_markdown(_metrics(None, None))

@@ -310,3 +310,9 @@ def test_table1_planning_columns_on_a_saved_bundle(freiburg) -> None:  # type: i
     assert m["pairs"] == 30 and m["success_rate"] == 1.0
     assert 0.8 <= m["neural_success_rate"] <= m["success_rate"]
     assert m["plan_time_median_s"] is not None and m["plan_time_median_s"] < 1.0
+    # Every pair that was not strictly neural has one reason, and the rooms named are the map's.
+    nn = m["not_neural"]
+    reasons = sum(nn["planning_error"].values()) + nn["unsafe"] + nn["grid_route"] + nn["grid_segments"]
+    assert reasons == round(30 * (1.0 - m["neural_success_rate"]))
+    named = set(nn["fallback_rooms"]) | set(nn["no_network_rooms"])
+    assert bool(named) == (nn["grid_segments"] > 0) and named == set(nn["room_subnet"])

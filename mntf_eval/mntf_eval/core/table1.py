@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import os
 import time
+from collections import Counter
 from collections.abc import Callable
 from typing import Any
 
@@ -26,7 +27,13 @@ MIN_DISTANCE = 1.0  # [m] least start-goal distance of an evaluation pair
 
 
 def modular_success(bundle: str | os.PathLike[str], pairs: int, seed: int) -> dict[str, Any]:
-    """Success of the bundle's planner on ``pairs`` random free pairs (seeded)."""
+    """Success of the bundle's planner on ``pairs`` random free pairs (seeded), and why the
+    pairs that were not strictly neural were not (``not_neural``, one reason per pair): the
+    planner refused them (by error class), the answer failed the check, no graph route (one
+    grid path), or some segments planned on the grid (``grid_segments``); for those, the rooms
+    of such segments, because the network's rollout failed (``fallback_rooms``) or because the
+    room has no network (``no_network_rooms``), each room once per pair, with its subnetwork in
+    ``room_subnet``."""
     from mntf_planner.core.clearance import ClearanceMap, path_is_safe
     from mntf_planner.core.models import planner_from_bundle
     from mntf_planner.core.planner import PlannerOptions
@@ -37,23 +44,48 @@ def modular_success(bundle: str | os.PathLike[str], pairs: int, seed: int) -> di
     xy = sample_pairs(cmap, pairs, seed, MIN_DISTANCE)
     ok = neural = 0
     times = []
+    errors: Counter[str] = Counter()
+    fallback_rooms: Counter[int] = Counter()
+    no_network_rooms: Counter[int] = Counter()
+    unsafe = grid_route = grid_segments = 0
     for a, g in xy:
         t0 = time.perf_counter()
         try:
             o = planner.plan(tuple(a), tuple(g))
-        except PlanningError:
+        except PlanningError as exc:
+            errors[type(exc).__name__] += 1
             continue
         finally:
             times.append(time.perf_counter() - t0)
-        if path_is_safe(cmap, o.points):
-            ok += 1
-            neural += o.planner == "mntf" and not o.fallback_segments
+        if not path_is_safe(cmap, o.points):
+            unsafe += 1
+            continue
+        ok += 1
+        if o.planner == "mntf" and not o.fallback_segments:
+            neural += 1
+        elif not o.segment_rooms:
+            grid_route += 1
+        else:
+            grid_segments += 1
+            grid = set(o.grid_timed_segments) - set(o.fallback_segments)
+            fallback_rooms.update({o.segment_rooms[i] for i in o.fallback_segments})
+            no_network_rooms.update({o.segment_rooms[i] for i in grid})
     n = len(xy)
+    rooms = set(fallback_rooms) | set(no_network_rooms)
     return {
         "pairs": n,
         "success_rate": ok / n if n else 0.0,
         "neural_success_rate": neural / n if n else 0.0,
         "plan_time_median_s": float(np.median(times)) if times else None,
+        "not_neural": {
+            "planning_error": dict(errors),
+            "unsafe": unsafe,
+            "grid_route": grid_route,
+            "grid_segments": grid_segments,
+            "fallback_rooms": {str(r): c for r, c in fallback_rooms.most_common()},
+            "no_network_rooms": {str(r): c for r, c in no_network_rooms.most_common()},
+            "room_subnet": {str(r): int(b.room_subnet.get(r, -1)) for r in sorted(rooms)},
+        },
     }
 
 
@@ -137,6 +169,30 @@ def tdm_mt(m: dict[str, Any]) -> tuple[float, float]:
     return float(m["mapping_time_s"]) + train, float(m["mapping_wall_s"]) + train
 
 
+def not_neural_summary(m: dict[str, Any], top: int = 5) -> str:
+    """One sentence on why pairs were not strictly neural (``modular_success``'s breakdown)."""
+    nn = m.get("not_neural")
+    if not nn:
+        return ""
+    subnet = nn.get("room_subnet", {})
+
+    def rooms(counts: dict[str, int]) -> str:
+        items = list(counts.items())
+        shown = ", ".join(f"room {r} (subnetwork {subnet.get(r, -1)}) {c}" for r, c in items[:top])
+        return shown + (f" and {len(items) - top} more rooms" if len(items) > top else "")
+
+    parts = [f"{k} {v}" for k, v in nn.get("planning_error", {}).items()]
+    if nn.get("unsafe"):
+        parts.append(f"{nn['unsafe']} answers failed the check")
+    if nn.get("grid_route"):
+        parts.append(f"{nn['grid_route']} without a graph route (one grid path)")
+    if nn.get("fallback_rooms"):
+        parts.append("a network's rollout failed, pairs per room: " + rooms(nn["fallback_rooms"]))
+    if nn.get("no_network_rooms"):
+        parts.append("rooms without a network, pairs per room: " + rooms(nn["no_network_rooms"]))
+    return "Not strictly neural: " + ("; ".join(parts) if parts else "none") + "."
+
+
 def report_markdown(m: dict[str, Any]) -> str:
     """The run's metrics as the Markdown report ``mntf explore`` writes."""
     s = m.get("single_network")
@@ -171,4 +227,7 @@ def report_markdown(m: dict[str, Any]) -> str:
         f"{m['rooms_found']}, confirmed {m['rooms_confirmed']}; {m['pairs']} evaluation pairs.",
         "",
     ]
+    why = not_neural_summary(m)
+    if why:
+        lines += [why, ""]
     return "\n".join(lines)

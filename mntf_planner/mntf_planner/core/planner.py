@@ -82,6 +82,7 @@ class PlanOutcome:
     room_sequence: tuple[int, ...] = ()
     planning_time: float = 0.0  # [s]
     grid_timed_segments: tuple[int, ...] = ()  # segments timed by their length, not by a network
+    segment_rooms: tuple[int, ...] = ()  # the room each segment crosses (empty: one grid path)
 
 
 @dataclass(frozen=True, eq=False)
@@ -288,6 +289,7 @@ class Planner:
                         fallback_segments=hp.fallback_segments,
                         room_sequence=hp.room_sequence,
                         grid_timed_segments=hp.grid_timed_segments,
+                        segment_rooms=tuple(sg.room for sg in hp.segments),
                     )
                 else:
                     graph_error = NoValidPath("the concatenated route failed the clearance check")
