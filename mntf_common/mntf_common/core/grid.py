@@ -126,3 +126,20 @@ def anchor_offset(grid: GridMap) -> tuple[int, int]:
     """World-anchored index of the grid's cell (0, 0): map-frame origin at cell (0, 0), so that
     a cell keeps its index while a growing map's origin moves."""
     return int(round(grid.origin_y / grid.resolution)), int(round(grid.origin_x / grid.resolution))
+
+
+def obstacle_distance(free: npt.NDArray[np.bool_]) -> npt.NDArray[np.float64]:
+    """[cells] Euclidean distance from each cell's centre to the nearest cell that is not
+    ``free`` (0 on those), as ``scipy.ndimage.distance_transform_edt(free)`` gives it, and +inf
+    everywhere when every cell is free.
+
+    OpenCV's exact algorithm (``DIST_MASK_PRECISE``, Felzenszwalb and Huttenlocher's lower
+    envelope of parabolas) runs several times faster than scipy's on map-sized grids; it works
+    in float32, so the squared distances, which are integers between cell centres, are rounded
+    back to them: the result equals scipy's to the last bit for distances up to about a
+    thousand cells, and within float32's relative precision beyond."""
+    free = np.asarray(free, dtype=bool)
+    if free.all():
+        return np.full(free.shape, np.inf)
+    d = cv2.distanceTransform(free.astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE).astype(np.float64)
+    return np.asarray(np.sqrt(np.rint(d * d)), dtype=np.float64)

@@ -3,9 +3,9 @@
 Collision rule (used by planning, validation and every benchmark, so that all planners are
 judged alike): obstacle cells are occupied **or unknown** cells; ``D(c)`` is the Euclidean
 distance from the centre of cell ``c`` to the centre of the nearest obstacle cell (exact EDT,
-scipy). A point is safe for a disc of radius ``r`` when the cell that contains it satisfies
-``D(c) >= r + resolution / 2``, i.e. the disc centred on that cell keeps ``r`` from the
-nearest obstacle cell's face. A polyline is safe when every point of it, densified to a quarter
+``mntf_common.core.grid.obstacle_distance``). A point is safe for a disc of radius ``r`` when
+the cell that contains it satisfies ``D(c) >= r + resolution / 2``, i.e. the disc centred on
+that cell keeps ``r`` from the nearest obstacle cell's face. A polyline is safe when every point of it, densified to a quarter
 cell, is safe. Points outside the grid are never safe.
 """
 
@@ -15,9 +15,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
-from scipy import ndimage
 
-from mntf_common.core.grid import GridMap
+from mntf_common.core.grid import GridMap, obstacle_distance
 
 
 @dataclass(frozen=True, eq=False)
@@ -33,11 +32,7 @@ class ClearanceMap:
     def __post_init__(self) -> None:
         data = self.grid.data
         obstacle = (data >= self.occupied_threshold) | (data < 0)
-        if obstacle.any():
-            edt = ndimage.distance_transform_edt(~obstacle) * self.grid.resolution
-        else:
-            edt = np.full(data.shape, np.inf)
-        object.__setattr__(self, "edt", np.asarray(edt, dtype=np.float64))
+        object.__setattr__(self, "edt", obstacle_distance(~obstacle) * self.grid.resolution)
         object.__setattr__(self, "safe", self.fits(self.robot_radius))
 
     def with_radius(self, radius: float) -> ClearanceMap:

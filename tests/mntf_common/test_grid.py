@@ -1,0 +1,53 @@
+"""mntf_common.core.grid.obstacle_distance: the exact EDT every clearance check uses."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import SHARED_WORLD_NAMES, building, shared_world
+from scipy import ndimage
+
+from mntf_common.core.grid import obstacle_distance
+from mntf_common.core.world import load_world
+
+
+def _same_as_scipy(free: np.ndarray) -> None:
+    want = ndimage.distance_transform_edt(free)
+    got = obstacle_distance(free)
+    assert got.dtype == np.float64 and got.shape == free.shape
+    assert np.array_equal(got, want)
+
+
+@pytest.mark.parametrize("name", SHARED_WORLD_NAMES)
+def test_equals_scipy_on_the_shared_plans(name: str) -> None:
+    data = load_world(shared_world(name)).grid.data
+    free = (data >= 0) & (data < 50)
+    _same_as_scipy(free)
+    # Half the plan unknown, as while exploring: distances of tens of metres across it.
+    half = free.copy()
+    half[: half.shape[0] // 2] = False
+    _same_as_scipy(half)
+
+
+def test_equals_scipy_on_a_generated_building() -> None:
+    data = load_world(building("office")).grid.data
+    _same_as_scipy((data >= 0) & (data < 50))
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_equals_scipy_on_random_masks(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    shape = tuple(rng.integers(1, 300, size=2))
+    _same_as_scipy(rng.random(shape) > rng.uniform(0.0, 0.999))
+
+
+def test_edges_of_the_grid_are_not_obstacles() -> None:
+    free = np.ones((40, 70), dtype=bool)
+    free[3, 5] = False
+    _same_as_scipy(free)
+    assert obstacle_distance(free)[39, 69] == pytest.approx(np.hypot(36, 64))
+
+
+def test_no_obstacle_anywhere_is_infinitely_far() -> None:
+    assert np.isinf(obstacle_distance(np.ones((5, 6), dtype=bool))).all()
+    assert not obstacle_distance(np.zeros((5, 6), dtype=bool)).any()
