@@ -215,3 +215,34 @@ def test_a_robot_too_close_for_the_margin_escapes_to_where_it_fits() -> None:
     assert esc[0] > robot[0] and np.hypot(esc[0] - robot[0], esc[1] - robot[1]) <= 0.3
     assert escape_point(cmap, robot, 0.40, 0.30, 0.02) is None  # too far to step
     assert escape_point(cmap, robot, 1.5, 0.30, 0.3) is None  # fits nowhere near
+
+
+def test_views_are_the_nearest_safe_cells_of_the_whole_map() -> None:
+    """The view search looks only at the cells around each cluster; on a building with
+    unknown blobs (dozens of clusters) it finds what a search of every safe cell finds: the
+    safe cell nearest the cluster's mean, the first of equals in row-major order."""
+    from conftest import building
+
+    from mntf_common.core.world import load_world
+
+    grid = load_world(building("office")).grid
+    data = grid.data.copy()
+    rng = np.random.default_rng(3)
+    for _ in range(8):
+        r, c = rng.integers(0, data.shape[0]), rng.integers(0, data.shape[1])
+        data[max(r - 30, 0) : r + 30, max(c - 30, 0) : c + 30] = UNKNOWN
+    g = GridMap(data, grid.resolution, grid.origin_x, grid.origin_y)
+    safe = ClearanceMap(g, 0.35).safe
+    opts = FrontierOptions(approach=False)
+    clusters, _ = cluster_frontiers(g, safe, opts)
+    rc = np.argwhere(safe)
+    every = np.column_stack(g.cell_to_world(rc[:, 0], rc[:, 1]))
+    checked = 0
+    for cl in clusters:
+        d = np.hypot(*(every - np.array(cl.centre)).T)
+        if d.min() <= opts.view_search:
+            assert cl.view == tuple(every[int(np.argmin(d))])
+            checked += 1
+        elif cl.view is not None:  # from the cluster's cells: within reach of one of them
+            assert bool(safe[g.world_to_cell(*cl.view)])
+    assert checked >= 5

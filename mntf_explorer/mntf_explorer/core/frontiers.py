@@ -110,6 +110,22 @@ def escape_point(
     return None
 
 
+def _safe_cells(
+    grid: GridMap, safe: npt.NDArray[np.bool_], pts: npt.NDArray[np.float64], reach: float
+) -> npt.NDArray[np.float64]:
+    """[m] (N, 2) centres of the ``safe`` cells in the box around ``pts`` widened by ``reach``
+    [m] (every cell within ``reach`` of a point is in it), in the whole grid's row-major order,
+    so that the first of equally near cells is the one a search of the whole map finds."""
+    k = int(np.ceil(reach / grid.resolution)) + 1
+    r, c = grid.world_to_cell(pts[:, 0], pts[:, 1])
+    r0, r1 = max(int(np.min(r)) - k, 0), min(int(np.max(r)) + k + 1, grid.rows)
+    c0, c1 = max(int(np.min(c)) - k, 0), min(int(np.max(c)) + k + 1, grid.cols)
+    if r0 >= r1 or c0 >= c1:
+        return np.zeros((0, 2))
+    rc = np.argwhere(safe[r0:r1, c0:c1])
+    return np.column_stack(grid.cell_to_world(rc[:, 0] + r0, rc[:, 1] + c0)).astype(np.float64).reshape(-1, 2)
+
+
 def frontier_mask(grid: GridMap, min_unknown_width: float = 0.0) -> npt.NDArray[np.bool_]:
     """Free cells 4-adjacent to unknown space at least ``min_unknown_width`` [m] across."""
     near_unknown = ndimage.binary_dilation(open_unknown(grid, min_unknown_width), _CROSS)
@@ -127,9 +143,6 @@ def cluster_frontiers(
         return [], 0
     xy = np.column_stack(grid.cell_to_world(rc[:, 0], rc[:, 1]))
     labels = DBSCAN(eps=opts.eps, min_samples=opts.min_samples).fit_predict(xy)
-    safe_rc = np.argwhere(safe)
-    safe_xy = np.column_stack(grid.cell_to_world(safe_rc[:, 0], safe_rc[:, 1])) if len(safe_rc) else np.zeros((0, 2))
-    tree: cKDTree | None = None
     found = [xy[labels == k] for k in sorted(set(labels.tolist()) - {-1})]
     groups = [pts for pts in found if len(pts) >= opts.min_cluster_cells]
     if 0 < opts.small_cluster_cells < opts.min_cluster_cells:
@@ -146,19 +159,24 @@ def cluster_frontiers(
     views: list[tuple[float, float] | None] = []
     for pts, centre in zip(groups, centres, strict=True):
         view = None
-        if len(safe_xy):
-            d = np.hypot(*(safe_xy - centre).T)
+        # Only the safe cells near the cluster can hold its view: a box around it, not the
+        # whole map once per cluster (dozens of clusters on a million safe cells).
+        near = _safe_cells(grid, safe, centre[None, :], opts.view_search)
+        d = np.hypot(*(near - centre).T)
+        if len(near) and d.min() <= opts.view_search:
             i = int(np.argmin(d))
-            if d[i] <= opts.view_search:
-                view = (float(safe_xy[i, 0]), float(safe_xy[i, 1]))
-            else:
-                tree = tree if tree is not None else cKDTree(safe_xy)
-                dist, idx = tree.query(pts, distance_upper_bound=opts.view_search)
+            view = (float(near[i, 0]), float(near[i, 1]))
+        else:
+            near = _safe_cells(grid, safe, pts, opts.view_search)
+            if len(near):
+                dist, idx = cKDTree(near).query(pts, distance_upper_bound=opts.view_search)
                 j = int(np.argmin(dist))
                 if np.isfinite(dist[j]):
-                    view = (float(safe_xy[idx[j], 0]), float(safe_xy[idx[j], 1]))
+                    view = (float(near[idx[j], 0]), float(near[idx[j], 1]))
         views.append(view)
-    if opts.approach and len(safe_xy) and groups and all(v is None for v in views):
+    if opts.approach and groups and all(v is None for v in views) and safe.any():
+        safe_rc = np.argwhere(safe)
+        safe_xy = np.column_stack(grid.cell_to_world(safe_rc[:, 0], safe_rc[:, 1]))
         for n, centre in enumerate(centres):
             i = int(np.argmin(np.hypot(*(safe_xy - centre).T)))
             views[n] = (float(safe_xy[i, 0]), float(safe_xy[i, 1]))
