@@ -47,7 +47,7 @@ from scipy import ndimage
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from mntf_common.core.grid import GridMap
+from mntf_common.core.grid import GridMap, obstacle_distance
 from mntf_fields.core.cache import AnyCache, FieldBank
 from mntf_fields.core.config import RolloutConfig
 from mntf_planner.core.clearance import ClearanceMap, path_is_safe, polyline_length, push_out, segments_safe
@@ -456,7 +456,7 @@ def _stubs(
             inside = layout.labels[r0:r1, c0:c1] == room
             ok = inside & (cmap.edt[r0:r1, c0:c1] >= need)
             if options.anchor_depth > 0.0:
-                ok &= ndimage.distance_transform_edt(inside) * res >= options.anchor_depth
+                ok &= obstacle_distance(inside) * res >= options.anchor_depth
             rr, cc = np.nonzero(ok)
             if not len(rr):
                 continue
