@@ -1,14 +1,16 @@
 #!/usr/bin/env python3
-"""Resident memory of every node of the live stack while it explores a building.
+"""Resident memory and CPU time of every node of the live stack while it explores a building.
 
 Runs ``mntf explore WORLD --out OUT [EXPLORE ARGS]`` (the whole online loop: simulator,
 mapper, room segmenter, trainer, planner, explorer, recorder, each its own process) and
 samples, every ``--every`` seconds, the resident memory (VmRSS) and its high-water mark
-(VmHWM) of each node process it started, found by the ``__node:=NAME`` remapping on its
-command line among the run's descendants. Prints per node the peak and the last sample [MB]
-and writes the series to ``OUT/memory.json`` (with the run's own metrics.json beside it), so
-that memory over a long run (issue 21: the live planner at most 1 GB however long it runs)
-is visible as the map grows.
+(VmHWM) and the CPU time used so far of each node process it started, found by the
+``__node:=NAME`` remapping on its command line among the run's descendants. Prints per node
+the peak and the last sample [MB], the CPU time [s] and its share of the node's life [cores]
+(the machine has 2: what the simulator, mapper, segmenter, planner, explorer and recorder take
+is what the trainer does not get), and writes the series to ``OUT/memory.json`` (with the
+run's own metrics.json beside it), so that memory over a long run (issue 21: the live planner
+at most 1 GB however long it runs) is visible as the map grows.
 
     python benchmarks/live_memory.py WORLD.yaml --out OUT [--every 1.0] [-- --time-limit 600 ...]
 
@@ -27,7 +29,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from procstatus import status
+from procstatus import cpu_seconds, status
 
 
 def _descendants(root: int) -> list[int]:
@@ -73,7 +75,8 @@ def main() -> int:
     cmd = ["mntf", "explore", args.world, "--out", args.out, "--quiet", *extra]
     t0 = time.monotonic()
     proc = subprocess.Popen(cmd, env=env)
-    series: dict[str, list[tuple[float, float, float]]] = {}  # node -> (t [s], rss, hwm [MB])
+    # node -> (t [s], rss, hwm [MB], cpu [s])
+    series: dict[str, list[tuple[float, float, float, float]]] = {}
     try:
         while proc.poll() is None:
             now = time.monotonic() - t0
@@ -82,8 +85,10 @@ def main() -> int:
                 if name is None:
                     continue
                 st = status(pid)
-                if "VmRSS" in st:
-                    series.setdefault(name, []).append((round(now, 2), st["VmRSS"] / 1024, st["VmHWM"] / 1024))
+                cpu = cpu_seconds(pid)
+                if "VmRSS" in st and cpu == cpu:
+                    sample = (round(now, 2), st["VmRSS"] / 1024, st["VmHWM"] / 1024, round(cpu, 2))
+                    series.setdefault(name, []).append(sample)
             time.sleep(args.every)
     except KeyboardInterrupt:
         proc.terminate()
@@ -92,13 +97,23 @@ def main() -> int:
     wall = time.monotonic() - t0
     summary: dict[str, Any] = {"command": cmd, "rc": rc, "wall_s": wall, "nodes": {}}
     print(f"{' '.join(cmd)}: rc {rc}, {wall:.0f} s wall")
-    print("| node | samples | peak RSS [MB] | high-water mark [MB] | last RSS [MB] |")
-    print("| --- | --- | --- | --- | --- |")
+    print("| node | samples | peak RSS [MB] | high-water mark [MB] | last RSS [MB] | CPU [s] | CPU [cores] |")
+    print("| --- | --- | --- | --- | --- | --- | --- |")
     for name, s in sorted(series.items()):
         peak = max(v[1] for v in s)
         hwm = max(v[2] for v in s)
-        summary["nodes"][name] = {"peak_rss_mb": peak, "hwm_mb": hwm, "last_rss_mb": s[-1][1], "series": s}
-        print(f"| {name} | {len(s)} | {peak:.0f} | {hwm:.0f} | {s[-1][1]:.0f} |")
+        cpu = s[-1][3]
+        # Over the sampled life: the first sample finds a node already started.
+        share = (cpu - s[0][3]) / (s[-1][0] - s[0][0]) if len(s) > 1 and s[-1][0] > s[0][0] else float("nan")
+        summary["nodes"][name] = {
+            "peak_rss_mb": peak,
+            "hwm_mb": hwm,
+            "last_rss_mb": s[-1][1],
+            "cpu_s": cpu,
+            "cpu_cores": share,
+            "series": s,
+        }
+        print(f"| {name} | {len(s)} | {peak:.0f} | {hwm:.0f} | {s[-1][1]:.0f} | {cpu:.0f} | {share:.2f} |")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "memory.json").write_text(json.dumps(summary, indent=1))
