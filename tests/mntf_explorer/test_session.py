@@ -17,6 +17,7 @@ from mntf_explorer.core.session import (
     Command,
     ExplorationSession,
     Follow,
+    Frontiers,
     Log,
     Phase,
     PlanAnswer,
@@ -54,11 +55,15 @@ def refuse(req: PlanRequest) -> PlanAnswer:
 
 
 def decide(
-    session: ExplorationSession, now: float, answer: Answer, between: Callable[[], None] | None = None
+    session: ExplorationSession,
+    now: float,
+    answer: Answer,
+    between: Callable[[], None] | None = None,
+    prepared: Frontiers | None = None,
 ) -> tuple[list[Command], list[PlanRequest]]:
     """Run one decision to its end; ``between`` runs while the first request is in flight."""
     asked: list[PlanRequest] = []
-    gen = session.decide(now)
+    gen = session.decide(now, prepared)
     try:
         req = gen.send(None)
         while True:
@@ -326,3 +331,46 @@ def test_small_frontiers_are_visited_only_when_no_larger_one_is_left() -> None:
     cmds, asked = decide(s, 1.0, straight)
     assert asked and all(r.goal[0] < 1.0 for r in asked)  # the short one, not the end
     assert not any(isinstance(c, Stop) for c in cmds)
+
+
+def test_frontiers_clustered_outside_the_decision_are_the_ones_it_uses() -> None:
+    """The node clusters before it takes its lock; the decision uses that answer while it is
+    the one it would compute (same map, the robot among the same reachable cells)."""
+    grid = _half_known()
+    s = _session(grid)
+    assert s.grid is not None and s.cmap is not None and s.pose is not None
+    ready = s.frontiers(s.grid, s.cmap, s.pose)
+    assert ready.covers((1.0, 2.0)) and ready.covers((2.0, 1.0))
+    alone, _ = decide(_session(grid), 0.0, straight)
+    cmds, _ = decide(s, 0.0, straight, prepared=ready)
+    assert [f.goal for f in _follows(cmds)] == [f.goal for f in _follows(alone)]
+    # A prepared answer saying "no frontier" is what decides, as long as it applies...
+    s = _session(grid)
+    mine = s.frontiers(s.grid, s.cmap, s.pose)  # type: ignore[arg-type]
+    empty = Frontiers(mine.grid, mine.cmap, mine.reach, ([], 0), mine.component)
+    cmds, asked = decide(s, 0.0, straight, prepared=empty)
+    assert not asked and not _follows(cmds) and s.message == "no reachable view: waiting for the map"
+    # ...and not for another map (nor the same one's other clearance map)...
+    s.on_map(_half_known())
+    assert _follows(decide(s, 0.0, straight, prepared=empty)[0])
+    # ...nor from a cell outside its reachable ones.
+    s = _session(grid)
+    mine = s.frontiers(s.grid, s.cmap, s.pose)  # type: ignore[arg-type]
+    s.on_pose(5.0, 2.0, 0.0)  # beyond the frontier, in unknown space: not one of them
+    assert not mine.covers((5.0, 2.0))
+    s = _session(grid, pose=(0.02, 0.02, 0.0))  # inside the wall: reachable cells are all safe ones
+    far = s.frontiers(s.grid, s.cmap, s.pose)  # type: ignore[arg-type]
+    assert not far.component and not far.covers((1.0, 2.0))
+
+
+def test_a_clearance_map_built_beforehand_is_kept_only_for_its_own_grid() -> None:
+    grid, other = _half_known(), _half_known()
+    s = ExplorationSession(SessionOptions())
+    built = s.clearance(grid)
+    s.on_map(grid, built)
+    assert s.cmap is built
+    s.on_map(other, built)  # built for another grid: rebuilt
+    assert s.cmap is not built and s.cmap is not None and s.cmap.grid is other
+    s.reconfigure(SessionOptions(monitor_margin=0.1))
+    s.on_map(grid, built)  # built with the margin before: rebuilt
+    assert s.cmap is not None and s.cmap is not built and s.cmap.robot_radius == pytest.approx(0.4)

@@ -4,7 +4,8 @@
 driven) and decides what to do next; the node only converts messages, calls the planner and
 drives the follower. Events in:
 
-- :meth:`~ExplorationSession.on_map`, :meth:`~ExplorationSession.on_pose`;
+- :meth:`~ExplorationSession.on_map` (with the map's :meth:`~ExplorationSession.clearance`,
+  which a node builds outside its lock), :meth:`~ExplorationSession.on_pose`;
 - :meth:`~ExplorationSession.pause` / :meth:`~ExplorationSession.resume` (service calls);
 - :meth:`~ExplorationSession.on_arrived` (the follower reached the end of its path);
 - :meth:`~ExplorationSession.decide` with the node clock's time (sim time under
@@ -12,6 +13,8 @@ drives the follower. Events in:
   request's :class:`PlanAnswer` (None: no answer in time), and returns the commands
   (:class:`Follow`, :class:`Stop`, :class:`Log`). A pause or resume while a request is in
   flight voids the rest of that decision: no path is followed after a pause until a resume.
+  Its frontiers may come clustered beforehand (:meth:`~ExplorationSession.frontiers`, outside
+  the node's lock): used when they are for the same map and reachable cells.
 
 The rules: the next view is the candidate with the least travel time the planner reports (the
 networks' predicted arrival time along the route, Sec. IV.C; ``view_choices_time_not_length``
@@ -166,6 +169,25 @@ class Log:
 
 
 Command = Follow | Stop | Log
+
+
+@dataclass(frozen=True, eq=False)
+class Frontiers:
+    """Frontier clusters of one map as seen from the robot's reachable cells."""
+
+    grid: GridMap
+    cmap: ClearanceMap
+    reach: npt.NDArray[np.bool_]  # the cells reachable from where the robot was
+    clusters: tuple[list[FrontierCluster], int]  # cluster_frontiers' answer on ``reach``
+    component: bool  # ``reach`` is the robot's component (False: all safe cells, it was off them)
+
+    def covers(self, robot: XY) -> bool:
+        """From ``robot`` the reachable cells are the same: its cell is one of them (the
+        component of passable cells it lies in, cut to the safe cells, is this one)."""
+        r, c = (int(v) for v in self.grid.world_to_cell(*robot))
+        return bool(self.component and self.grid.in_bounds(r, c) and self.reach[r, c])
+
+
 Decision = Generator[PlanRequest, PlanAnswer | None, list[Command]]
 
 
@@ -203,17 +225,42 @@ class ExplorationSession:
         self._epoch = 0  # bumped by pause and resume: a decision in flight is void
         self._moved_at: tuple[float, float, float] | None = None  # (x, y, time) of the last progress
         self._idle_since: float | None = None  # [s] since when no view is live
+        self._prepared: Frontiers | None = None  # the caller's frontiers for this decision
 
     # -- events ------------------------------------------------------------------------------
     def reconfigure(self, opts: SessionOptions) -> None:
         """New options for the next decision (the monitor's margin from the next map)."""
         self.opts = opts
 
-    def on_map(self, grid: GridMap) -> None:
-        # Views, re-planning checks and recoveries all keep the monitor's margin.
-        self.grid = grid
-        self.cmap = ClearanceMap(grid, self.opts.robot_radius + self.opts.monitor_margin)
+    def clearance(self, grid: GridMap) -> ClearanceMap:
+        """The clearance map :meth:`on_map` keeps for ``grid`` (views, re-planning checks and
+        recoveries all keep the monitor's margin). It reads only the options: a caller may build
+        it outside its lock, since it is the slow part of taking a map."""
+        return ClearanceMap(grid, self.opts.robot_radius + self.opts.monitor_margin)
+
+    def on_map(self, grid: GridMap, cmap: ClearanceMap | None = None) -> None:
+        """The latest map; ``cmap``: :meth:`clearance` of it, built already (rebuilt when it
+        is for another grid or the margin changed since)."""
+        want = self.opts.robot_radius + self.opts.monitor_margin
+        if cmap is None or cmap.grid is not grid or abs(cmap.robot_radius - want) > 1e-12:
+            cmap = self.clearance(grid)
+        self.grid, self.cmap = grid, cmap
         self.explored = float((grid.data == 0).sum()) * grid.resolution**2
+
+    @property
+    def active(self) -> bool:
+        """Exploring or backtracking: a decision may plan and drive."""
+        return self.phase in ACTIVE
+
+    def frontiers(self, grid: GridMap, cmap: ClearanceMap, pose: tuple[float, float, float]) -> Frontiers:
+        """The frontiers of ``grid`` (with ``cmap``, its :meth:`clearance`) from ``pose``, for
+        :meth:`decide`'s ``prepared``. It reads only the options: a caller may take the map and
+        pose under its lock and cluster outside it (the slow part of a decision)."""
+        robot = (pose[0], pose[1])
+        reach = reachable_mask(cmap, robot, self.opts.robot_radius)
+        r, c = (int(v) for v in grid.world_to_cell(*robot))
+        component = bool(grid.in_bounds(r, c) and cmap.fits(self.opts.robot_radius)[r, c])
+        return Frontiers(grid, cmap, reach, cluster_frontiers(grid, reach, self.opts.frontier), component)
 
     def on_pose(self, x: float, y: float, yaw: float) -> None:
         if self.pose is not None:
@@ -294,6 +341,9 @@ class ExplorationSession:
     def _frontiers(self, grid: GridMap, cmap: ClearanceMap, robot: XY) -> tuple[list[FrontierCluster], int]:
         # Reachable cells, not cmap.safe: with the latter an approach view (frontiers.py)
         # looked explored at once and was chosen again every decision.
+        ready = self._prepared
+        if ready is not None and ready.grid is grid and ready.cmap is cmap and ready.covers(robot):
+            return ready.clusters
         return cluster_frontiers(grid, reachable_mask(cmap, robot, self.opts.robot_radius), self.opts.frontier)
 
     def recovery_point(self, cmap: ClearanceMap, robot: XY) -> XY | None:
@@ -309,10 +359,13 @@ class ExplorationSession:
         return escape_point(cmap, robot, need + 0.05, body, o.recovery_reach)
 
     # -- the decision ------------------------------------------------------------------------
-    def decide(self, now: float) -> Decision:
-        """One decision at time ``now`` [s, node clock]; see the module docstring."""
+    def decide(self, now: float, prepared: Frontiers | None = None) -> Decision:
+        """One decision at time ``now`` [s, node clock]; see the module docstring.
+        ``prepared``: :meth:`frontiers` computed a moment before, used where it is what the
+        decision would compute (the same map, the robot still among the same reachable cells)."""
+        self._prepared = prepared
         grid, cmap, pose = self.grid, self.cmap, self.pose
-        if self.phase not in ACTIVE or grid is None or cmap is None or pose is None:
+        if not self.active or grid is None or cmap is None or pose is None:
             return []
         o = self.opts
         epoch = self._epoch

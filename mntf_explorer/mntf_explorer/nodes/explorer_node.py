@@ -238,6 +238,10 @@ class ExplorerNode(Node):
         self.tf = TfListener(self)
         self._last_status: ExplorationStatus | None = None
         Diagnostics(self, self._health)
+        self._map_msg: OccupancyGrid | None = None  # the latest map, not yet taken
+        self._map_event = threading.Event()
+        self._map_worker = threading.Thread(target=self._maps, name="explorer_maps", daemon=True)
+        self._map_worker.start()
         self._worker = threading.Thread(target=self._run, name="explorer", daemon=True)
         self._worker.start()
         self.get_logger().info("explorer ready, waiting for map, odom and the plan_path service")
@@ -254,7 +258,28 @@ class ExplorerNode(Node):
 
     # -- inputs ------------------------------------------------------------------------------
     def _on_map(self, msg: OccupancyGrid) -> None:
+        # Only handed on: the clearance map of a large map takes longer than a control period,
+        # and on this (single-threaded) executor it would hold back the control timer, so that
+        # the simulator or the B1 stops the body for want of commands.
         self.map_rate.tick()
+        self._map_msg = msg
+        self._map_event.set()
+
+    def _maps(self) -> None:
+        """The map thread: the latest map's clearance built outside the lock, then swapped in."""
+        while not self._stop.is_set():
+            if not self._map_event.wait(0.2):
+                continue
+            self._map_event.clear()
+            msg, self._map_msg = self._map_msg, None
+            if msg is None:
+                continue
+            try:
+                self._take_map(msg)
+            except Exception as exc:  # noqa: BLE001 - a bad map must not end the map thread
+                self.get_logger().error(f"map skipped: {type(exc).__name__}: {exc}", throttle_duration_sec=5.0)
+
+    def _take_map(self, msg: OccupancyGrid) -> None:
         digest = map_digest(msg)
         if digest == self._map_digest:
             return  # the same map again: its clearance map is the one we have
@@ -264,8 +289,9 @@ class ExplorerNode(Node):
         except GridError as exc:
             self.get_logger().error(f"map skipped: {exc}", throttle_duration_sec=5.0)
             return
+        cmap = self.session.clearance(grid)
         with self._lock:
-            self.session.on_map(grid)
+            self.session.on_map(grid, cmap)
 
     def _on_odom(self, msg: Odometry) -> None:
         self.odom_rate.tick()
@@ -376,8 +402,16 @@ class ExplorerNode(Node):
             try:
                 if not self._plan.ready():
                     continue
+                # Clustering the frontiers is the slow part of a decision: outside the lock,
+                # which the control timer takes ten times a second.
                 with self._lock:
-                    decision = self.session.decide(self._now())
+                    s = self.session
+                    grid, cmap, pose = (s.grid, s.cmap, s.pose) if s.active else (None, None, None)
+                prepared = None
+                if grid is not None and cmap is not None and pose is not None:
+                    prepared = s.frontiers(grid, cmap, pose)
+                with self._lock:
+                    decision = self.session.decide(self._now(), prepared)
                 req = self._step(decision, None)
                 while req is not None and not self._stop.is_set():
                     req = self._step(decision, self._call(req))
@@ -460,6 +494,7 @@ class ExplorerNode(Node):
     def destroy_node(self) -> None:
         self._stop.set()
         self._worker.join(timeout=5.0)
+        self._map_worker.join(timeout=5.0)
         super().destroy_node()
 
 
