@@ -11,7 +11,9 @@ prints per bag, on the bag's clock (receive time; simulated time under ``use_sim
   controller does the same), counted and summed: a controller held back by other work in its
   process shows here as many short gaps while a path is followed.
 
-    python benchmarks/motion.py OUT/bag [OUT2/bag ...] [--timeout 0.3]
+    python benchmarks/motion.py OUT/bag [OUT2/bag ...] [--timeout 0.3] [--until SECONDS]
+
+``--until``: only the bag's first SECONDS (to compare runs of different lengths).
 
 Run from a sourced workspace (the bag reader and message types are the product's).
 """
@@ -24,7 +26,7 @@ import sys
 import numpy as np
 
 
-def motion(bag: str, timeout: float) -> dict[str, float]:
+def motion(bag: str, timeout: float, until: float = float("inf")) -> dict[str, float]:
     from rclpy.serialization import deserialize_message
 
     from mntf_msgs.msg import SimStatus
@@ -32,9 +34,13 @@ def motion(bag: str, timeout: float) -> dict[str, float]:
 
     cmd: list[float] = []
     track: list[tuple[float, float, float]] = []
+    start: float | None = None
     with BagReader(bag) as reader:
         for m in reader.messages(["/cmd_vel", "/sim/status"]):
             t = m.timestamp * 1e-9
+            start = t if start is None else start
+            if t - start > until:
+                continue
             if m.topic == "/cmd_vel":
                 cmd.append(t)
             else:
@@ -65,6 +71,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("bags", nargs="+", help="rosbag2 directories or MCAP files of `mntf explore` runs")
     ap.add_argument("--timeout", type=float, default=0.3, help="[s] the controller's command timeout")
+    ap.add_argument("--until", type=float, default=float("inf"), help="[s] only the bag's first seconds")
     args = ap.parse_args()
     print(
         "| bag | time [s] | distance [m] | speed [m/s] | standing still | /cmd_vel | gaps > timeout "
@@ -72,7 +79,7 @@ def main() -> int:
     )
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for bag in args.bags:
-        m = motion(bag, args.timeout)
+        m = motion(bag, args.timeout, args.until)
         print(
             f"| {bag} | {m['span_s']:.0f} | {m['distance_m']:.0f} | {m['speed_m_s']:.3f} "
             f"| {100 * m['still_fraction']:.0f} % | {m['cmd_messages']:.0f} | {m['gaps_over_timeout']:.0f} "
