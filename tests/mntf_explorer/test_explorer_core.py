@@ -246,3 +246,33 @@ def test_views_are_the_nearest_safe_cells_of_the_whole_map() -> None:
         elif cl.view is not None:  # from the cluster's cells: within reach of one of them
             assert bool(safe[g.world_to_cell(*cl.view)])
     assert checked >= 5
+
+
+def test_frontier_cells_and_reachable_cells_are_scipys() -> None:
+    """OpenCV's dilation and labelling give the cells scipy's binary_dilation and label give
+    (the definitions: free cells 4-adjacent to open unknown space; the robot's 8-connected
+    component of passable cells, cut to the safe ones)."""
+    from conftest import building
+    from scipy import ndimage
+
+    from mntf_common.core.grid import open_unknown
+    from mntf_common.core.world import load_world
+
+    grid = load_world(building("office")).grid
+    data = grid.data.copy()
+    rng = np.random.default_rng(5)
+    for _ in range(8):
+        r, c = rng.integers(0, data.shape[0]), rng.integers(0, data.shape[1])
+        data[max(r - 30, 0) : r + 30, max(c - 30, 0) : c + 30] = UNKNOWN
+    data[0, :] = UNKNOWN  # unknown on the border too
+    g = GridMap(data, grid.resolution, grid.origin_x, grid.origin_y)
+    cross = np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]], dtype=bool)
+    want = (g.data == 0) & ndimage.binary_dilation(open_unknown(g, 0.4), cross)
+    assert want.any() and np.array_equal(frontier_mask(g, 0.4), want)
+    cmap = ClearanceMap(g, 0.35)
+    passable = cmap.fits(0.3)
+    cells = np.argwhere(passable)
+    for r, c in cells[rng.integers(len(cells), size=5)]:
+        lab, _ = ndimage.label(passable, structure=np.ones((3, 3), dtype=bool))
+        robot = tuple(float(v) for v in g.cell_to_world(r, c))
+        assert np.array_equal(reachable_mask(cmap, robot, 0.3), (lab == lab[r, c]) & cmap.safe)

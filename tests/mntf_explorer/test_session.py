@@ -350,9 +350,11 @@ def test_frontiers_clustered_outside_the_decision_are_the_ones_it_uses() -> None
     empty = Frontiers(mine.grid, mine.cmap, mine.reach, ([], 0), mine.component)
     cmds, asked = decide(s, 0.0, straight, prepared=empty)
     assert not asked and not _follows(cmds) and s.message == "no reachable view: waiting for the map"
-    # ...and not for another map (nor the same one's other clearance map)...
+    # ...also when a newer map came meanwhile (the decision is taken on the map they are for)...
     s.on_map(_half_known())
-    assert _follows(decide(s, 0.0, straight, prepared=empty)[0])
+    cmds, asked = decide(s, 0.0, straight, prepared=empty)
+    assert not asked and not _follows(cmds)
+    assert _follows(decide(s, 0.0, straight)[0])  # (on the newer map itself: its own frontiers)
     # ...nor from a cell outside its reachable ones.
     s = _session(grid)
     mine = s.frontiers(s.grid, s.cmap, s.pose)  # type: ignore[arg-type]

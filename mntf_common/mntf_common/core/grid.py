@@ -142,4 +142,8 @@ def obstacle_distance(free: npt.NDArray[np.bool_]) -> npt.NDArray[np.float64]:
     if free.all():
         return np.full(free.shape, np.inf)
     d = cv2.distanceTransform(free.astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE).astype(np.float64)
-    return np.asarray(np.sqrt(np.rint(d * d)), dtype=np.float64)
+    # In place: three map-sized temporaries cost a third of the transform's own time.
+    np.multiply(d, d, out=d)
+    np.rint(d, out=d)
+    np.sqrt(d, out=d)
+    return d

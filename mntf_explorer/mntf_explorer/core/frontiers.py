@@ -26,9 +26,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 import numpy.typing as npt
-from scipy import ndimage
 from scipy.spatial import cKDTree
 from sklearn.cluster import DBSCAN
 
@@ -73,7 +73,8 @@ def reachable_mask(
     r, c = (int(v) for v in g.world_to_cell(*robot))
     if not (g.in_bounds(r, c) and passable[r, c]):
         return np.asarray(cmap.safe, dtype=bool)
-    lab, _ = ndimage.label(passable, structure=np.ones((3, 3), dtype=bool))
+    # OpenCV's labelling: the same 8-connected components as scipy's label, several times faster.
+    _, lab = cv2.connectedComponents(passable.astype(np.uint8), connectivity=8)
     return np.asarray((lab == lab[r, c]) & cmap.safe, dtype=bool)
 
 
@@ -128,7 +129,9 @@ def _safe_cells(
 
 def frontier_mask(grid: GridMap, min_unknown_width: float = 0.0) -> npt.NDArray[np.bool_]:
     """Free cells 4-adjacent to unknown space at least ``min_unknown_width`` [m] across."""
-    near_unknown = ndimage.binary_dilation(open_unknown(grid, min_unknown_width), _CROSS)
+    # OpenCV's dilation: the same cells as scipy's binary_dilation, several times faster on a
+    # whole map (cells beyond the border are not unknown for either).
+    near_unknown = cv2.dilate(open_unknown(grid, min_unknown_width).astype(np.uint8), _CROSS.astype(np.uint8)) > 0
     return np.asarray((grid.data == 0) & near_unknown, dtype=bool)
 
 

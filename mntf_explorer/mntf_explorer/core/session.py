@@ -14,7 +14,8 @@ drives the follower. Events in:
   (:class:`Follow`, :class:`Stop`, :class:`Log`). A pause or resume while a request is in
   flight voids the rest of that decision: no path is followed after a pause until a resume.
   Its frontiers may come clustered beforehand (:meth:`~ExplorationSession.frontiers`, outside
-  the node's lock): used when they are for the same map and reachable cells.
+  the node's lock): the decision is then taken on their map, and uses them while the robot is
+  among the same reachable cells.
 
 The rules: the next view is the candidate with the least travel time the planner reports (the
 networks' predicted arrival time along the route, Sec. IV.C; ``view_choices_time_not_length``
@@ -361,10 +362,14 @@ class ExplorationSession:
     # -- the decision ------------------------------------------------------------------------
     def decide(self, now: float, prepared: Frontiers | None = None) -> Decision:
         """One decision at time ``now`` [s, node clock]; see the module docstring.
-        ``prepared``: :meth:`frontiers` computed a moment before, used where it is what the
-        decision would compute (the same map, the robot still among the same reachable cells)."""
+        ``prepared``: :meth:`frontiers` computed a moment before; the decision is then taken
+        on the map they were clustered on (a newer one may have come meanwhile: maps come
+        faster than a clustering of a large one takes), and uses them while the robot is still
+        among the same reachable cells."""
         self._prepared = prepared
         grid, cmap, pose = self.grid, self.cmap, self.pose
+        if prepared is not None:
+            grid, cmap = prepared.grid, prepared.cmap
         if not self.active or grid is None or cmap is None or pose is None:
             return []
         o = self.opts
