@@ -171,7 +171,7 @@ def test_a_short_frontier_through_a_doorway_is_offered_as_small() -> None:
 
 
 def test_a_view_visited_again_and_again_is_given_up() -> None:
-    mem = ViewMemory(ExplorerOptions(max_attempts=3, retry_period=10.0))
+    mem = ViewMemory(ExplorerOptions(max_visits=3, retry_period=10.0))
     (v,) = mem.update([((2.0, 1.0), 12)], (0.0, 0.0))
     assert not mem.visited(v, 0.0) and mem.candidates([v], (2.0, 1.0), 5.0) == []  # waits
     assert not mem.visited(v, 20.0)
@@ -180,7 +180,7 @@ def test_a_view_visited_again_and_again_is_given_up() -> None:
 
 
 def test_backtracking_rule() -> None:
-    mem = ViewMemory(ExplorerOptions(max_attempts=3, retry_period=10.0))
+    mem = ViewMemory(ExplorerOptions(max_visits=3, retry_period=10.0))
     live = mem.update([((5.0, 5.0), 20)], robot=(1.0, 1.0))
     (v,) = live
     assert v.observed_from == (1.0, 1.0)

@@ -376,3 +376,46 @@ def test_a_clearance_map_built_beforehand_is_kept_only_for_its_own_grid() -> Non
     s.reconfigure(SessionOptions(monitor_margin=0.1))
     s.on_map(grid, built)  # built with the margin before: rebuilt
     assert s.cmap is not None and s.cmap is not built and s.cmap.robot_radius == pytest.approx(0.4)
+
+
+def test_at_a_view_the_map_gets_arrival_dwell_before_a_visit_counts() -> None:
+    """Arrived at the view with its frontier still on the map: nothing counts for
+    ``arrival_dwell`` (the scans from there are still coming); a frontier gone by then makes
+    the view explored, one that stays is a visit, and ``max_visits`` of those give it up."""
+    s = _session(_half_known())
+    cmds, _ = decide(s, 0.0, straight)
+    (f,) = _follows(cmds)
+    view = s.target
+    assert view is not None
+    s.on_pose(f.goal[0], f.goal[1], 0.0)
+    s.on_arrived()
+    cmds, asked = decide(s, 10.0, straight)
+    assert not asked and not cmds and view.attempts == 0 and s.message.endswith("waiting for the map")
+    cmds, asked = decide(s, 11.9, straight)
+    assert not asked and view.attempts == 0
+    # The frontier stays past the dwell: one visit; the view waits retry_period, nothing else
+    # is offered, so the robot waits too.
+    decide(s, 12.0, straight)
+    assert view.attempts == 1 and not view.abandoned and s.target is None
+    # The second visit (max_visits 2) gives it up.
+    cmds, _ = decide(s, 30.0, straight)
+    assert s.target is view and _follows(cmds)
+    s.on_arrived()
+    decide(s, 40.0, straight)
+    decide(s, 42.0, straight)
+    assert view.attempts == 2 and view.abandoned and s.given_up == 1
+
+
+def test_a_frontier_seen_during_the_dwell_makes_the_view_explored_not_visited() -> None:
+    s = _session(_half_known())
+    cmds, _ = decide(s, 0.0, straight)
+    (f,) = _follows(cmds)
+    view = s.target
+    assert view is not None
+    s.on_pose(f.goal[0], f.goal[1], 0.0)
+    s.on_arrived()
+    decide(s, 10.0, straight)  # dwelling
+    s.on_map(_known())  # the scans from the view came in: no frontier left
+    cmds, asked = decide(s, 11.0, straight)
+    assert view.attempts == 0 and s.given_up == 0 and s.target is None
+    assert not asked and not _follows(cmds)

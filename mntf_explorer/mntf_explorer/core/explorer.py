@@ -25,6 +25,7 @@ class ExplorerOptions:
     match_distance: float = 1.0  # [m] a view this close to a remembered one is the same view
     max_path_points: int = 3000  # [1] a longer plan counts as unreachable (the step budget)
     max_attempts: int = 3  # [1] failed tries before a view is abandoned
+    max_visits: int = 2  # [1] visits after which a view whose frontier stays is given up
     reached_tolerance: float = 0.4  # [m] a backtracking point closer than this is already reached
     candidates: int = 6  # [1] views (nearest first, straight line) the planner is asked about
     retry_period: float = 10.0  # [s] a view that failed is not asked about again for this long
@@ -96,10 +97,10 @@ class ViewMemory:
     def visited(self, view: View, now: float) -> bool:
         """The robot reached ``view`` and its frontier is still there (cells no sensor ray
         reaches from it, say): wait ``retry_period`` before going again, and give it up after
-        ``max_attempts`` visits, so that exploration ends. True when it was given up."""
+        ``max_visits`` visits, so that exploration ends. True when it was given up."""
         view.attempts += 1
         view.retry_at = now + self.opts.retry_period
-        view.abandoned = view.attempts >= self.opts.max_attempts
+        view.abandoned = view.attempts >= self.opts.max_visits
         return view.abandoned
 
     def neural_failed(self, view: View, robot: tuple[float, float], now: float) -> Decision:

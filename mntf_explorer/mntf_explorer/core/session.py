@@ -114,6 +114,7 @@ class SessionOptions:
     stuck_distance: float = 0.05  # [m]
     back_out: float = 0.3  # [m] a stuck robot backs out this far along its heading
     view_done_radius: float = 1.5  # [m] a target with no frontier view this near is explored
+    arrival_dwell: float = 2.0  # [s] at a view, the map's time to show it before its frontier counts as staying
     # Views are asked neural-only: a network's rollout that does not arrive makes the view
     # unreachable for now (backtracking); backtracking goals and recoveries keep the grid.
     neural_only: bool = True
@@ -227,6 +228,7 @@ class ExplorationSession:
         self._moved_at: tuple[float, float, float] | None = None  # (x, y, time) of the last progress
         self._idle_since: float | None = None  # [s] since when no view is live
         self._prepared: Frontiers | None = None  # the caller's frontiers for this decision
+        self._arrived_at: float | None = None  # [s] when the robot reached its target view
 
     # -- events ------------------------------------------------------------------------------
     def reconfigure(self, opts: SessionOptions) -> None:
@@ -293,6 +295,7 @@ class ExplorationSession:
     # -- commands ----------------------------------------------------------------------------
     def _follow(self, path: Polyline, goal: XY, options: FollowerOptions) -> Follow:
         self.path, self.goal, self.following = path, goal, True
+        self._arrived_at = None
         return Follow(path, goal, options)
 
     def stop(self, why: str) -> Stop:
@@ -420,11 +423,22 @@ class ExplorationSession:
             self.target = None
             return out
         if target is not None:
-            # Arrived at the view (the follower finished) and its frontier is still offered.
-            if self.memory.visited(target, now):
+            # Arrived at the view (the follower finished). The map shows what the sensor sees
+            # from there a moment later: wait ``arrival_dwell`` before its frontier counts as
+            # one that stays (a visit), rather than drive there again.
+            if self._arrived_at is None:
+                self._arrived_at = now
+            if now - self._arrived_at < o.arrival_dwell:
+                front = self._frontiers(grid, cmap, robot)
+                if any(c.view is not None and _dist(c.view, target.xy) <= o.view_done_radius for c in front[0]):
+                    self.message = f"at view {target.id}: waiting for the map"
+                    return out
+                self.message = "view explored"
+            elif self.memory.visited(target, now):
                 self.given_up += 1
                 out.append(Log("info", f"view {target.id} given up: visited {target.attempts} times", "visited"))
-            self.target = None
+            self.target = target = None
+            self._arrived_at = None
         need = o.robot_radius + o.monitor_margin
         if float(cmap.clearance_at(np.array([robot]))[0]) < need:
             # Inside the safety margin (a corner cut while following): no plan can start here.

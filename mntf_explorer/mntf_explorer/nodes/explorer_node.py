@@ -115,6 +115,10 @@ class ExplorerNodeConfig:
     match_distance: float = param(1.0, "A view this close to a remembered one is the same [m]", lo=0.05, hi=20.0)
     max_path_points: int = param(3000, "Plans with more poses count as unreachable (step budget) [1]", lo=2, hi=10**7)
     max_attempts: int = param(3, "Failed tries before a view is abandoned [1]", lo=1, hi=100)
+    max_visits: int = param(2, "Visits after which a view whose frontier stays is given up [1]", lo=1, hi=100)
+    arrival_dwell: float = param(
+        2.0, "At a view, time for the map to show it before its frontier counts as staying [s]", lo=0.0, hi=60.0
+    )
     retry_period: float = param(10.0, "A view that failed is not tried again for this long [s]", lo=0.0, hi=3600.0)
     candidates: int = param(6, "Nearest views the planner is asked about per decision [1]", lo=1, hi=100)
     lookahead: float = param(FollowerOptions.lookahead, "Pure-pursuit lookahead [m]", lo=0.05, hi=5.0, dynamic=True)
@@ -166,6 +170,7 @@ def session_options(c: ExplorerNodeConfig) -> SessionOptions:
         escape_reach=c.escape_reach,
         finish_patience=c.finish_patience,
         stuck_time=c.stuck_time,
+        arrival_dwell=c.arrival_dwell,
         frontier=FrontierOptions(
             c.dbscan_eps,
             c.dbscan_min_samples,
@@ -176,12 +181,13 @@ def session_options(c: ExplorerNodeConfig) -> SessionOptions:
             c.small_cluster_cells,
         ),
         views=ExplorerOptions(
-            c.match_distance,
-            c.max_path_points,
-            c.max_attempts,
-            c.goal_tolerance + 0.1,
-            c.candidates,
-            c.retry_period,
+            match_distance=c.match_distance,
+            max_path_points=c.max_path_points,
+            max_attempts=c.max_attempts,
+            max_visits=c.max_visits,
+            reached_tolerance=c.goal_tolerance + 0.1,
+            candidates=c.candidates,
+            retry_period=c.retry_period,
         ),
         follow=FollowerOptions(
             lookahead=c.lookahead,
