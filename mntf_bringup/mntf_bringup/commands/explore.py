@@ -357,8 +357,10 @@ def run_exploration(args: argparse.Namespace, world_yaml: str) -> dict[str, Any]
         "train_time_exploring_s": explore_train,
         "ft_s": explore_train / max(explore_frames, 1),
         "converged": converged,
-        "mt_s": converged_sim if converged else None,
-        "mt_wall_s": converged_wall if converged else None,
+        # MT needs both: a run stopped by --time-limit has no MT, however soon its networks
+        # converged after the stop.
+        "mt_s": converged_sim if converged and finished else None,
+        "mt_wall_s": converged_wall if converged and finished else None,
         "frame_train_s_mean": total_train / max(m.map_frames, 1),
         "train_time_total_s": total_train,
         "rooms_found": len(m.rooms.rooms) if m.rooms is not None else 0,
