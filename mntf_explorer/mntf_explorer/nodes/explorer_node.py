@@ -245,6 +245,7 @@ class ExplorerNode(Node):
         self._last_status: ExplorationStatus | None = None
         Diagnostics(self, self._health)
         self._map_msg: OccupancyGrid | None = None  # the latest map, not yet taken
+        self._map_lock = threading.Lock()  # guards only the hand-over of _map_msg
         self._map_event = threading.Event()
         self._map_worker = threading.Thread(target=self._maps, name="explorer_maps", daemon=True)
         self._map_worker.start()
@@ -268,7 +269,8 @@ class ExplorerNode(Node):
         # and on this (single-threaded) executor it would hold back the control timer, so that
         # the simulator or the B1 stops the body for want of commands.
         self.map_rate.tick()
-        self._map_msg = msg
+        with self._map_lock:
+            self._map_msg = msg
         self._map_event.set()
 
     def _maps(self) -> None:
@@ -277,7 +279,8 @@ class ExplorerNode(Node):
             if not self._map_event.wait(0.2):
                 continue
             self._map_event.clear()
-            msg, self._map_msg = self._map_msg, None
+            with self._map_lock:  # a map that comes now is kept for the next turn, never lost
+                msg, self._map_msg = self._map_msg, None
             if msg is None:
                 continue
             try:
