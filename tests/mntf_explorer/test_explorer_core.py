@@ -217,21 +217,29 @@ def test_a_robot_too_close_for_the_margin_escapes_to_where_it_fits() -> None:
     assert escape_point(cmap, robot, 1.5, 0.30, 0.3) is None  # fits nowhere near
 
 
-def test_views_are_the_nearest_safe_cells_of_the_whole_map() -> None:
-    """The view search looks only at the cells around each cluster; on a building with
-    unknown blobs (dozens of clusters) it finds what a search of every safe cell finds: the
-    safe cell nearest the cluster's mean, the first of equals in row-major order."""
+def _office_with_unknown_blobs(seed: int, border: bool = False) -> GridMap:
+    """A generated office with eight 3 m squares of it unknown (dozens of frontier clusters);
+    ``border``: its bottom row unknown too."""
     from conftest import building
 
     from mntf_common.core.world import load_world
 
     grid = load_world(building("office")).grid
     data = grid.data.copy()
-    rng = np.random.default_rng(3)
+    rng = np.random.default_rng(seed)
     for _ in range(8):
         r, c = rng.integers(0, data.shape[0]), rng.integers(0, data.shape[1])
         data[max(r - 30, 0) : r + 30, max(c - 30, 0) : c + 30] = UNKNOWN
-    g = GridMap(data, grid.resolution, grid.origin_x, grid.origin_y)
+    if border:
+        data[0, :] = UNKNOWN
+    return GridMap(data, grid.resolution, grid.origin_x, grid.origin_y)
+
+
+def test_views_are_the_nearest_safe_cells_of_the_whole_map() -> None:
+    """The view search looks only at the cells around each cluster; on a building with
+    unknown blobs (dozens of clusters) it finds what a search of every safe cell finds: the
+    safe cell nearest the cluster's mean, the first of equals in row-major order."""
+    g = _office_with_unknown_blobs(seed=3)
     safe = ClearanceMap(g, 0.35).safe
     opts = FrontierOptions(approach=False)
     clusters, _ = cluster_frontiers(g, safe, opts)
@@ -252,27 +260,18 @@ def test_frontier_cells_and_reachable_cells_are_scipys() -> None:
     """OpenCV's dilation and labelling give the cells scipy's binary_dilation and label give
     (the definitions: free cells 4-adjacent to open unknown space; the robot's 8-connected
     component of passable cells, cut to the safe ones)."""
-    from conftest import building
     from scipy import ndimage
 
     from mntf_common.core.grid import open_unknown
-    from mntf_common.core.world import load_world
 
-    grid = load_world(building("office")).grid
-    data = grid.data.copy()
-    rng = np.random.default_rng(5)
-    for _ in range(8):
-        r, c = rng.integers(0, data.shape[0]), rng.integers(0, data.shape[1])
-        data[max(r - 30, 0) : r + 30, max(c - 30, 0) : c + 30] = UNKNOWN
-    data[0, :] = UNKNOWN  # unknown on the border too
-    g = GridMap(data, grid.resolution, grid.origin_x, grid.origin_y)
+    g = _office_with_unknown_blobs(seed=5, border=True)
     cross = np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]], dtype=bool)
     want = (g.data == 0) & ndimage.binary_dilation(open_unknown(g, 0.4), cross)
     assert want.any() and np.array_equal(frontier_mask(g, 0.4), want)
     cmap = ClearanceMap(g, 0.35)
     passable = cmap.fits(0.3)
     cells = np.argwhere(passable)
-    for r, c in cells[rng.integers(len(cells), size=5)]:
+    for r, c in cells[np.random.default_rng(5).integers(len(cells), size=5)]:
         lab, _ = ndimage.label(passable, structure=np.ones((3, 3), dtype=bool))
         robot = tuple(float(v) for v in g.cell_to_world(r, c))
         assert np.array_equal(reachable_mask(cmap, robot, 0.3), (lab == lab[r, c]) & cmap.safe)

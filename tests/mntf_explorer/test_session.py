@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from mntf_common.core.grid import OCCUPIED, UNKNOWN, GridMap
+from mntf_explorer.core.explorer import View
 from mntf_explorer.core.session import (
     Command,
     ExplorationSession,
@@ -378,10 +379,8 @@ def test_a_clearance_map_built_beforehand_is_kept_only_for_its_own_grid() -> Non
     assert s.cmap is not None and s.cmap is not built and s.cmap.robot_radius == pytest.approx(0.4)
 
 
-def test_at_a_view_the_map_gets_arrival_dwell_before_a_visit_counts() -> None:
-    """Arrived at the view with its frontier still on the map: nothing counts for
-    ``arrival_dwell`` (the scans from there are still coming); a frontier gone by then makes
-    the view explored, one that stays is a visit, and ``max_visits`` of those give it up."""
+def _arrived_at_the_view() -> tuple[ExplorationSession, View]:
+    """A session whose robot has driven to the half-known room's view and arrived there."""
     s = _session(_half_known())
     cmds, _ = decide(s, 0.0, straight)
     (f,) = _follows(cmds)
@@ -389,6 +388,14 @@ def test_at_a_view_the_map_gets_arrival_dwell_before_a_visit_counts() -> None:
     assert view is not None
     s.on_pose(f.goal[0], f.goal[1], 0.0)
     s.on_arrived()
+    return s, view
+
+
+def test_at_a_view_the_map_gets_arrival_dwell_before_a_visit_counts() -> None:
+    """Arrived at the view with its frontier still on the map: nothing counts for
+    ``arrival_dwell`` (the scans from there are still coming); a frontier gone by then makes
+    the view explored, one that stays is a visit, and ``max_visits`` of those give it up."""
+    s, view = _arrived_at_the_view()
     cmds, asked = decide(s, 10.0, straight)
     assert not asked and not cmds and view.attempts == 0 and s.message.endswith("waiting for the map")
     cmds, asked = decide(s, 11.9, straight)
@@ -407,13 +414,7 @@ def test_at_a_view_the_map_gets_arrival_dwell_before_a_visit_counts() -> None:
 
 
 def test_a_frontier_seen_during_the_dwell_makes_the_view_explored_not_visited() -> None:
-    s = _session(_half_known())
-    cmds, _ = decide(s, 0.0, straight)
-    (f,) = _follows(cmds)
-    view = s.target
-    assert view is not None
-    s.on_pose(f.goal[0], f.goal[1], 0.0)
-    s.on_arrived()
+    s, view = _arrived_at_the_view()
     decide(s, 10.0, straight)  # dwelling
     s.on_map(_known())  # the scans from the view came in: no frontier left
     cmds, asked = decide(s, 11.0, straight)
