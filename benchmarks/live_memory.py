@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import subprocess
 import sys
@@ -86,7 +87,7 @@ def main() -> int:
                     continue
                 st = status(pid)
                 cpu = cpu_seconds(pid)
-                if "VmRSS" in st and cpu == cpu:
+                if "VmRSS" in st and not math.isnan(cpu):
                     sample = (round(now, 2), st["VmRSS"] / 1024, st["VmHWM"] / 1024, round(cpu, 2))
                     series.setdefault(name, []).append(sample)
             time.sleep(args.every)

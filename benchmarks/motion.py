@@ -40,7 +40,7 @@ def motion(bag: str, timeout: float, until: float = float("inf")) -> dict[str, f
             t = m.timestamp * 1e-9
             start = t if start is None else start
             if t - start > until:
-                continue
+                break  # the reader yields in receive-time order
             if m.topic == "/cmd_vel":
                 cmd.append(t)
             else:

@@ -260,10 +260,19 @@ class ExplorationSession:
         :meth:`decide`'s ``prepared``. It reads only the options: a caller may take the map and
         pose under its lock and cluster outside it (the slow part of a decision)."""
         robot = (pose[0], pose[1])
+        reach, clusters = self._cluster(grid, cmap, robot)
+        # The robot's own cell fits its disc (the rule of ``cmap.fits``, read for one cell).
+        component = bool(cmap.clearance_at(np.array([robot]))[0] >= self.opts.robot_radius - 1e-9)
+        return Frontiers(grid, cmap, reach, clusters, component)
+
+    def _cluster(
+        self, grid: GridMap, cmap: ClearanceMap, robot: XY
+    ) -> tuple[npt.NDArray[np.bool_], tuple[list[FrontierCluster], int]]:
+        """The cells reachable from ``robot`` and the frontier clusters among them. Reachable
+        cells, not cmap.safe: with the latter an approach view (frontiers.py) looked explored
+        at once and was chosen again every decision."""
         reach = reachable_mask(cmap, robot, self.opts.robot_radius)
-        r, c = (int(v) for v in grid.world_to_cell(*robot))
-        component = bool(grid.in_bounds(r, c) and cmap.fits(self.opts.robot_radius)[r, c])
-        return Frontiers(grid, cmap, reach, cluster_frontiers(grid, reach, self.opts.frontier), component)
+        return reach, cluster_frontiers(grid, reach, self.opts.frontier)
 
     def on_pose(self, x: float, y: float, yaw: float) -> None:
         if self.pose is not None:
@@ -343,12 +352,10 @@ class ExplorationSession:
         return ans
 
     def _frontiers(self, grid: GridMap, cmap: ClearanceMap, robot: XY) -> tuple[list[FrontierCluster], int]:
-        # Reachable cells, not cmap.safe: with the latter an approach view (frontiers.py)
-        # looked explored at once and was chosen again every decision.
         ready = self._prepared
         if ready is not None and ready.grid is grid and ready.cmap is cmap and ready.covers(robot):
             return ready.clusters
-        return cluster_frontiers(grid, reachable_mask(cmap, robot, self.opts.robot_radius), self.opts.frontier)
+        return self._cluster(grid, cmap, robot)[1]
 
     def recovery_point(self, cmap: ClearanceMap, robot: XY) -> XY | None:
         """Where a robot inside the monitor's margin backs out to: the escape rule for a disc of
