@@ -70,6 +70,19 @@ def test_set_map_keeps_the_roadmap_and_becomes_the_map_requests_are_checked_on(s
     assert planner.grid is old and planner.roadmap_current
 
 
+def test_a_rebuild_on_the_latest_map_reuses_its_clearance_map() -> None:
+    grid, layout = two_rooms(unknown_right=False)
+    planner = Planner(PlannerOptions(robot_radius=0.2))
+    planner.set_map(grid)
+    served = planner.clearance()  # built for a request on the latest map
+    planner.set_roadmap(grid, layout, [], keep_map=True)
+    assert planner.clearance() is served and planner.roadmap_current
+    # Another map (an equal copy) gets a clearance map of its own.
+    copy = GridMap(grid.data.copy(), RES, 0.0, 0.0)
+    planner.set_roadmap(copy, layout, [])
+    assert planner.clearance() is not served and planner.grid is copy
+
+
 def test_goal_the_roadmap_has_not_seen_is_planned_on_the_latest_map(stale) -> None:  # type: ignore[no-untyped-def]
     planner, old, new = stale
     start, goal = (0.5, 1.0), (3.8, 1.0)  # the goal is unexplored on the roadmap's map

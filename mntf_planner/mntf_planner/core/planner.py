@@ -198,9 +198,14 @@ class Planner:
         if segments is not None:
             self._segments = segments
         key = round(self._options.robot_radius, 4)
-        cmap = ClearanceMap(grid, self._options.robot_radius)
+        latest = self._state
+        # The latest map's clearance when ``grid`` is that map (built for its requests already).
+        if latest is not None and latest.grid is grid:
+            cmap = self._cmap(latest.cmaps, grid, None)
+        else:
+            cmap = ClearanceMap(grid, self._options.robot_radius)
         rm = build_roadmap(grid, cmap, layout, fields, self._options.roadmap, self._segments)
-        s = self._state
+        s = self._state  # read again: a map may have come during the build
         if keep_map and s is not None and s.grid is not grid:
             self._state = _State(s.grid, s.cmaps, rm, {key: cmap})
         else:

@@ -354,6 +354,7 @@ class PlannerNode(ManagedNode):
                 # under the lock, so a rebuild reads no map the planner has not been given.
                 first = self._planner.grid is None
                 self._planner.set_map(grid)
+                self._inputs["grid"] = grid  # the rebuild's too: one parse, one clearance map
                 self._latest_map_at = self._inputs["map_at"] = time.monotonic()
                 if first:
                     self.get_logger().info(f"map received: {grid.cols} x {grid.rows} cells at {grid.resolution} m")
@@ -388,7 +389,7 @@ class PlannerNode(ManagedNode):
         if m is None or labels is None or rooms is None or graph is None:
             return False
         t0 = time.perf_counter()
-        grid = grid_from_msg(m)
+        grid = inp["grid"] if inp.get("grid") is not None else grid_from_msg(m)
         layout = layout_from_msgs(labels, rooms, graph, grid)
         status = inp.get("subnetwork_status")
         fields: list[SubnetField] = []
