@@ -10,21 +10,23 @@ them down; ``ros_node`` is an rclpy node in the test process for client calls.
 from __future__ import annotations
 
 import os
-import random
 import sys
-import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from mntf_bringup.core.ros_env import DomainLease
+
 ROOT = Path(__file__).resolve().parents[1]
 SHARED_WORLDS = ROOT.parent / "shared" / "worlds"
 SHARED_WORLD_NAMES = ("ipa_Freiburg52_scan", "ipa_lab_c_scan", "ipa_office_d", "kth_50052751")
 
-# A domain per run: the pid spreads concurrent runs; an explicit MNTF_TEST_DOMAIN_ID wins.
-_DOMAIN = int(os.environ.get("MNTF_TEST_DOMAIN_ID") or random.Random(os.getpid() ^ time.time_ns()).randint(1, 101))
+# A domain per run, leased for the whole session (the product's rule: no other mntf run on
+# this machine, a benchmark's `mntf explore` say, holds it); an explicit MNTF_TEST_DOMAIN_ID wins.
+_LEASE = DomainLease.take(int(os.environ["MNTF_TEST_DOMAIN_ID"]) if os.environ.get("MNTF_TEST_DOMAIN_ID") else None)
+_DOMAIN = _LEASE.domain_id
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ["ROS_DOMAIN_ID"] = str(_DOMAIN)
 os.environ.pop("ROS_LOCALHOST_ONLY", None)

@@ -1,12 +1,13 @@
 """``mntf launch``: start a chosen set of stack nodes as separate processes.
 
 Builds each node's command line from config/stack.yaml (:mod:`mntf_bringup.core.stack`),
-confines DDS to loopback with a per-run domain id (:mod:`mntf_bringup.core.ros_env`), and runs
-them under a :class:`~mntf_bringup.core.supervisor.Supervisor`.
+confines DDS to loopback with a per-run domain id that no other mntf run on the machine holds
+(:mod:`mntf_bringup.core.ros_env`), and runs them under a :class:`~mntf_bringup.core.supervisor.Supervisor`.
 """
 
 from __future__ import annotations
 
+import os
 import typing
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -14,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from mntf_bringup import paths
-from mntf_bringup.core.ros_env import ros_environment
+from mntf_bringup.core.ros_env import DomainLease, explicit_domain_id, ros_environment
 from mntf_bringup.core.stack import NodeLaunch, load_stack, node_command, resolve_selection
 from mntf_bringup.core.supervisor import Supervisor
 from mntf_bringup.errors import UsageError
@@ -109,7 +110,10 @@ class Launch:
 
     def __init__(self, opts: LaunchOptions) -> None:
         self.options = opts
-        self.env = ros_environment(domain_id=opts.domain_id, discovery_range=opts.discovery_range)
+        # Held until the launch ends: later runs on this machine pick another id.
+        chosen = opts.domain_id if opts.domain_id is not None else explicit_domain_id(os.environ)
+        self.lease = DomainLease.take(chosen)
+        self.env = ros_environment(domain_id=self.lease.domain_id, discovery_range=opts.discovery_range)
         self.launches = build_launches(opts)
         self.supervisor = Supervisor(self.env, log_dir=opts.log_dir or None, echo=opts.echo)
 
@@ -124,3 +128,4 @@ class Launch:
 
     def __exit__(self, *exc: object) -> None:
         self.supervisor.stop()
+        self.lease.release()
