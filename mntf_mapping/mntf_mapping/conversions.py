@@ -29,24 +29,19 @@ def _colour(i: int, alpha: float = 0.5) -> ColorRGBA:
 
 
 def room_polygon(rg: RoomGraph, rid: int) -> list[Point32]:
+    """The room's outline (``Room.outline``) as map-frame points at cell centres."""
     seg = rg.segmentation
     grid = seg.grid
-    cells = seg.rooms[rid].cells - np.array(seg.offset)
-    r0, c0 = cells.min(axis=0)
-    r1, c1 = cells.max(axis=0) + 1
-    mask = np.zeros((r1 - r0 + 2, c1 - c0 + 2), np.uint8)
-    mask[cells[:, 0] - r0 + 1, cells[:, 1] - c0 + 1] = 1
-    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
-    if not contours:
-        return []
-    cont = cv2.approxPolyDP(max(contours, key=cv2.contourArea), 1.0, True)[:, 0, :]
     res = grid.resolution
-    pts = []
-    for col, row in cont:
-        x = grid.origin_x + (c0 + col - 1 + 0.5) * res
-        y = grid.origin_y + (r0 + row - 1 + 0.5) * res
-        pts.append(Point32(x=float(x), y=float(y), z=0.0))
-    return pts
+    off_r, off_c = seg.offset
+    return [
+        Point32(
+            x=float(grid.origin_x + (col - off_c + 0.5) * res),
+            y=float(grid.origin_y + (row - off_r + 0.5) * res),
+            z=0.0,
+        )
+        for row, col in seg.rooms[rid].outline.tolist()
+    ]
 
 
 def rooms_msg(rg: RoomGraph, stamp: Time, frame_id: str = "map") -> RoomArray:

@@ -100,6 +100,24 @@ class Room:
         cols = self.cells[:, 1]  # rows are sorted: the first and the last cell hold theirs
         return int(self.cells[0, 0]), int(cols.min()), int(self.cells[-1, 0]) + 1, int(cols.max()) + 1
 
+    @functools.cached_property
+    def outline(self) -> npt.NDArray[np.int64]:
+        """(K, 2) world-anchored (row, col) cells on the outer contour of the room's largest
+        part, simplified to within one cell (OpenCV's border following and Douglas-Peucker);
+        (0, 2) for no cells. Cached like ``bounds``: the room message carries every room's
+        outline on every update, and a frozen room's never changes."""
+        if len(self.cells) == 0:
+            return np.zeros((0, 2), np.int64)
+        r0, c0, r1, c1 = self.bounds
+        # A one-cell margin: a contour never runs along the mask's own border.
+        mask = np.zeros((r1 - r0 + 2, c1 - c0 + 2), np.uint8)
+        mask[self.cells[:, 0] - r0 + 1, self.cells[:, 1] - c0 + 1] = 1
+        contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+        if not contours:
+            return np.zeros((0, 2), np.int64)
+        cont = cv2.approxPolyDP(max(contours, key=cv2.contourArea), 1.0, True)[:, 0, :]
+        return np.column_stack([cont[:, 1] + r0 - 1, cont[:, 0] + c0 - 1]).astype(np.int64)
+
 
 @dataclass(frozen=True, eq=False)
 class Segmentation:
