@@ -46,6 +46,24 @@ def test_interpolate_poses_matches_the_single_pose_rule() -> None:
     assert interpolate_poses(gap, np.array([0.15]), max_gap=0.1) is None
 
 
+@pytest.mark.parametrize("seed", range(4))
+def test_interpolate_poses_in_a_long_history_is_the_whole_history_interpolation(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    stamps = np.cumsum(rng.uniform(0.005, 0.03, 2000))  # seconds of 50-100 Hz odometry
+    yaws = np.cumsum(rng.normal(0.0, 0.2, 2000))
+    wrapped = np.arctan2(np.sin(yaws), np.cos(yaws))
+    samples = [(float(t), Pose2D(float(t) * 0.5, np.sin(t), float(w))) for t, w in zip(stamps, wrapped, strict=True)]
+    for start in (stamps[0], stamps[700] + 0.001, stamps[-1] - 0.1):
+        times = start + np.sort(rng.uniform(0.0, 0.1, 50))
+        times = times[times <= stamps[-1]]
+        cp = interpolate_poses(samples, times)
+        assert cp is not None
+        assert cp.x == pytest.approx(np.interp(times, stamps, stamps * 0.5))
+        assert cp.y == pytest.approx(np.interp(times, stamps, np.sin(stamps)))
+        turn = np.interp(times, stamps, np.unwrap(wrapped)) - cp.yaw  # the same heading
+        assert np.allclose(np.cos(turn), 1.0)
+
+
 def _room() -> Scene:
     data = np.zeros((200, 200), np.int8)  # 10 x 10 m, walls 10 cm thick
     data[:2, :] = data[-2:, :] = data[:, :2] = data[:, -2:] = 100

@@ -316,3 +316,39 @@ def test_table1_planning_columns_on_a_saved_bundle(freiburg) -> None:  # type: i
     assert reasons == round(30 * (1.0 - m["neural_success_rate"]))
     named = set(nn["fallback_rooms"]) | set(nn["no_network_rooms"])
     assert bool(named) == (nn["grid_segments"] > 0) and named == set(nn["room_subnet"])
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_entry_points_snap_to_a_nearest_safe_cell_within_the_limit(seed: int) -> None:
+    from scipy import ndimage
+
+    from mntf_planner.core.hierarchical import _snap_doors
+
+    rng = np.random.default_rng(seed)
+    blobs = ndimage.binary_dilation(rng.random((60, 80)) < 0.03, iterations=int(rng.integers(1, 3)))
+    data = np.where(blobs, OCCUPIED, 0).astype(np.int8)
+    grid = GridMap(data, 0.05, -1.0, 0.5)
+    cmap = ClearanceMap(grid, 0.05)
+    cells = rng.integers((0, 0), (60, 80), size=(40, 2))
+    xs, ys = grid.cell_to_world(cells[:, 0], cells[:, 1])
+    layout = RoomLayout(
+        np.zeros(data.shape, np.int32),
+        tuple(DoorNode(k, float(x), float(y), (1, 2)) for k, (x, y) in enumerate(zip(xs, ys, strict=True))),
+        {},
+    )
+    limit = 0.1  # [m] two cells
+    out = _snap_doors(grid, cmap, layout, limit)
+    # Reference: the whole-map distance transform to the nearest safe cell.
+    dist = ndimage.distance_transform_edt(~cmap.safe) * grid.resolution
+    kinds = {"safe": 0, "too far": 0, "snapped": 0}
+    for (r, c), before, after in zip(cells.tolist(), layout.doors, out.doors, strict=True):
+        if cmap.safe[r, c] or dist[r, c] > limit + 1e-9:
+            kinds["safe" if cmap.safe[r, c] else "too far"] += 1
+            assert (after.x, after.y) == (before.x, before.y)
+            continue
+        kinds["snapped"] += 1
+        ar, ac = (int(v) for v in grid.world_to_cell(after.x, after.y))
+        assert cmap.safe[ar, ac]
+        assert np.hypot(ar - r, ac - c) * grid.resolution == pytest.approx(dist[r, c])
+    assert min(kinds.values()) >= 1  # every case met
+    assert _snap_doors(grid, cmap, RoomLayout(layout.labels, (), {}), limit).doors == ()

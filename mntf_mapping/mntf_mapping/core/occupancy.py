@@ -27,6 +27,7 @@ Points with NaN or infinite coordinates are no-returns (the Hesai driver's conve
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 
@@ -316,17 +317,27 @@ def interpolate_pose(samples: list[tuple[float, Pose2D]], t: float, max_gap: flo
     return Pose2D(a.x + f * (b.x - a.x), a.y + f * (b.y - a.y), a.yaw + f * dyaw)
 
 
+def _stamp(sample: tuple[float, Pose2D]) -> float:
+    return sample[0]
+
+
 def interpolate_poses(
     samples: list[tuple[float, Pose2D]], times: npt.NDArray[np.float64], max_gap: float = 0.5
 ) -> ColumnPoses | None:
     """Poses at each of ``times`` [s] (one per column), linear between the samples (yaw
-    unwrapped); None when any time lies outside the samples or across a gap of ``max_gap``."""
+    unwrapped, so equal to the single-pose rule's up to whole turns); None when any time lies
+    outside the samples or across a gap of ``max_gap``."""
     if len(samples) < 2 or len(times) == 0:
         return None
-    t = np.array([s[0] for s in samples])
     lo_t, hi_t = float(np.min(times)), float(np.max(times))
-    if lo_t < t[0] - 1e-3 or hi_t > t[-1] + 1e-3:
+    if lo_t < samples[0][0] - 1e-3 or hi_t > samples[-1][0] + 1e-3:
         return None
+    # Only the samples around the sweep, and one beyond each end: the history holds seconds
+    # of odometry and a sweep lasts a tenth of one.
+    i0 = max(bisect.bisect_left(samples, lo_t - 1e-3, key=_stamp) - 1, 0)
+    i1 = min(bisect.bisect_right(samples, hi_t + 1e-3, key=_stamp) + 1, len(samples))
+    samples = samples[i0:i1]
+    t = np.array([s[0] for s in samples])
     # The two samples around each time may be at most max_gap apart (no interpolation across
     # an odometry outage).
     hi = np.clip(np.searchsorted(t, times), 1, len(t) - 1)

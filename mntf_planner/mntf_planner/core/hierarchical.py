@@ -500,21 +500,27 @@ def _with_stubs(
 
 def _snap_doors(grid: GridMap, cmap: ClearanceMap, layout: RoomLayout, limit: float) -> RoomLayout:
     """Entry points the robot cannot stand on (a contact's centre near a door frame) move to
-    the nearest cell where it fits, if one lies within ``limit``."""
-    bad = []
+    the nearest cell where it fits (centre to centre; the first in row-major order of equally
+    near ones), if one lies within ``limit``. Searched in a box of ``limit`` around each such
+    door: a whole-map distance transform for a few doors took a tenth of a live planner."""
+    reach = int(math.floor(limit / grid.resolution + 1e-9))
+    doors = list(layout.doors)
+    moved = False
     for i, d in enumerate(layout.doors):
         r, c = (int(v) for v in grid.world_to_cell(d.x, d.y))
-        if grid.in_bounds(r, c) and not cmap.safe[r, c]:
-            bad.append((i, r, c))
-    if not bad or not cmap.safe.any():
-        return layout
-    dist, (ir, ic) = ndimage.distance_transform_edt(~cmap.safe, return_indices=True)
-    doors = list(layout.doors)
-    for i, r, c in bad:
-        if dist[r, c] * grid.resolution <= limit:
-            x, y = grid.cell_to_world(ir[r, c], ic[r, c])
+        if not grid.in_bounds(r, c) or cmap.safe[r, c]:
+            continue
+        r0, c0 = max(r - reach, 0), max(c - reach, 0)
+        rr, cc = np.nonzero(cmap.safe[r0 : r + reach + 1, c0 : c + reach + 1])
+        if len(rr) == 0:
+            continue
+        d2 = (rr + r0 - r) ** 2 + (cc + c0 - c) ** 2
+        k = int(np.argmin(d2))  # np.nonzero is row-major: ties go to the first
+        if math.sqrt(float(d2[k])) * grid.resolution <= limit:
+            x, y = grid.cell_to_world(rr[k] + r0, cc[k] + c0)
             doors[i] = replace(doors[i], x=float(x), y=float(y))
-    return replace(layout, doors=tuple(doors))
+            moved = True
+    return replace(layout, doors=tuple(doors)) if moved else layout
 
 
 _Rolled = tuple[npt.NDArray[np.float64], float, bool]  # path [m], predicted time [m at unit speed], met
