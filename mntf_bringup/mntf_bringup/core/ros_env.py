@@ -65,14 +65,15 @@ class DomainLease:
         """``domain_id`` (the caller's choice: kept, locked when free) or the first of ``ids``,
         in random order, that no other mntf run holds. When every id is held or no lock can be
         made (a read-only temporary directory), a random id without a lock, as before leases."""
+        if domain_id is not None and not 0 <= domain_id <= MAX_DOMAIN_ID:
+            raise ValueError(f"ROS_DOMAIN_ID must be in 0..{MAX_DOMAIN_ID}, got {domain_id}")
         folder = lock_dir if lock_dir is not None else default_lock_dir()
+        usable = _prepare(folder)
         if domain_id is not None:
-            if not 0 <= domain_id <= MAX_DOMAIN_ID:
-                raise ValueError(f"ROS_DOMAIN_ID must be in 0..{MAX_DOMAIN_ID}, got {domain_id}")
-            return cls(domain_id, _lock(folder, domain_id))
+            return cls(domain_id, _lock(folder, domain_id) if usable else None)
         order = list(ids)
         random.Random(seed).shuffle(order)
-        for candidate in order:
+        for candidate in order if usable else ():
             fd = _lock(folder, candidate)
             if fd is not None:
                 return cls(candidate, fd)
@@ -87,19 +88,26 @@ class DomainLease:
         self.release()
 
 
-def _lock(folder: Path, domain_id: int) -> int | None:
-    """A descriptor holding the exclusive flock of ``domain_id``'s lock file, or None (held
-    by another run, or no lock file can be made). The folder is shared by every user of the
-    machine (DDS domains are machine-wide): sticky and world-writable like /tmp, and never a
-    symbolic link, nor is any lock file followed through one."""
+def _prepare(folder: Path) -> bool:
+    """Whether ``folder`` is a real directory for lock files, made when missing. It is shared
+    by every user of the machine (DDS domains are machine-wide): sticky and world-writable like
+    /tmp, and never a symbolic link."""
     try:
         try:
             folder.mkdir(mode=0o1777)
             os.chmod(folder, 0o1777)  # mkdir's mode is cut by the umask
         except FileExistsError:
             pass
-        if not stat.S_ISDIR(os.lstat(folder).st_mode):
-            return None
+        return stat.S_ISDIR(os.lstat(folder).st_mode)
+    except OSError:
+        return False
+
+
+def _lock(folder: Path, domain_id: int) -> int | None:
+    """A descriptor holding the exclusive flock of ``domain_id``'s lock file in ``folder``
+    (:func:`_prepare`), or None: held by another run, or no lock file can be made. A lock file
+    is never followed through a symbolic link."""
+    try:
         fd = os.open(folder / f"{domain_id}.lock", os.O_RDONLY | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o644)
     except OSError:
         return None
