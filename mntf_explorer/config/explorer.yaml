@@ -24,7 +24,8 @@
     retry_period: 10.0          # [s]
     candidates: 6
     lookahead: 0.4              # [m]
-    corner_lookahead: 0.15      # [m] where the normal look-ahead would cut a corner
+    corner_lookahead: 0.15      # [m] where the commanded arc passes within the monitor's margin
+    tight_speed: 0.25           # [m/s] forward speed at most there
     max_vx: 0.7                 # [m/s]
     max_wz: 1.2                 # [rad/s]
     goal_tolerance: 0.3         # [m]

@@ -26,6 +26,7 @@ from mntf_explorer.core.session import (
     SessionOptions,
     Stop,
 )
+from mntf_planner.core.clearance import densify
 from mntf_planner.core.codes import PlanErrorCode as Code
 
 Answer = Callable[[PlanRequest], PlanAnswer | None]
@@ -420,3 +421,34 @@ def test_a_frontier_seen_during_the_dwell_makes_the_view_explored_not_visited() 
     cmds, asked = decide(s, 11.0, straight)
     assert view.attempts == 0 and s.given_up == 0 and s.target is None
     assert not asked and not _follows(cmds)
+
+
+def test_a_plan_at_the_bare_radius_is_driven_along_the_middle_of_its_doorway() -> None:
+    # A wall at x = 2.5 m with a 0.8 m doorway; the frontier beyond it. The planner answers
+    # only at the bare radius, with a path grazing the doorway's lower jamb.
+    data = np.zeros((80, 120), np.int8)
+    data[0, :] = data[-1, :] = data[:, 0] = data[:, -1] = OCCUPIED
+    data[:, 50:52] = OCCUPIED
+    data[32:48, 50:52] = 0  # y = 1.6-2.4 m
+    data[1:-1, 90:-1] = UNKNOWN
+    grid = GridMap(data, 0.05, 0.0, 0.0)
+    s = _session(grid, (1.0, 1.0, 0.0))
+    o = s.opts
+
+    def bare_only(req: PlanRequest) -> PlanAnswer:
+        if req.radius > o.robot_radius + 1e-9:
+            return refuse(req)
+        low = 1.6 + o.robot_radius + 0.03
+        path = np.array([req.start, (2.3, low), (2.8, low), req.goal], dtype=np.float64)
+        return PlanAnswer(Code.NONE, "", path, 5.0)
+
+    cmds, _ = decide(s, 0.0, bare_only)
+    (f,) = _follows(cmds)
+    cmap = s.clearance(grid)
+    planned = bare_only(PlanRequest(f.path[0], f.goal, o.robot_radius, True)).path
+    assert planned is not None
+    grazing = float(cmap.clearance_at(densify(planned, 0.0125)).min())
+    driven = float(cmap.clearance_at(densify(f.path, 0.0125)).min())
+    assert grazing < o.robot_radius + o.monitor_margin
+    assert driven > grazing
+    assert np.allclose(f.path[0], planned[0]) and np.allclose(f.path[-1], planned[-1])

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from mntf_common.core.grid import OCCUPIED, UNKNOWN, GridMap
-from mntf_planner.core.clearance import ClearanceMap, densify, path_is_safe, polyline_length
+from mntf_planner.core.clearance import ClearanceMap, centre_path, densify, path_is_safe, polyline_length
 
 
 def corridor(width_cells: int = 20, length_cells: int = 60, res: float = 0.05) -> GridMap:
@@ -67,3 +67,35 @@ def test_another_radius_shares_the_edt_and_agrees_with_a_fresh_map() -> None:
         other = base.with_radius(radius)
         assert other.edt is base.edt and other.robot_radius == radius
         assert np.array_equal(other.safe, ClearanceMap(grid, radius).safe)
+
+
+@pytest.mark.parametrize("side", [-1, 1])
+def test_a_path_grazing_one_jamb_of_a_doorway_moves_to_its_middle(side: int) -> None:
+    # A 1 m doorway (20 cells) at x = 2.0-3.0 m in a wall at y = 2 m; the path crosses it a
+    # centimetre or two beyond the bare radius from one jamb, as a shortest path bending
+    # round that jamb does.
+    data = np.zeros((80, 100), np.int8)
+    data[39:41, :40] = OCCUPIED
+    data[39:41, 60:] = OCCUPIED
+    cmap = ClearanceMap(GridMap(data, 0.05, 0.0, 0.0), 0.30)
+    jamb = 2.0 if side < 0 else 3.0
+    x = jamb - side * 0.34
+    path = np.array([[x, 0.5], [x, 3.5]])
+    assert path_is_safe(cmap, path)
+    moved = centre_path(cmap, path, want=0.40, reach=0.15)
+    before = cmap.clearance_at(densify(path, 0.0125))
+    after = cmap.clearance_at(densify(moved, 0.0125))
+    assert np.allclose(moved[0], path[0]) and np.allclose(moved[-1], path[-1])
+    assert after.min() >= 0.40 - 1e-9 > before.min()
+    assert path_is_safe(cmap, moved)
+
+
+def test_a_path_on_the_ridge_of_a_narrow_passage_stays() -> None:
+    # A passage 13 cells wide: its middle column has the most clearance there is.
+    data = np.zeros((60, 60), np.int8)
+    data[:, :20] = OCCUPIED
+    data[:, 33:] = OCCUPIED
+    cmap = ClearanceMap(GridMap(data, 0.05, 0.0, 0.0), 0.30)
+    path = np.array([[1.325, 0.5], [1.325, 2.5]])
+    moved = centre_path(cmap, path, want=0.40, reach=0.15)
+    assert np.allclose(moved[:, 0], 1.325)

@@ -54,7 +54,7 @@ from mntf_explorer.core.frontiers import (
     escape_point,
     reachable_mask,
 )
-from mntf_planner.core.clearance import ClearanceMap, path_is_safe
+from mntf_planner.core.clearance import ClearanceMap, centre_path, densify, path_is_safe
 from mntf_planner.core.codes import PlanErrorCode as Code
 
 XY = tuple[float, float]
@@ -109,6 +109,7 @@ class SessionOptions:
     monitor_margin: float = 0.05  # [m] clearance beyond the body kept by views, checks and recoveries
     escape_reach: float = 0.3  # [m] a start or goal too close to a wall moves at most this far
     recovery_reach: float = 0.6  # [m] a robot inside the monitor's margin backs out at most this far
+    centre_reach: float = 0.15  # [m] a path within the monitor's margin moves at most this far to a passage's middle
     finish_patience: float = 15.0  # [s] no reachable view for this long ends exploration
     stuck_time: float = 6.0  # [s] following without ``stuck_distance`` of progress this long: stuck
     stuck_distance: float = 0.05  # [m]
@@ -302,7 +303,11 @@ class ExplorationSession:
         return True, "resumed"
 
     # -- commands ----------------------------------------------------------------------------
-    def _follow(self, path: Polyline, goal: XY, options: FollowerOptions) -> Follow:
+    def _follow(self, path: Polyline, goal: XY, options: FollowerOptions, cmap: ClearanceMap | None = None) -> Follow:
+        """Follow ``path``; a planned one (``cmap`` given) along the middle of the passages it
+        grazes (:meth:`_centred`). The step budget counted the planner's poses before this."""
+        if cmap is not None:
+            path = self._centred(cmap, path)
         self.path, self.goal, self.following = path, goal, True
         self._arrived_at = None
         return Follow(path, goal, options)
@@ -350,6 +355,22 @@ class ExplorationSession:
                     self.neural_failures += ans.code == Code.NO_NEURAL_PATH
                 return ans
         return ans
+
+    def _centred(self, cmap: ClearanceMap, path: Polyline) -> Polyline:
+        """A path that comes within the monitor's margin of an obstacle (an answer of the
+        ladder's lower rungs, or a map that changed since the plan) moved towards the middle
+        of the passages it grazes (:func:`~mntf_planner.core.clearance.centre_path`), kept
+        when its closest approach to an obstacle is no closer than the planned path's: at the
+        bare radius the planned path leaves no room for a jamb mapped one cell off."""
+        o = self.opts
+        want = o.robot_radius + o.monitor_margin
+        step = 0.25 * cmap.grid.resolution
+        before = float(cmap.clearance_at(densify(path, step)).min())
+        if before >= want or not math.isfinite(before):
+            return path
+        moved = centre_path(cmap, path, want, o.centre_reach)
+        after = float(cmap.clearance_at(densify(moved, step)).min())
+        return moved if after >= before else path
 
     def _frontiers(self, grid: GridMap, cmap: ClearanceMap, robot: XY) -> tuple[list[FrontierCluster], int]:
         ready = self._prepared
@@ -405,7 +426,7 @@ class ExplorationSession:
                     out.append(self.stop(f"re-planning failed: {ans.message if ans else 'planner timeout'}"))
                     self.target = None
                 else:
-                    out.append(self._follow(ans.path, goal, o.follow))
+                    out.append(self._follow(ans.path, goal, o.follow, cmap))
             # A view whose frontier is gone is done early. The next view is chosen while the
             # robot drives on: stopping first would cost a standstill per view while the
             # planner answers.
@@ -424,7 +445,7 @@ class ExplorationSession:
             if self._epoch != epoch:
                 return []
             if ans is not None and ans.ok and ans.path is not None and self.memory.reachable(len(ans.path)):
-                return [*out, self._follow(ans.path, target.xy, o.follow)]
+                return [*out, self._follow(ans.path, target.xy, o.follow, cmap)]
             if ans is not None and ans.code not in TRANSIENT:
                 self._failure(target, ans, robot, now)
             self.target = None
@@ -512,7 +533,7 @@ class ExplorationSession:
                 self.view_choices_time_not_length += shortest[1] is not v
             self.target = v
             self.message = f"view {v.id} at ({v.xy[0]:.1f}, {v.xy[1]:.1f}) m"
-            return [*out, self._follow(best[0].path, v.xy, o.follow)]
+            return [*out, self._follow(best[0].path, v.xy, o.follow, cmap)]
         if not failed:
             return out  # nothing ready to try (views waiting, or the planner was not ready)
         # Every candidate is unreachable from here: backtrack for the nearest one.
@@ -526,7 +547,7 @@ class ExplorationSession:
                 self.backtracks += 1
                 self._set_phase(Phase.BACKTRACKING)
                 self.message = f"backtracking to where view {decision.view.id} was observed"
-                return [*out, self._follow(ans.path, decision.goal, o.follow)]
+                return [*out, self._follow(ans.path, decision.goal, o.follow, cmap)]
         tries = max(decision.view.attempts, decision.view.neural_attempts)
         self.message = f"view {decision.view.id}: {decision.kind} after {tries} failed tries"
         return out

@@ -123,7 +123,18 @@ class ExplorerNodeConfig:
     candidates: int = param(6, "Nearest views the planner is asked about per decision [1]", lo=1, hi=100)
     lookahead: float = param(FollowerOptions.lookahead, "Pure-pursuit lookahead [m]", lo=0.05, hi=5.0, dynamic=True)
     corner_lookahead: float = param(
-        0.15, "Lookahead where the normal one would cut a corner of the path [m]", lo=0.02, hi=5.0, dynamic=True
+        MonitorOptions.corner_lookahead,
+        "Lookahead where the commanded arc passes within the monitor's margin [m]",
+        lo=0.02,
+        hi=5.0,
+        dynamic=True,
+    )
+    tight_speed: float = param(
+        MonitorOptions.tight_speed,
+        "Forward speed at most where the commanded arc passes within the monitor's margin [m/s]",
+        lo=0.02,
+        hi=3.0,
+        dynamic=True,
     )
     max_vx: float = param(
         FollowerOptions.max_vx, "Forward speed limit sent to the robot [m/s]", lo=0.05, hi=3.0, dynamic=True
@@ -209,6 +220,7 @@ def monitor_options(c: ExplorerNodeConfig) -> MonitorOptions:
         horizon=c.monitor_horizon,
         path_corridor=c.path_corridor,
         corner_lookahead=c.corner_lookahead,
+        tight_speed=c.tight_speed,
     )
 
 

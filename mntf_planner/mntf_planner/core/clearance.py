@@ -11,6 +11,7 @@ cell, is safe. Points outside the grid are never safe.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -145,6 +146,51 @@ def segments_safe(cmap: ClearanceMap, a: npt.NDArray[np.float64], b: npt.NDArray
     ok = cmap.points_safe(a[idx] + seg[idx] * t[:, None])
     bad = np.bincount(idx[~ok], minlength=len(a))
     return np.asarray((bad == 0) & np.isfinite(a).all(axis=1) & np.isfinite(b).all(axis=1))
+
+
+def centre_path(
+    cmap: ClearanceMap, points: npt.NDArray[np.float64], want: float, reach: float, passes: int = 3
+) -> npt.NDArray[np.float64]:
+    """Move the points of a polyline whose clearance (:meth:`ClearanceMap.clearance_at`) is
+    below ``want`` [m] up the distance transform's gradient, a quarter cell at a time and at most
+    ``reach`` [m] each, while their clearance does not drop. The ends stay where they are.
+
+    A path of least length touches what it bends around: planned at the bare body radius
+    through a doorway, it grazes the jamb with no room left for a map or tracking error of
+    one cell, while the doorway's middle may have a cell or two more. Moved points climb
+    towards that middle (the ridge of the distance transform, where its gradient vanishes).
+    The polyline is resampled every quarter cell before each of ``passes`` passes, so that a
+    stretch between a moved point and one that did not need to move, cutting through a cell
+    nearer the jamb, is moved in the next pass. Points move independently: callers check the
+    result and keep the original path when it fails their check."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    step = 0.25 * cmap.grid.resolution
+    for _ in range(passes):
+        pts = densify(pts, step)
+        if len(pts) < 3:
+            return pts
+        inner = pts[1:-1]
+        clear = cmap.clearance_at(inner)
+        active = np.isfinite(clear) & (clear < want)
+        if not active.any():
+            break
+        for _ in range(int(math.ceil(reach / step))):
+            idx = np.flatnonzero(active)
+            if not len(idx):
+                break
+            r, c, _inside = cmap.cells(inner[idx])
+            gx, gy = cmap.gradient(r, c)
+            norm = np.hypot(gx, gy)
+            flat = norm < 1e-9  # on the ridge: nowhere better within a cell
+            cand = inner[idx] + np.column_stack([gx, gy]) / np.maximum(norm, 1e-9)[:, None] * step
+            got = cmap.clearance_at(cand)
+            ok = ~flat & (got >= clear[idx])
+            inner[idx[ok]] = cand[ok]
+            clear[idx[ok]] = got[ok]
+            active[idx[~ok]] = False
+            active &= clear < want
+        pts[1:-1] = inner
+    return pts
 
 
 def push_out(
