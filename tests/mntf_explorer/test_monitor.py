@@ -16,8 +16,11 @@ from conftest import shared_world
 from mntf_common.core.grid import OCCUPIED, GridMap
 from mntf_common.core.world import load_world
 from mntf_explorer.core.follower import FollowerOptions, PathFollower
-from mntf_explorer.core.monitor import MonitorOptions, Verdict, arc_verdict, monitored_command, swept_clearance
-from mntf_planner.core.clearance import ClearanceMap, densify, path_is_safe
+from mntf_explorer.core.monitor import MonitorOptions, Verdict, arc_verdict, monitored_command
+from mntf_explorer.core.session import SessionOptions
+from mntf_planner.core.clearance import ClearanceMap, centre_if_tight, densify, path_is_safe
+from mntf_planner.core.fmm import plan_fmm
+from mntf_planner.errors import PlanningError
 from mntf_sim.core.robot import Body, RobotOptions
 
 RES = 0.05
@@ -91,6 +94,34 @@ def test_the_kth_passage_where_a_plan_at_the_bare_radius_touched_the_jamb(offset
     assert arrived
 
 
+def test_paths_planned_at_the_bare_radius_on_a_real_plan_are_driven_to_their_end() -> None:
+    # The margin ladder's last rung on kth_50052751: grid paths at the bare radius between
+    # random cells, driven as the explorer drives them (centred where within the margin).
+    # The monitor of ed7553e drove 12 of 30 such paths to their end, with 5 refused steps
+    # (benchmarks/follow.py --compare).
+    grid = load_world(shared_world("kth_50052751")).grid
+    plan_map, mon_map = ClearanceMap(grid, 0.30), ClearanceMap(grid, 0.35)
+    rng = np.random.default_rng(0)
+    free = np.argwhere(plan_map.safe)
+    driven = 0
+    while driven < 10:
+        a, b = free[rng.integers(len(free))], free[rng.integers(len(free))]
+        try:
+            gp = plan_fmm(
+                plan_map, tuple(map(float, grid.cell_to_world(*a))), tuple(map(float, grid.cell_to_world(*b)))
+            )
+        except PlanningError:
+            continue
+        if not 5.0 <= gp.length <= 40.0:
+            continue
+        driven += 1
+        path = centre_if_tight(mon_map, gp.points, 0.35, SessionOptions().centre_reach)
+        yaw = math.atan2(path[1, 1] - path[0, 1], path[1, 0] - path[0, 0])
+        body, arrived = _drive(grid, path, yaw, FollowerOptions(), seconds=120.0)
+        assert body.collisions == 0, f"path {driven}"
+        assert arrived, f"path {driven}"
+
+
 def test_an_arc_clipping_the_corner_of_a_cell_where_the_body_does_not_fit_is_not_clear() -> None:
     # One obstacle cell. The robot's cell, 3 columns right and 6 rows above it, leaves the
     # body 1 cm to spare; the cell west of it 9 mm too few, the one above that 3.9 cm to spare.
@@ -108,19 +139,6 @@ def test_an_arc_clipping_the_corner_of_a_cell_where_the_body_does_not_fit_is_not
     yaw = math.pi - math.radians(7.0)
     assert arc_verdict(cmap, (x0, y0, yaw), 0.5, 0.0, opts) == Verdict.BLOCKED
     assert arc_verdict(cmap, (x0, y0, math.pi / 2), 0.5, 0.0, opts) == Verdict.CLEAR
-
-
-def test_swept_clearance_covers_every_cell_a_line_passes() -> None:
-    rng = np.random.default_rng(3)
-    data = np.where(rng.random((40, 40)) < 0.05, OCCUPIED, 0).astype(np.int8)
-    cmap = ClearanceMap(GridMap(data, RES, 0.0, 0.0), 0.3)
-    step = 0.1 * RES
-    for _ in range(200):
-        a, b = rng.uniform(0.2, 1.8, 2), rng.uniform(0.2, 1.8, 2)
-        coarse = densify(np.array([a, b]), step)
-        fine = densify(np.array([a, b]), 0.001 * RES)
-        got = swept_clearance(cmap, coarse, 0.5 * step).min()
-        assert got <= cmap.clearance_at(fine).min() + 1e-12
 
 
 def test_a_robot_within_the_radius_may_only_move_away() -> None:

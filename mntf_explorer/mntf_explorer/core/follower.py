@@ -77,3 +77,12 @@ class PathFollower:
             vx *= o.max_wz / abs(wz)
             wz = math.copysign(o.max_wz, wz)
         return FollowCommand(vx, wz, False, self._i)
+
+    def tangent(self) -> float:
+        """[rad] the path's direction at the vertex reached (over the next 10 cm)."""
+        p = self.path
+        i = min(self._i, len(p) - 2) if len(p) > 1 else 0
+        j = min(i + 2, len(p) - 1)
+        if j <= i:
+            return 0.0
+        return math.atan2(p[j, 1] - p[i, 1], p[j, 0] - p[i, 0])

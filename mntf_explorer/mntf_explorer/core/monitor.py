@@ -12,12 +12,18 @@ A forward command is checked over the arc it drives in ``horizon``:
   within the body radius: sliding along a wall at the same clearance is no way out). The path
   is then followed with the short ``corner_lookahead`` (pure pursuit aiming past a bend cuts
   across its inside, towards the jamb) at no more than ``tight_speed``;
-- **blocked**: otherwise; the robot turns on the spot until the way ahead passes.
+- **blocked**: otherwise. Both arcs of pure pursuit cut across the inside of a bend, which a
+  path checked at the bare radius leaves no room for; the robot turns on the spot to the
+  path's own direction and, once within ``align_tolerance`` of it, goes straight on at
+  ``tight_speed`` if that passes. If nothing passes it stands (the explorer's stuck rule
+  takes over).
 
-The arc is checked on every cell it passes through (:func:`swept_clearance` on samples
-``sample_step`` of a cell apart): the body moves a centimetre per simulator or controller
-step, so an arc that clips the corner of a cell by a centimetre puts the body there, while
-samples half a cell apart step over that cell.
+The arc is sampled every ``sample_step`` of a cell: the body moves a centimetre or so per
+simulator or controller step, so an arc that clips the corner of a cell by a centimetre puts
+the body there, while samples half a cell apart step over that cell. A path the planner's
+checker passed (samples a quarter cell apart) may clip such a corner itself; the explorer
+drives paths that come within the margin along the middle of their passages
+(``centre_path``), which takes them off those corners.
 """
 
 from __future__ import annotations
@@ -50,18 +56,8 @@ class MonitorOptions:
     path_corridor: float = 0.10  # [m] within this of the path the body radius is enough
     corner_lookahead: float = 0.15  # [m] look-ahead where the arc passes within the margin
     tight_speed: float = 0.25  # [m/s] forward speed at most where the arc passes within the margin
-    sample_step: float = 0.1  # [cells] spacing of the arc's samples
-
-
-def swept_clearance(cmap: ClearanceMap, points: npt.NDArray[np.float64], half: float) -> npt.NDArray[np.float64]:
-    """[m] per point, the least clearance of the cells within ``half`` [m] of it (max norm):
-    the cells holding the corners of the square of that half-width around it, while ``half``
-    is under half a cell. Points ``2 * half`` apart along a line cover every cell the line
-    passes through, also one whose corner it clips, which the points' own cells miss."""
-    out = cmap.clearance_at(points)
-    for dx, dy in ((-half, -half), (-half, half), (half, -half), (half, half)):
-        out = np.minimum(out, cmap.clearance_at(points + np.array([dx, dy])))
-    return out
+    sample_step: float = 0.05  # [cells] spacing of the arc's samples
+    align_tolerance: float = 0.1  # [rad] heading error to the path below which a blocked robot goes straight on
 
 
 def arc_verdict(
@@ -84,7 +80,7 @@ def arc_verdict(
         px = x + rad * (np.sin(yaw + wz * ts) - math.sin(yaw))
         py = y - rad * (np.cos(yaw + wz * ts) - math.cos(yaw))
     pts = np.column_stack([px, py])
-    clear = swept_clearance(cmap, np.vstack([[x, y], pts]), 0.5 * opts.sample_step * cmap.grid.resolution)[1:]
+    clear = cmap.clearance_at(pts)
     low = clear < opts.robot_radius + opts.margin
     if not bool(low.any()):
         return Verdict.CLEAR
@@ -117,6 +113,16 @@ def monitored_command(
         # The same arc, slower: pure pursuit's curvature does not depend on the speed.
         wz *= opts.tight_speed / vx
         vx = opts.tight_speed
-    if vx > 0 and arc_verdict(cmap, pose, vx, wz, opts, follower.path) == Verdict.BLOCKED:
-        vx = 0.0  # turn on the spot until the way ahead passes
+    if vx <= 0 or arc_verdict(cmap, pose, vx, wz, opts, follower.path) != Verdict.BLOCKED:
+        return vx, wz, cmd.done
+    # Both arcs cut across the inside of a bend. Along the path's own direction, then: turn on
+    # the spot to it, and go straight on when that passes (a path checked at the bare radius
+    # leaves no room for an arc of pure pursuit, but the path itself passed the check).
+    err = math.atan2(math.sin(follower.tangent() - pose[2]), math.cos(follower.tangent() - pose[2]))
+    turn = math.copysign(min(follower.opts.max_wz, 2.0 * abs(err)), err)
+    if abs(err) > opts.align_tolerance:
+        return 0.0, turn, cmd.done
+    vx, wz = opts.tight_speed, turn * 0.5
+    if arc_verdict(cmap, pose, vx, wz, opts, follower.path) == Verdict.BLOCKED:
+        vx = 0.0  # nothing passes: the stuck rule of the explorer takes over
     return vx, wz, cmd.done

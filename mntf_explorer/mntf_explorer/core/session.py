@@ -54,7 +54,7 @@ from mntf_explorer.core.frontiers import (
     escape_point,
     reachable_mask,
 )
-from mntf_planner.core.clearance import ClearanceMap, centre_path, densify, path_is_safe
+from mntf_planner.core.clearance import ClearanceMap, centre_if_tight, path_is_safe
 from mntf_planner.core.codes import PlanErrorCode as Code
 
 XY = tuple[float, float]
@@ -359,18 +359,11 @@ class ExplorationSession:
     def _centred(self, cmap: ClearanceMap, path: Polyline) -> Polyline:
         """A path that comes within the monitor's margin of an obstacle (an answer of the
         ladder's lower rungs, or a map that changed since the plan) moved towards the middle
-        of the passages it grazes (:func:`~mntf_planner.core.clearance.centre_path`), kept
-        when its closest approach to an obstacle is no closer than the planned path's: at the
-        bare radius the planned path leaves no room for a jamb mapped one cell off."""
+        of the passages it grazes (:func:`~mntf_planner.core.clearance.centre_if_tight`): at
+        the bare radius the planned path leaves no room for a jamb mapped one cell off, and
+        may clip the corner of a cell where the body does not fit."""
         o = self.opts
-        want = o.robot_radius + o.monitor_margin
-        step = 0.25 * cmap.grid.resolution
-        before = float(cmap.clearance_at(densify(path, step)).min())
-        if before >= want or not math.isfinite(before):
-            return path
-        moved = centre_path(cmap, path, want, o.centre_reach)
-        after = float(cmap.clearance_at(densify(moved, step)).min())
-        return moved if after >= before else path
+        return centre_if_tight(cmap, path, o.robot_radius + o.monitor_margin, o.centre_reach)
 
     def _frontiers(self, grid: GridMap, cmap: ClearanceMap, robot: XY) -> tuple[list[FrontierCluster], int]:
         ready = self._prepared

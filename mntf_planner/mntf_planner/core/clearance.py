@@ -193,6 +193,20 @@ def centre_path(
     return pts
 
 
+def centre_if_tight(
+    cmap: ClearanceMap, points: npt.NDArray[np.float64], want: float, reach: float
+) -> npt.NDArray[np.float64]:
+    """``points`` when they keep ``want`` [m] of clearance everywhere (densified a quarter
+    cell), else :func:`centre_path` of them when its closest approach to an obstacle is no
+    closer than theirs, else ``points``."""
+    step = 0.25 * cmap.grid.resolution
+    before = float(cmap.clearance_at(densify(points, step)).min())
+    if before >= want or not math.isfinite(before):
+        return points
+    moved = centre_path(cmap, points, want, reach)
+    return moved if float(cmap.clearance_at(densify(moved, step)).min()) >= before else points
+
+
 def push_out(
     cmap: ClearanceMap, points: npt.NDArray[np.float64], margin: float = 0.02, iterations: int = 4
 ) -> npt.NDArray[np.float64]:
