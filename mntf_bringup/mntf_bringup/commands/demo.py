@@ -43,7 +43,10 @@ def add_parser(sub: SubParsers) -> None:
     p.add_argument("--routes", type=non_negative_int, default=6, help="example routes planned through the service")
     p.add_argument("--keep-running", action="store_true", help="keep serving plans after the report (Ctrl-C stops)")
     add_explore_arguments(p, out_default="mntf_demo")
-    p.set_defaults(func=run, pairs=100, train_budget=10.0, time_limit=720.0, train_wait=240.0, single_budget=60.0)
+    # The explore command's training budget per subnetwork: with half of it the demo's largest
+    # rooms stopped short of converging (78 % of random pairs planned by the networks alone,
+    # 97 % with it). The wait leaves that training room on 2 cores within the 10 minutes.
+    p.set_defaults(func=run, pairs=100, train_budget=20.0, time_limit=720.0, train_wait=360.0, single_budget=60.0)
 
 
 def _routes(args: argparse.Namespace, out: Path, bundle: Path, domain_id: int | None) -> list[dict[str, Any]]:
