@@ -23,7 +23,7 @@ simulator or controller step, so an arc that clips the corner of a cell by a cen
 the body there, while samples half a cell apart step over that cell. A path the planner's
 checker passed (samples a quarter cell apart) may clip such a corner itself; the explorer
 drives paths that come within the margin along the middle of their passages
-(``centre_path``), which takes them off those corners.
+(``centre_if_tight``), which takes them off those corners.
 """
 
 from __future__ import annotations
