@@ -18,6 +18,7 @@
           </topics>
           <topics publish="ALLOW">
             <topic>/rosout</topic>
+            <topic>/diagnostics</topic>
             <topic>/parameter_events</topic>
           </topics>
           <services reply="ALLOW">
@@ -36,7 +37,6 @@
         <profile ns="/" node="occupancy_mapper">
           <topics publish="ALLOW">
             <topic>map</topic>
-            <topic>/diagnostics</topic>
           </topics>
           <topics subscribe="ALLOW">
             <topic>lidar_points</topic>
@@ -44,6 +44,7 @@
           </topics>
           <topics publish="ALLOW">
             <topic>/rosout</topic>
+            <topic>/diagnostics</topic>
             <topic>/parameter_events</topic>
           </topics>
           <services reply="ALLOW">
@@ -68,6 +69,7 @@
           </services>
           <topics publish="ALLOW">
             <topic>/rosout</topic>
+            <topic>/diagnostics</topic>
             <topic>/parameter_events</topic>
           </topics>
           <services reply="ALLOW">
@@ -97,6 +99,7 @@
           </topics>
           <topics publish="ALLOW">
             <topic>/rosout</topic>
+            <topic>/diagnostics</topic>
             <topic>/parameter_events</topic>
           </topics>
           <services reply="ALLOW">
@@ -129,6 +132,7 @@
           </services>
           <topics publish="ALLOW">
             <topic>/rosout</topic>
+            <topic>/diagnostics</topic>
             <topic>/parameter_events</topic>
           </topics>
           <services reply="ALLOW">
@@ -166,6 +170,7 @@
           </services>
           <topics publish="ALLOW">
             <topic>/rosout</topic>
+            <topic>/diagnostics</topic>
             <topic>/parameter_events</topic>
           </topics>
           <services reply="ALLOW">
@@ -201,6 +206,7 @@
           </services>
           <topics publish="ALLOW">
             <topic>/rosout</topic>
+            <topic>/diagnostics</topic>
             <topic>/parameter_events</topic>
           </topics>
           <services reply="ALLOW">
@@ -229,6 +235,7 @@
           </services>
           <topics publish="ALLOW">
             <topic>/rosout</topic>
+            <topic>/diagnostics</topic>
             <topic>/parameter_events</topic>
           </topics>
           <services reply="ALLOW">

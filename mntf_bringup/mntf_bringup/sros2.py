@@ -35,7 +35,7 @@ STACK: tuple[Access, ...] = (
         ("lidar_points", "odom", "/tf", "/tf_static", "sim/ground_truth", "sim/status", "/clock"),
         ("cmd_vel",),
     ),
-    Access("occupancy_mapper", "/", ("map", "/diagnostics"), ("lidar_points", "odom")),
+    Access("occupancy_mapper", "/", ("map",), ("lidar_points", "odom")),
     Access("map_publisher", "/", ("map",), (), ("load_map",)),
     Access(
         "room_segmenter",
@@ -95,10 +95,11 @@ def policy_xml(stack: tuple[Access, ...] = STACK) -> str:
             lines += ['          <services reply="ALLOW">', *_names("service", a.reply), "          </services>"]
         if a.request:
             lines += ['          <services request="ALLOW">', *_names("service", a.request), "          </services>"]
-        # Every node serves and uses its own parameter services and /rosout.
+        # Every node serves its own parameter services and reports on /rosout and /diagnostics.
         lines += [
             '          <topics publish="ALLOW">',
             "            <topic>/rosout</topic>",
+            "            <topic>/diagnostics</topic>",
             "            <topic>/parameter_events</topic>",
             "          </topics>",
             '          <services reply="ALLOW">',

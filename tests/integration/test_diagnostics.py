@@ -94,3 +94,5 @@ def test_every_node_publishes_diagnostics(launch_stack, ros_node, tmp_path) -> N
     assert "house" in values["map_publisher: map"]["world"]
     assert values["explorer: exploration"]["phase"] in {"idle", "exploring", "backtracking", "finished"}
     assert int(values["room_segmenter: segmentation"]["maps"]) >= 1
+    # The cost per map update (benchmarks/update_costs.py reads these from a run's bag).
+    assert int(values["trainer: training"]["map_updates"]) >= 0, values["trainer: training"]

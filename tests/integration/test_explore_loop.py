@@ -11,13 +11,16 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 from conftest import generated_world
 
 pytestmark = pytest.mark.ros
+REPO = Path(__file__).resolve().parents[2]
 
 
 def test_explore_small_building(tmp_path: Path) -> None:
@@ -46,6 +49,17 @@ def test_explore_small_building(tmp_path: Path) -> None:
         text = log.read_text()
         assert "decision failed" not in text and "Traceback" not in text, (log.name, text[-3000:])
     assert (out / "bag" / "metadata.yaml").exists()
+    # The bag holds each node's cost per map update, which the benchmark reads back.
+    costs = subprocess.run(
+        [sys.executable, str(REPO / "benchmarks" / "update_costs.py"), str(out / "bag"), "--bands", "2"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=os.environ.copy(),
+    )
+    assert costs.returncode == 0, costs.stdout[-2000:] + costs.stderr[-2000:]
+    seen = re.search(r"room_segmenter (\d+)/(\d+), trainer (\d+)/(\d+)", costs.stdout)
+    assert seen and int(seen[1]) >= 1 and int(seen[3]) >= 1, costs.stdout
     assert "exploration" in (out / "report.md").read_text().lower()
 
     # A valid plan afterwards with the saved bundle, checked against the ground truth too.

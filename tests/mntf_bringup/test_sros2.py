@@ -30,6 +30,11 @@ def test_only_the_trainer_publishes_subnetwork_status() -> None:
     assert "/mntf/planner" in _rights("topics", "subscribe", "subnetwork_status")
 
 
+def test_every_stack_node_may_publish_diagnostics() -> None:
+    root = ET.fromstring(policy_xml())
+    assert _rights("topics", "publish", "/diagnostics") == {e.get("path", "") for e in root.iter("enclave")}
+
+
 def test_every_stack_node_has_an_enclave() -> None:
     from pathlib import Path
 

@@ -61,6 +61,7 @@ RECORDED = (
     "/mntf/subnetwork_status",
     "/mntf/exploration_status",
     "/mntf/plan",
+    "/diagnostics",  # the nodes' cost per map update (benchmarks/update_costs.py)
 )
 
 

@@ -149,6 +149,9 @@ class TrainerNode(Node):
         self._status_at = 0.0  # [s monotonic] of the last subnetwork_status
         self._written: dict[int, tuple[float, float]] = {}  # net -> (monotonic time, validation) of its last checkpoint
         self.failure_rate = RateMeter(window=30.0)
+        # The cost of taking in one map (domain checks, resets): the curve issue 21 asks for.
+        self._update_s: float | None = None  # [s] of the latest map taken in
+        self._updates = 0
         Diagnostics(self, self._health)
         self._resume_from_model_dir()
         self._worker = threading.Thread(target=self._run, name="trainer", daemon=True)
@@ -222,7 +225,9 @@ class TrainerNode(Node):
                     nid = room_info.get(rid, (-1, False))[0]
                     if nid >= 0:
                         entries.setdefault(nid, []).append((node.position.x, node.position.y))
+        t0 = time.perf_counter()
         self.core.update(grid, lab, room_info, entries)
+        self._update_s, self._updates = time.perf_counter() - t0, self._updates + 1
 
     def _run(self) -> None:
         while not self._stop.is_set() and ok(context=self.context):
@@ -345,6 +350,7 @@ class TrainerNode(Node):
             level, message = Level.OK, "ok"
         values: dict[str, object] = {name: states.count(name) for name in _STATE_NAMES.values()}
         values.update(device=self.field_config.train.device, slice_failures=self.failure_rate.total)
+        values.update(map_updates=self._updates, map_update_s="none yet" if self._update_s is None else self._update_s)
         items = [Health.of("training", level, message, values)]
         for net, state in zip(nets, states, strict=True):
             st = net.state

@@ -126,6 +126,7 @@ class RoomSegmenterNode(Node):
         self.map_rate, self.error_rate = RateMeter(), RateMeter(window=30.0)
         self._error = ""
         self._summary: dict[str, object] = {}
+        self._updates = 0  # maps segmented
         Diagnostics(self, self._health)
 
     def _health(self) -> list[Health]:
@@ -200,6 +201,7 @@ class RoomSegmenterNode(Node):
             return
         t0 = time.perf_counter()
         rg = self.builder.update(grid, self._complete)
+        self._updates += 1
         self._rooms_pub.publish(rooms_msg(rg, stamp, f))
         self._graph_pub.publish(graph_msg(rg, stamp, f))
         self._labels_pub.publish(labels_msg(rg, stamp, f))
@@ -212,6 +214,7 @@ class RoomSegmenterNode(Node):
             "doorways": len(rg.doors),
             "subnetworks": len(set(rg.subnetworks.values())),
             "segmentation_s": time.perf_counter() - t0,
+            "updates": self._updates,
         }
         self.get_logger().info(
             f"{len(rg.segmentation.rooms)} rooms ({n_conf} confirmed), {len(rg.doors)} doorways, "

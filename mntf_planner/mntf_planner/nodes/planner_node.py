@@ -209,6 +209,7 @@ class PlannerNode(ManagedNode):
         # Roadmap builds, for /diagnostics: duration of the last one, and when the map it was
         # built from arrived (monotonic s) against the latest map.
         self._build_s: float | None = None
+        self._builds = 0  # roadmaps built from live inputs
         self._roadmap_map_at: float | None = None
         self._latest_map_at: float | None = None
         self._own_weights_dir = not c.weights_dir
@@ -421,7 +422,7 @@ class PlannerNode(ManagedNode):
             return False  # a bundle was loaded meanwhile: it wins
         rm = self._planner.set_roadmap(grid, layout, fields, keep_map=True)
         self._checkpoints = checkpoints
-        self._build_s = time.perf_counter() - t0
+        self._build_s, self._builds = time.perf_counter() - t0, self._builds + 1
         self._roadmap_map_at = inp.get("map_at")
         self.get_logger().info(
             f"roadmap: {len(set(layout.room_subnet))} rooms, {len(layout.doors)} entry points, "
@@ -648,6 +649,7 @@ class PlannerNode(ManagedNode):
                 else self._latest_map_at - self._roadmap_map_at
             )
             values["roadmap_build_s"] = "none yet" if self._build_s is None else self._build_s
+            values["roadmap_builds"] = self._builds
             values["roadmap_map_lag_s"] = lag
         values.update({f"answers_{k}": v for k, v in sorted(outcomes.items())})
         return [Health.of("planning", level, message, values)]
