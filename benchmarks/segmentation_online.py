@@ -9,12 +9,20 @@ rooms, doorways, edges, subnetworks) and timed; the last step is the full map wi
 ``complete=True``, as when exploration finishes. Printed per step: known free area, rooms
 (confirmed), subnetworks, seconds; then the median, the 90th percentile and the worst.
 
+``--bag BAG`` takes the maps instead from the ``/map`` of a run's bag (``mntf explore``'s
+OUT/bag, or OUT/bag.recording while it runs), every ``--every``-th, as the live mapper built
+them: frozen rooms then meet the slivers of free space a real sensor adds along their edges,
+which a map revealed by distance alone never has.
+
 ``--trainer`` also hands each step to one ``SubnetTrainer`` (the trainer node's core, default
 config, no training step) and times its update (domain checks and rebuilds), and prints the
 bytes its training domains hold (arrays shared between domains counted once) and the process's
 resident memory: what the trainer's map handling costs as the map grows.
 
     python benchmarks/segmentation_online.py WORLD.yaml [--step 10] [--start X Y] [--trainer] [--out R.json]
+    python benchmarks/segmentation_online.py --bag OUT/bag [--every 5] [--trainer]
+
+``--bag`` needs a sourced workspace (the bag reader and message types are the product's).
 """
 
 from __future__ import annotations
@@ -22,6 +30,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from collections.abc import Iterator
 from dataclasses import replace
 from pathlib import Path
 
@@ -30,7 +39,7 @@ import skfmm
 from procstatus import memory_mb
 from scipy import ndimage
 
-from mntf_common.core.grid import UNKNOWN
+from mntf_common.core.grid import UNKNOWN, GridMap
 from mntf_common.core.world import load_world
 from mntf_mapping.core.graph import GraphOptions
 from mntf_mapping.core.pipeline import RoomGraphBuilder
@@ -50,9 +59,54 @@ def _domain_bytes(trainer) -> int:  # type: ignore[no-untyped-def]
     return sum(seen.values())
 
 
+def _revealed(args: argparse.Namespace) -> Iterator[tuple[GridMap, bool, float, float]]:
+    """(map, complete, known free area [m^2], radius [m]) of each step of a world revealed
+    outward from the start."""
+    world = load_world(args.world)
+    grid = world.grid
+    free = grid.data == 0
+    if args.start is None:
+        rr, cc = np.nonzero(free)
+        k = int(np.argmin((rr - rr.mean()) ** 2 + (cc - cc.mean()) ** 2))
+        start = (int(rr[k]), int(cc[k]))
+    else:
+        start = tuple(int(v) for v in grid.world_to_cell(*args.start))
+    phi = np.ones(free.shape)
+    phi[start] = -1.0
+    dist = np.ma.filled(np.abs(skfmm.distance(np.ma.MaskedArray(phi, mask=~free), dx=grid.resolution)), np.inf)
+    reach = float(dist[np.isfinite(dist)].max())
+    radii = list(np.arange(args.step, reach + args.step, args.step))
+    for i, radius in enumerate(radii):
+        known_free = dist <= radius
+        near = ndimage.binary_dilation(known_free, iterations=args.wall_depth)
+        data = np.where(near, grid.data, UNKNOWN).astype(grid.data.dtype)
+        data[free & ~known_free] = UNKNOWN
+        yield replace(grid, data=data), i == len(radii) - 1, float(known_free.sum()) * grid.resolution**2, float(radius)
+
+
+def _recorded(bag: str, every: int) -> Iterator[tuple[GridMap, bool, float, float]]:
+    """(map, complete, known free area [m^2], bag time [s]) of every ``every``-th /map of a bag."""
+    from nav_msgs.msg import OccupancyGrid
+    from rclpy.serialization import deserialize_message
+
+    from mntf_common.conversions import grid_from_msg
+    from mntf_sim.core.bag import BagReader
+
+    start = None
+    with BagReader(bag) as reader:
+        for i, m in enumerate(reader.messages(["/map"])):
+            start = m.timestamp if start is None else start
+            if i % every:
+                continue
+            g = grid_from_msg(deserialize_message(m.data, OccupancyGrid))
+            yield g, False, float(np.count_nonzero(g.data == 0)) * g.resolution**2, (m.timestamp - start) * 1e-9
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("world", help="map_server world YAML")
+    ap.add_argument("world", nargs="?", default="", help="map_server world YAML (or --bag)")
+    ap.add_argument("--bag", default="", help="replay the /map of this bag instead of revealing a world")
+    ap.add_argument("--every", type=int, default=1, help="with --bag: take every N-th map")
     ap.add_argument("--step", type=float, default=10.0, help="[m] geodesic growth of the known map per update")
     ap.add_argument(
         "--start",
@@ -68,6 +122,10 @@ def main() -> None:
     ap.add_argument("--trainer", action="store_true", help="also time the trainer core's update per step")
     ap.add_argument("--out", default="")
     args = ap.parse_args()
+    if bool(args.world) == bool(args.bag):
+        ap.error("give a world or --bag, not both")
+    if args.every < 1:
+        ap.error("--every must be at least 1")
     trainer = None
     if args.trainer:
         from mntf_fields.core.config import FieldConfig
@@ -75,37 +133,19 @@ def main() -> None:
 
         trainer = SubnetTrainer(FieldConfig())
 
-    world = load_world(args.world)
-    grid = world.grid
-    free = grid.data == 0
-    if args.start is None:
-        rr, cc = np.nonzero(free)
-        k = int(np.argmin((rr - rr.mean()) ** 2 + (cc - cc.mean()) ** 2))
-        start = (int(rr[k]), int(cc[k]))
-    else:
-        start = tuple(int(v) for v in grid.world_to_cell(*args.start))
-    phi = np.ones(free.shape)
-    phi[start] = -1.0
-    dist = np.ma.filled(np.abs(skfmm.distance(np.ma.MaskedArray(phi, mask=~free), dx=grid.resolution)), np.inf)
-    reach = float(dist[np.isfinite(dist)].max())
+    name = args.bag or Path(args.world).stem
+    steps = _recorded(args.bag, args.every) if args.bag else _revealed(args)
     builder = RoomGraphBuilder(SegmentationOptions(), GraphOptions(estimate=args.estimate))
     rows = []
-    radii = list(np.arange(args.step, reach + args.step, args.step))
-    for i, radius in enumerate(radii):
-        last = i == len(radii) - 1
-        known_free = dist <= radius
-        near = ndimage.binary_dilation(known_free, iterations=args.wall_depth)
-        data = np.where(near, grid.data, UNKNOWN).astype(grid.data.dtype)
-        data[free & ~known_free] = UNKNOWN
-        g = replace(grid, data=data)
+    for g, last, free_m2, radius in steps:
         t0 = time.perf_counter()
         rg = builder.update(g, complete=last)
         dt = time.perf_counter() - t0
         rooms = rg.segmentation.rooms
         rows.append(
             {
-                "radius_m": float(radius),
-                "free_m2": float(known_free.sum()) * grid.resolution**2,
+                "bag_time_s" if args.bag else "radius_m": radius,
+                "free_m2": free_m2,
                 "rooms": len(rooms),
                 "confirmed": sum(1 for r in rooms.values() if r.confirmed),
                 "subnetworks": len(set(rg.subnetworks.values())),
@@ -129,13 +169,13 @@ def main() -> None:
             r["rss_mb"] = memory_mb()
             extra = f"  trainer {r['trainer_s']:5.2f} s, domains {r['domains_mb']:7.1f} MB, RSS {r['rss_mb']:6.0f} MB"
         print(
-            f"{r['radius_m']:7.0f} m {r['free_m2']:8.0f} m^2 {r['rooms']:4d} rooms ({r['confirmed']:4d} confirmed) "
+            f"{radius:7.0f} {'s' if args.bag else 'm'} {r['free_m2']:8.0f} m^2 {r['rooms']:4d} rooms ({r['confirmed']:4d} confirmed) "
             f"{r['subnetworks']:4d} nets {dt:6.2f} s{extra}{'  (complete)' if last else ''}",
             flush=True,
         )
     secs = np.array([r["seconds"] for r in rows])
     summary = {
-        "world": world.name,
+        "world": name,
         "updates": len(rows),
         "median_s": float(np.median(secs)),
         "p90_s": float(np.percentile(secs, 90)),
@@ -143,7 +183,7 @@ def main() -> None:
         "steps": rows,
     }
     print(
-        f"{world.name}: {len(rows)} updates, median {summary['median_s']:.2f} s, p90 {summary['p90_s']:.2f} s, worst {summary['max_s']:.2f} s"
+        f"{name}: {len(rows)} updates, median {summary['median_s']:.2f} s, p90 {summary['p90_s']:.2f} s, worst {summary['max_s']:.2f} s"
     )
     if trainer is not None:
         tsecs = np.array([r["trainer_s"] for r in rows])

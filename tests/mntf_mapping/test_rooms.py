@@ -302,6 +302,42 @@ def test_segmenting_each_piece_of_what_is_left_gives_the_same_rooms(top: int, le
     assert {same[k]: same[v] for k, v in cut_whole.items()} == cut_boxed
 
 
+def test_slivers_left_beside_frozen_rooms_get_no_room_and_change_nothing() -> None:
+    """Specks of free space outside the part left to segment (the newly seen cells along a
+    frozen room's edge) are pieces too small for a seed or a room: skipped, they leave the
+    rooms exactly as segmenting the whole grid at once gives them, and stay unlabelled."""
+    from mntf_mapping.core.rooms import _cropped_rooms, _rooms, door_lines, free_mask
+
+    b = generate_building(BuildingOptions(rooms=16, seed=4, furniture_per_room=(0, 2)))
+    o = SegmentationOptions()
+    free = free_mask(b.grid, o)
+    rows, cols = free.shape
+    left_over = np.zeros_like(free)
+    left_over[: rows // 2, : cols // 3] = True
+    specks = np.zeros_like(free)
+    specks[rows // 2 + 2 :: 9, ::7] = True  # single cells, 8-neighbours of none of the others
+    specks[rows // 2 + 6 :: 23, 3::29] = True
+    # and a piece just large enough to be a room on its own (pieces are kept from this size)
+    side = int(np.ceil(np.sqrt(max(o.min_seed_area, o.min_room_area)) / b.grid.resolution)) + 2
+    block = np.zeros_like(free)
+    top = rows // 2 + side  # clear of left_over
+    r0, c0 = np.argwhere(ndimage.binary_erosion(free, np.ones((side + 4, side + 4)))[top:])[0]
+    block[top + r0 - side // 2 :, c0 - side // 2 :][:side, :side] = True
+    assert not ndimage.binary_dilation(block, np.ones((3, 3)))[left_over].any()
+    specks &= ~ndimage.binary_dilation(block, np.ones((5, 5)))
+    open_free = free & (left_over | specks | block)
+    lone = open_free & ~left_over & ~block
+    assert lone.sum() > 100
+    doors = door_lines(b.grid.data > o.free_threshold, open_free, o, b.grid.resolution)
+    whole, cut_whole = _rooms(open_free, doors, o, b.grid.resolution)
+    boxed, cut_boxed = _cropped_rooms(open_free, doors, o, b.grid.resolution)
+    assert whole.max() > 3
+    assert not boxed[lone].any() and not whole[lone].any()
+    assert boxed[block & free].all()
+    same = _same_partition(whole, boxed)
+    assert {same[k]: same[v] for k, v in cut_whole.items()} == cut_boxed
+
+
 def _walled(rows: int, cols: int) -> np.ndarray:
     data = np.full((rows, cols), FREE, np.int8)
     data[0, :] = data[-1, :] = data[:, 0] = data[:, -1] = 100

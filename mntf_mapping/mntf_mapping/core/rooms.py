@@ -491,13 +491,20 @@ def _cropped_rooms(
     a long building): their joint bounding box can be most of the map, their own boxes are
     small. Every step of ``_rooms`` depends only on a piece's free cells and the walls next to
     them (free space of another piece lies behind a wall: it is never nearer than that wall),
-    so each piece gives the rooms it would give with the others beside it."""
+    so each piece gives the rooms it would give with the others beside it.
+
+    A piece smaller than both ``min_seed_area`` and ``min_room_area`` can hold no seed and is
+    no seedless room, so ``_rooms`` would leave it unlabelled: it is skipped. Once rooms are
+    frozen, the slivers of newly seen free cells along their edges are thousands of such pieces
+    on a large map, each costing a whole ``_rooms`` call."""
     pieces, n = ndimage.label(open_free, structure=_EIGHT)
     labels = np.zeros(open_free.shape, np.int32)
     cut_from: dict[int, int] = {}
     base = 0
+    sizes = np.bincount(pieces.ravel(), minlength=n + 1)
+    too_small = sizes * res * res < min(o.min_seed_area, o.min_room_area)
     for k, sl in enumerate(ndimage.find_objects(pieces), start=1):
-        if sl is None:
+        if sl is None or too_small[k]:
             continue
         r0, c0, r1, c1 = _box(open_free, sl)
         mine = pieces[r0:r1, c0:c1] == k
