@@ -152,3 +152,34 @@ def test_bad_segment_files_are_refused_by_name(tmp_path: Path) -> None:
     # What it wrote reads back as it was.
     store = segments_from_arrays(good)
     assert store.pairs.keys() == planner.segments.pairs.keys() and isinstance(store, SegmentStore)
+
+
+@pytest.mark.parametrize("name", ["ipa_lab_c_scan", "ipa_office_d"])
+def test_fields_kept_per_goal_give_the_segments_of_one_march_per_pair(name: str) -> None:
+    """A build with a store solves one FMM field per entry of a room and reuses it for every
+    pair bound there; the segments are those of one march per pair (a build without a store),
+    point for point, on real plans with rooms of many entries."""
+    from conftest import shared_world
+
+    from mntf_common.core.world import load_world
+    from mntf_mapping.core.graph import GraphOptions
+    from mntf_mapping.core.pipeline import RoomGraphBuilder
+    from mntf_mapping.core.rooms import SegmentationOptions
+    from mntf_planner.core.hierarchical import DoorNode, RoadmapOptions, RoomLayout, build_roadmap
+
+    grid = load_world(shared_world(name)).grid
+    rg = RoomGraphBuilder(SegmentationOptions(), GraphOptions()).update(grid)
+    layout = RoomLayout(
+        rg.segmentation.labels.astype(np.int32),
+        tuple(DoorNode(d.id, d.x, d.y, d.rooms) for d in rg.doors),
+        {r: -1 for r in rg.segmentation.rooms},
+    )
+    cmap = ClearanceMap(grid, 0.35)
+    plain = build_roadmap(grid, cmap, layout, [], RoadmapOptions())
+    store = SegmentStore()
+    kept = build_roadmap(grid, cmap, layout, [], RoadmapOptions(), store)
+    assert max(len(v) for v in kept.room_doors.values()) >= 4  # rooms where fields are shared
+    assert plain.edge.keys() == kept.edge.keys() and len(store.grid) > 10
+    for k, seg in plain.edge.items():
+        assert np.array_equal(seg.points, kept.edge[k].points), k
+    assert np.array_equal(plain.dist, kept.dist)

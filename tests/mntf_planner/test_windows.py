@@ -124,3 +124,32 @@ def test_windowed_fmm_leaves_a_box_whose_path_is_a_detour() -> None:
     boxed = plan_fmm_windowed(cmap, s, g, min_margin=1.0)
     assert whole.geodesic > 20.0  # round the wall's end
     assert boxed.geodesic == pytest.approx(whole.geodesic, rel=1e-9)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_pointers_of_one_descent_give_the_cells_of_each_walk(office, seed: int) -> None:  # type: ignore[no-untyped-def]
+    """``descent`` once per field, then ``follow_descent`` per start: the cells (and the
+    refusals) of ``extract_path`` walking the field from each start, on a field with unsafe
+    cells and a box edge, also at starts off the reachable cells."""
+    from mntf_planner.core.fmm import descent, follow_descent
+
+    cmap, labels = office
+    rng = np.random.default_rng(seed)
+    safe = np.argwhere(cmap.safe)
+    goal = tuple(int(v) for v in safe[rng.integers(len(safe))])
+    fld = geodesic_field(cmap, goal)
+    nxt = descent(fld)
+    rows, cols = cmap.safe.shape
+    starts = [tuple(int(v) for v in safe[i]) for i in rng.integers(len(safe), size=40)]
+    starts += [(int(rng.integers(rows)), int(rng.integers(cols))) for _ in range(20)]
+    walked = 0
+    for s in starts:
+        try:
+            want = extract_path(cmap, fld, s)
+        except NoValidPath as exc:
+            with pytest.raises(NoValidPath, match=str(exc).split(" (")[0]):
+                follow_descent(fld, nxt, s)
+            continue
+        walked += 1
+        assert np.array_equal(follow_descent(fld, nxt, s), want), s
+    assert walked >= 30

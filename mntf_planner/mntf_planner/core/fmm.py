@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TypeVar
 
 import numpy as np
 import numpy.typing as npt
@@ -27,6 +28,7 @@ from mntf_planner.errors import NoValidPath
 
 _NEIGHBOURS = np.array([(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)])
 _STEP = np.hypot(_NEIGHBOURS[:, 0], _NEIGHBOURS[:, 1])
+_T = TypeVar("_T", bound=np.generic)
 
 
 @dataclass(frozen=True, eq=False)
@@ -152,6 +154,59 @@ def extract_path(cmap: ClearanceMap, fld: GeodesicField, start_cell: tuple[int, 
     return np.array(cells, dtype=np.int64) + np.array([r0, c0], dtype=np.int64)
 
 
+def descent(fld: GeodesicField) -> npt.NDArray[np.int64]:
+    """Each cell's next cell on :func:`extract_path`'s descent, as a flat index into the
+    field's box (-1: the descent stalls there), for a field that many starts descend: the
+    same neighbour rule, tried in the same order with the same strict comparison, over the
+    whole box at once, so that each start then only follows pointers."""
+    dist = fld.distance
+    rows, cols = dist.shape
+    pad_d = np.full((rows + 2, cols + 2), np.inf)
+    pad_d[1:-1, 1:-1] = dist
+    pad_s = np.isfinite(pad_d)
+
+    def shifted(a: npt.NDArray[_T], dr: int, dc: int) -> npt.NDArray[_T]:
+        return a[1 + dr : 1 + dr + rows, 1 + dc : 1 + dc + cols]
+
+    best = dist.copy()
+    nxt = np.full((rows, cols), -1, dtype=np.int64)
+    here = np.arange(rows * cols, dtype=np.int64).reshape(rows, cols)
+    for k, (dr, dc) in enumerate(_NEIGHBOURS.tolist()):
+        ok = shifted(pad_s, dr, dc)
+        if dr and dc:
+            ok = ok & shifted(pad_s, dr, 0) & shifted(pad_s, 0, dc)
+        val = shifted(pad_d, dr, dc) + 1e-9 * _STEP[k]
+        better = ok & (val < best)
+        best[better] = val[better]
+        nxt[better] = here[better] + (dr * cols + dc)
+    return nxt
+
+
+def follow_descent(
+    fld: GeodesicField, nxt: npt.NDArray[np.int64], start_cell: tuple[int, int]
+) -> npt.NDArray[np.int64]:
+    """:func:`extract_path` by the pointers of :func:`descent` (the same cells, the same errors)."""
+    rows, cols = fld.distance.shape
+    r0, c0 = fld.offset
+    r, c = start_cell[0] - r0, start_cell[1] - c0
+    if not (0 <= r < rows and 0 <= c < cols) or not np.isfinite(fld.distance[r, c]):
+        raise NoValidPath("start is not connected to the goal through safe cells")
+    goal = (fld.goal_cell[0] - r0) * cols + (fld.goal_cell[1] - c0)
+    flat = nxt.ravel()
+    i = r * cols + c
+    cells = [i]
+    limit = rows * cols
+    while i != goal:
+        i = int(flat[i])
+        if i < 0:
+            raise NoValidPath("distance field descent stalled (no lower safe neighbour)")
+        cells.append(i)
+        if len(cells) > limit:
+            raise NoValidPath("distance field descent did not reach the goal")
+    at = np.array(cells, dtype=np.int64)
+    return np.column_stack([at // cols + r0, at % cols + c0])
+
+
 def shortcut(cmap: ClearanceMap, points: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
     """Greedy line-of-sight smoothing: keep only the vertices needed to stay safe.
 
@@ -198,14 +253,27 @@ def plan_fmm(
     smooth: bool = True,
 ) -> GridPath:
     """Plan start -> goal [m] on the grid; raises NoValidPath when no safe route exists."""
+    gr, gc = (int(v) for v in cmap.grid.world_to_cell(goal[0], goal[1]))
+    return path_on_field(cmap, geodesic_field(cmap, (gr, gc), domain), start, goal, smooth)
+
+
+def path_on_field(
+    cmap: ClearanceMap,
+    fld: GeodesicField,
+    start: tuple[float, float],
+    goal: tuple[float, float],
+    smooth: bool = True,
+    steps: npt.NDArray[np.int64] | None = None,
+) -> GridPath:
+    """``plan_fmm`` on a field already solved for ``goal``'s cell: one field (and its
+    ``steps``, :func:`descent`) serves every start bound for the same goal (the roadmap's
+    entry pairs of a room)."""
     grid = cmap.grid
     sr, sc = (int(v) for v in grid.world_to_cell(start[0], start[1]))
-    gr, gc = (int(v) for v in grid.world_to_cell(goal[0], goal[1]))
-    fld = geodesic_field(cmap, (gr, gc), domain)
     geodesic = float(fld.at(sr, sc))
     if not np.isfinite(geodesic):
         raise NoValidPath("no safe route between start and goal on the grid")
-    cells = extract_path(cmap, fld, (sr, sc))
+    cells = extract_path(cmap, fld, (sr, sc)) if steps is None else follow_descent(fld, steps, (sr, sc))
     xs, ys = grid.cell_to_world(cells[:, 0], cells[:, 1])
     pts = np.column_stack([xs, ys])
     pts[0] = start

@@ -51,7 +51,16 @@ from mntf_common.core.grid import GridMap, obstacle_distance
 from mntf_fields.core.cache import AnyCache, FieldBank
 from mntf_fields.core.config import RolloutConfig
 from mntf_planner.core.clearance import ClearanceMap, path_is_safe, polyline_length, push_out, segments_safe
-from mntf_planner.core.fmm import Window, extract_path, geodesic_field, plan_fmm, shortcut
+from mntf_planner.core.fmm import (
+    GeodesicField,
+    Window,
+    descent,
+    extract_path,
+    geodesic_field,
+    path_on_field,
+    plan_fmm,
+    shortcut,
+)
 from mntf_planner.errors import NoRouteInGraph, NoValidPath
 
 Point = npt.NDArray[np.float64]  # [m] (2,)
@@ -629,6 +638,9 @@ def _joins(
     )
 
 
+_FIELD_CELLS = 10_000_000  # cells of the fields one build keeps for a room (16 bytes each with their descents)
+
+
 class _Reuse:
     """One build's view of the :class:`SegmentStore` kept across builds (``build_roadmap``)."""
 
@@ -637,6 +649,9 @@ class _Reuse:
         self._rooms: dict[int, bytes] = {}
         self._used_grid: set[bytes] = set()
         self._used_pairs: set[bytes] = set()
+        self._field_room = 0
+        # goal cell -> its field and descent (None: unreachable)
+        self._fields: dict[tuple[int, ...], tuple[GeodesicField, npt.NDArray[np.int64]] | None] = {}
         self._options = hashlib.blake2b(repr(rm.options).encode(), digest_size=16).digest()
 
     def _room_key(self, room: int) -> bytes:
@@ -693,9 +708,45 @@ class _Reuse:
             # Smoothing may cut across cells outside the domain: checked again on this map.
             if pts is None or _joins(pts, a, b, self._cmap):
                 return pts
-        pts = _grid_segment(self._rm, self._cmap, room, a, b)
+        pts = self._grid_segment(room, a, b)
         self._store.grid[key] = pts
         return pts
+
+    def _grid_segment(
+        self, room: int, a: npt.NDArray[np.float64], b: npt.NDArray[np.float64]
+    ) -> npt.NDArray[np.float64] | None:
+        """``_grid_segment`` with the room's fields kept by goal cell: a build asks for every
+        pair of a room's entries in turn, so a room of n entries needs n - 1 fields, not
+        n (n - 1) / 2 (a corridor of 30 doorways: 29 instead of 435). Kept for one room at a
+        time and at most ``_FIELD_CELLS`` cells, so a large room cannot hold many maps' worth."""
+        if room != self._field_room:
+            self._fields.clear()
+            self._field_room = room
+        goal = tuple(int(v) for v in self._cmap.grid.world_to_cell(float(b[0]), float(b[1])))
+        if goal in self._fields:
+            kept = self._fields[goal]
+        else:
+            try:
+                fld = geodesic_field(self._cmap, (goal[0], goal[1]), self._rm.room_domain(room))
+                kept = (fld, descent(fld))
+            except NoValidPath:
+                kept = None
+            if sum(f[0].distance.size for f in self._fields.values() if f is not None) > _FIELD_CELLS:
+                self._fields.clear()
+            self._fields[goal] = kept
+        if kept is None:
+            return None
+        try:
+            return path_on_field(
+                self._cmap,
+                kept[0],
+                (float(a[0]), float(a[1])),
+                (float(b[0]), float(b[1])),
+                self._rm.options.smooth,
+                kept[1],
+            ).points
+        except NoValidPath:
+            return None
 
     def finish(self) -> None:
         """Keep only what this build used."""
