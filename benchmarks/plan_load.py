@@ -60,11 +60,14 @@ rng = np.random.default_rng(seed)
 def req():
     a, g = pairs[int(rng.integers(len(pairs)))]
     return PlanClient.request(tuple(a), tuple(g))
-pending = {}  # future -> (client index, first sent, last sent, request, resends of it)
+pending = {}  # future -> (client index, first sent, last sent, request, resends of it, all its copies)
 sent = resends = 0
-def send(i, r, first=None, k=0):
+def send(i, r, first=None, k=0, copies=None):
     now = time.monotonic()
-    pending[clients[i].call_async(r)] = (i, now if first is None else first, now, r, k)
+    copies = [] if copies is None else copies
+    fut = clients[i].call_async(r)
+    copies.append(fut)
+    pending[fut] = (i, now if first is None else first, now, r, k, copies)
 if burst:
     for i in range(burst):
         send(i % n_clients, req())
@@ -80,13 +83,21 @@ while pending and time.monotonic() - last_progress < give_up:
     if resend:
         now = time.monotonic()
         # As PlanClient: each resend of a request waits twice as long as the one before.
-        for fut in [f for f, v in pending.items() if not f.done() and now - v[2] > resend * 2 ** v[4]]:
-            i, first, _, r, k = pending.pop(fut)
-            clients[i].remove_pending_request(fut)
-            send(i, r, first, k + 1)
+        # The copies sent before stay pending (as PlanClient): whichever answer comes first counts.
+        latest = {id(v[5]): f for f, v in pending.items()}
+        for fut in [f for f, v in pending.items() if latest[id(v[5])] is f and not any(c.done() for c in v[5])
+                    and now - v[2] > resend * 2 ** v[4]]:
+            i, first, _, r, k, copies = pending[fut]
+            send(i, r, first, k + 1, copies)
             resends += 1
     for fut in [f for f in pending if f.done()]:
-        i, t0, _, _, _ = pending.pop(fut)
+        if fut not in pending:
+            continue  # another copy of its request was answered in this pass
+        i, t0, _, _, _, copies = pending.pop(fut)
+        for c in copies:
+            if c is not fut and c in pending:
+                pending.pop(c)
+                clients[i].remove_pending_request(c)
         lat.append(time.monotonic() - t0)
         errors += fut.result().error_code != 0
         server.append(fut.result().planning_time)
@@ -95,7 +106,7 @@ while pending and time.monotonic() - last_progress < give_up:
             left[i] -= 1
             send(i, req())
             sent += 1
-lost = len(pending) + (0 if burst else sum(left.values()))
+lost = len({id(v[5]) for v in pending.values()}) + (0 if burst else sum(left.values()))
 print(json.dumps({"sent": sent, "answered": len(lat), "lost": lost, "errors": errors, "latency": lat,
                   "server": server, "resends": resends}), flush=True)
 node.destroy_node()

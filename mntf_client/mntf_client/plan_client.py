@@ -90,25 +90,31 @@ class PlanClient:
         import rclpy
 
         resend = max(resend_after, 2.0 * float(request.timeout))
-        future = self._client.call_async(request)
+        futures = [self._client.call_async(request)]
         sent = time.monotonic()
         deadline = sent + timeout
-        while not future.done():
+        while (done := next((f for f in futures if f.done()), None)) is None:
             now = time.monotonic()
             if now >= deadline or cancelled():
-                self._client.remove_pending_request(future)
+                for f in futures:
+                    self._client.remove_pending_request(f)
                 raise TimeoutError(f"{self.service} did not answer within {timeout:.1f} s")
             if now - sent >= resend:
-                self._client.remove_pending_request(future)
-                future, sent = self._client.call_async(request), now
+                # The copies sent before stay pending: a planner slow under a burst answers
+                # them first, and dropping them would throw that work away.
+                futures.append(self._client.call_async(request))
+                sent = now
                 # Twice as long each time: a planner slow under a burst is not helped by
                 # every client sending everything again.
                 resend *= 2.0
             if spinning:
                 time.sleep(0.005)
             else:
-                rclpy.spin_until_future_complete(self._node, future, timeout_sec=min(deadline - now, 0.5))
-        result = future.result()
+                rclpy.spin_once(self._node, timeout_sec=min(deadline - now, 0.05))
+        for f in futures:
+            if f is not done:
+                self._client.remove_pending_request(f)
+        result = done.result()
         assert result is not None
         return result
 

@@ -22,7 +22,7 @@ def test_an_unanswered_request_is_sent_again(ros_node) -> None:  # type: ignore[
     def serve(_req: PlanPath.Request, resp: PlanPath.Response) -> PlanPath.Response:
         calls.append(time.monotonic())
         if len(calls) == 1:
-            time.sleep(2.5)  # the first answer comes after the client gave up on it
+            time.sleep(2.5)  # the first answer comes after the client sent the request again
         resp.error_msg = f"answer {len(calls)}"
         return resp
 
@@ -37,8 +37,12 @@ def test_an_unanswered_request_is_sent_again(ros_node) -> None:  # type: ignore[
         client = PlanClient(ros_node, "/test_plan_client/plan_path")
         assert client.wait(10.0)
         resp = client.call(client.request((0.0, 0.0), (1.0, 1.0)), timeout=10.0, resend_after=1.5)
-        assert resp.error_msg == "answer 2"
-        assert len(calls) == 2 and calls[1] - calls[0] >= 2.0  # the resent one waited behind the first
+        # The original stays pending: its late answer is taken, the copy's is not waited for.
+        assert resp.error_msg == "answer 1"
+        end = time.monotonic() + 5.0
+        while len(calls) < 2 and time.monotonic() < end:
+            time.sleep(0.05)
+        assert len(calls) == 2 and calls[1] - calls[0] >= 2.0  # it was sent again, served behind the first
     finally:
         stop.set()
         spinner.join(timeout=5.0)
