@@ -19,8 +19,13 @@ config, no training step) and times its update (domain checks and rebuilds), and
 bytes its training domains hold (arrays shared between domains counted once) and the process's
 resident memory: what the trainer's map handling costs as the map grows.
 
-    python benchmarks/segmentation_online.py WORLD.yaml [--step 10] [--start X Y] [--trainer] [--out R.json]
-    python benchmarks/segmentation_online.py --bag OUT/bag [--every 5] [--trainer]
+``--planner`` also hands each step's rooms and doorways to one ``Planner`` (the planner node's
+core, default options, no networks: every room crossed on the grid, as while networks wait)
+and times its roadmap rebuild, kept segments carried from build to build as the node does;
+``--profile N`` prints the N functions with the most cumulative time over all rebuilds.
+
+    python benchmarks/segmentation_online.py WORLD.yaml [--step 10] [--start X Y] [--trainer] [--planner] [--out R.json]
+    python benchmarks/segmentation_online.py --bag OUT/bag [--every 5] [--trainer] [--planner]
 
 ``--bag`` needs a sourced workspace (the bag reader and message types are the product's).
 """
@@ -57,6 +62,26 @@ def _domain_bytes(trainer) -> int:  # type: ignore[no-untyped-def]
             base = arr if arr.base is None else arr.base
             seen[id(base)] = base.nbytes
     return sum(seen.values())
+
+
+def _rebuild(planner, g: GridMap, rg, profile) -> tuple[float, int, int]:  # type: ignore[no-untyped-def]
+    """(seconds, entry points, kept segments) of one roadmap rebuild for ``rg``'s rooms on ``g``,
+    as the planner node's: the map set first, then the roadmap built with the kept segments."""
+    from mntf_planner.core.hierarchical import DoorNode, RoomLayout
+
+    layout = RoomLayout(
+        rg.segmentation.labels.astype(np.int32),
+        tuple(DoorNode(d.id, d.x, d.y, d.rooms) for d in rg.doors),
+        {r: -1 for r in rg.segmentation.rooms},
+    )
+    t0 = time.perf_counter()
+    if profile is not None:
+        profile.enable()
+    planner.set_map(g)
+    planner.set_roadmap(g, layout, [], keep_map=True)
+    if profile is not None:
+        profile.disable()
+    return time.perf_counter() - t0, len(layout.doors), len(planner.segments)
 
 
 def _revealed(args: argparse.Namespace) -> Iterator[tuple[GridMap, bool, float, float]]:
@@ -120,6 +145,8 @@ def main() -> None:
         "--estimate", default="grid", choices=["grid", "euclidean"], help="edge estimate (the node's default: grid)"
     )
     ap.add_argument("--trainer", action="store_true", help="also time the trainer core's update per step")
+    ap.add_argument("--planner", action="store_true", help="also time the planner core's roadmap rebuild per step")
+    ap.add_argument("--profile", type=int, default=0, help="with --planner: print the N costliest functions")
     ap.add_argument("--out", default="")
     args = ap.parse_args()
     if bool(args.world) == bool(args.bag):
@@ -132,6 +159,17 @@ def main() -> None:
         from mntf_fields.core.trainer import SubnetTrainer
 
         trainer = SubnetTrainer(FieldConfig())
+
+    planner = None
+    profile = None
+    if args.planner:
+        from mntf_planner.core.planner import Planner, PlannerOptions
+
+        planner = Planner(PlannerOptions())
+        if args.profile > 0:
+            import cProfile
+
+            profile = cProfile.Profile()
 
     name = args.bag or Path(args.world).stem
     steps = _recorded(args.bag, args.every) if args.bag else _revealed(args)
@@ -168,6 +206,9 @@ def main() -> None:
             r["domains_mb"] = _domain_bytes(trainer) / 1e6
             r["rss_mb"] = memory_mb()
             extra = f"  trainer {r['trainer_s']:5.2f} s, domains {r['domains_mb']:7.1f} MB, RSS {r['rss_mb']:6.0f} MB"
+        if planner is not None:
+            r["planner_s"], r["entries"], r["kept"] = _rebuild(planner, g, rg, profile)
+            extra += f"  planner {r['planner_s']:5.2f} s ({r['entries']} entries, {r['kept']} kept segments)"
         print(
             f"{radius:7.0f} {'s' if args.bag else 'm'} {r['free_m2']:8.0f} m^2 {r['rooms']:4d} rooms ({r['confirmed']:4d} confirmed) "
             f"{r['subnetworks']:4d} nets {dt:6.2f} s{extra}{'  (complete)' if last else ''}",
@@ -193,6 +234,18 @@ def main() -> None:
             f"trainer: median {summary['trainer_median_s']:.2f} s, worst {summary['trainer_max_s']:.2f} s per update; "
             f"domains {summary['domains_mb_end']:.0f} MB at the end, RSS up to {summary['rss_mb_max']:.0f} MB"
         )
+    if planner is not None:
+        psecs = np.array([r["planner_s"] for r in rows])
+        summary.update(planner_median_s=float(np.median(psecs)), planner_max_s=float(psecs.max()))
+        summary.update(planner_total_s=float(psecs.sum()))
+        print(
+            f"planner: median {summary['planner_median_s']:.2f} s, worst {summary['planner_max_s']:.2f} s, "
+            f"{summary['planner_total_s']:.1f} s in all rebuilds"
+        )
+    if profile is not None:
+        import pstats
+
+        pstats.Stats(profile).sort_stats("cumulative").print_stats(args.profile)
     if args.out:
         Path(args.out).write_text(json.dumps(summary, indent=2))
 
