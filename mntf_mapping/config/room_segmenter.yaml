@@ -18,4 +18,5 @@
     min_overlap: 0.5
     max_size: 12.0             # [m]
     period: 1.0                # [s]
+    max_busy: 0.5              # [1] share of wall time
     map_frame: map

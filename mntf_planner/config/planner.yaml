@@ -14,6 +14,7 @@
     cache_budget: 256.0     # [MB] 0: every cache built at load and kept
     rollout_step: 0.20      # [m]
     rebuild_period: 2.0     # [s]
+    max_busy: 0.5           # [1] share of wall time spent rebuilding
     device: cpu
     weights_dir: ""         # weights fetched from the trainer's get_weights; empty: a temporary directory
     weights_timeout: 10.0   # [s] one get_weights answer

@@ -1,7 +1,9 @@
 """room_segmenter: ``map`` -> rooms, navigation graph, room labels and RViz markers.
 
 Wiring only (algorithms in mntf_mapping.core.pipeline). Re-segments at most every ``period``
-seconds when the map changed; confirmed rooms are frozen by the core. Predicted travel times
+seconds when the map changed, and spends at most ``max_busy`` of wall time doing it
+(mntf_common.core.pacing: a large map's updates take seconds); confirmed rooms are frozen by
+the core. Predicted travel times
 from the trainer (``edge_weights``) replace the estimates. Once the explorer reports
 ``exploration_status`` FINISHED, every room is confirmed (the map is as known as it will get).
 All outputs are latched.
@@ -19,6 +21,7 @@ from visualization_msgs.msg import MarkerArray
 
 from mntf_common.conversions import grid_from_msg, map_digest
 from mntf_common.core.health import Health, Level, RateMeter
+from mntf_common.core.pacing import Pacer
 from mntf_common.diagnostics import Diagnostics
 from mntf_common.errors import GridError
 from mntf_common.params import declare_config, param
@@ -77,6 +80,12 @@ class RoomSegmenterConfig:
     min_overlap: float = param(0.5, "Share of a room's box inside a subnetwork's box to join it [1]", lo=0.0, hi=1.0)
     max_size: float = param(12.0, "Largest side of a subnetwork's bounding box [m]", lo=1.0, hi=1000.0)
     period: float = param(1.0, "Re-segment at most this often [s]", lo=0.05, hi=60.0)
+    max_busy: float = param(
+        0.5,
+        "Most share of wall time spent re-segmenting: after an update of t s the next waits t (1 - s) / s [1]",
+        lo=0.05,
+        hi=1.0,
+    )
     map_frame: str = param("map", "Frame of the outputs")
 
 
@@ -112,6 +121,7 @@ class RoomSegmenterNode(Node):
         self._fresh = False  # a new map (or exploration finished): segment again
         self._reweigh = False  # new predictions only: re-weigh the last graph
         self._complete = False
+        self._pacer = Pacer(c.period, c.max_busy)
         # RViz markers are built only for a subscriber: a cube per 0.2 m of room is tens of
         # thousands of Python messages, as costly as the segmentation itself on a large map.
         self._markers_of: tuple[RoomGraph, Time] | None = None  # graph whose markers are not out yet
@@ -191,6 +201,9 @@ class RoomSegmenterNode(Node):
                 self._markers_of = (rg, stamp)
                 self._publish_markers()
             return
+        started = time.monotonic()
+        if not self._pacer.ready(started):
+            return  # the last update's share of wall time is not spent yet
         self._fresh = self._reweigh = False
         try:
             grid = grid_from_msg(self._map)
@@ -207,6 +220,7 @@ class RoomSegmenterNode(Node):
         self._labels_pub.publish(labels_msg(rg, stamp, f))
         self._markers_of = (rg, stamp)
         self._publish_markers()
+        self._pacer.done(started, time.monotonic())
         n_conf = sum(r.confirmed for r in rg.segmentation.rooms.values())
         self._summary = {
             "rooms": len(rg.segmentation.rooms),

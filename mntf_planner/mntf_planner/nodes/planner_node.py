@@ -11,7 +11,8 @@ Wiring only. Two sources of rooms and networks:
   are fetched with the trainer's ``get_weights`` service, their digest checked, and kept in
   ``weights_dir`` under names the planner chooses: no path from a message is ever opened, and
   trainer and planner share nothing but the DDS domain. A background thread fetches and
-  rebuilds the roadmap at most every ``rebuild_period`` seconds when an input changed.
+  rebuilds the roadmap at most every ``rebuild_period`` seconds when an input changed, and
+  spends at most ``max_busy`` of wall time rebuilding (mntf_common.core.pacing).
 
 Either way the core's state is swapped in one assignment; requests in flight keep the state
 they started with. Request poses in another frame than ``frame_id`` are transformed with tf
@@ -53,6 +54,7 @@ from rclpy.task import Future
 
 from mntf_common.conversions import grid_digest, grid_from_msg, map_digest, path_to_msg, pose_xy
 from mntf_common.core.health import Health, Latencies, Level, RateMeter, summary
+from mntf_common.core.pacing import Pacer
 from mntf_common.core.robot import ROBOT_RADIUS
 from mntf_common.diagnostics import Diagnostics
 from mntf_common.errors import GridError, TransformError
@@ -114,6 +116,12 @@ class PlannerNodeConfig:
     )
     rollout_step: float = param(0.20, "Gradient rollout step of planning queries [m]", lo=0.01, hi=0.5)
     rebuild_period: float = param(2.0, "Least time between roadmap rebuilds from live inputs [s]", lo=0.1, hi=600.0)
+    max_busy: float = param(
+        0.5,
+        "Most share of wall time spent rebuilding the roadmap: after a rebuild of t s the next waits t (1 - s) / s [1]",
+        lo=0.05,
+        hi=1.0,
+    )
     device: str = param("cpu", "Torch device used to evaluate networks into caches (cpu or cuda)")
     weights_dir: str = param(
         "",
@@ -362,11 +370,12 @@ class PlannerNode(ManagedNode):
         self._fresh.set()
 
     def _run(self) -> None:
-        last = 0.0
+        pacer = Pacer(self.config.rebuild_period, self.config.max_busy)
         while not self._stop.is_set():
             if not self._fresh.wait(0.5):
                 continue
-            wait = self.config.rebuild_period - (time.monotonic() - last)
+            pacer.period, pacer.max_busy = self.config.rebuild_period, self.config.max_busy  # reconfigured
+            wait = pacer.wait(time.monotonic())
             if wait > 0 and self._stop.wait(wait):
                 return
             self._fresh.clear()
@@ -377,7 +386,8 @@ class PlannerNode(ManagedNode):
                 self._fetch_weights()
                 with self._build_lock:
                     if self._rebuild_live():
-                        last = t  # waiting for missing inputs is no rebuild: build as they come
+                        # Waiting for missing inputs is no rebuild: build as they come.
+                        pacer.done(t, time.monotonic())
             except Exception as exc:  # noqa: BLE001 - a bad input must not stop the planner
                 self.get_logger().error(f"roadmap not rebuilt: {type(exc).__name__}: {exc}", throttle_duration_sec=5.0)
 
