@@ -14,6 +14,7 @@
     device: cpu
     model_dir: ""
     checkpoint_period: 10.0 # [s] a learning network's best weights so far, for the planner (0: finished only)
+    max_busy: 0.3           # [1] share of the training thread taking in maps
     nominal_speed: 1.0      # [m/s]
     seed: 0
     map_frame: map

@@ -1,7 +1,8 @@
 """trainer: one neural time field per subnetwork, trained online from the map and the rooms.
 
 Wiring only (mntf_fields.core.trainer): ``map``, ``rooms``, ``room_labels`` and ``nav_graph``
-feed :class:`SubnetTrainer`; a worker thread trains one slice at a time (networks holding
+feed :class:`SubnetTrainer`, taken in between slices with at most ``max_busy`` of the thread's
+time (mntf_common.core.pacing); a worker thread trains one slice at a time (networks holding
 unconfirmed rooms keep training as the map grows; a network is finished once all its rooms are
 confirmed and its budget is spent; a confirmed room whose cells change is trained again).
 Publishes ``subnetwork_status`` after every slice (and every second while idle) and
@@ -30,6 +31,7 @@ from visualization_msgs.msg import MarkerArray
 from mntf_common.conversions import grid_from_msg
 from mntf_common.core.files import atomic_write_bytes
 from mntf_common.core.health import Health, Level, RateMeter
+from mntf_common.core.pacing import Pacer
 from mntf_common.core.robot import ROBOT_RADIUS
 from mntf_common.diagnostics import Diagnostics
 from mntf_common.errors import GridError
@@ -99,6 +101,12 @@ class TrainerConfig:
     )
     nominal_speed: float = param(1.0, "Converts predicted times to seconds [m/s]", lo=0.01, hi=10.0)
     seed: int = param(0, "Seed of every network (plus its id)", lo=0, hi=2**31 - 1)
+    max_busy: float = param(
+        0.3,
+        "Most share of the training thread's time spent taking in maps (domain checks): after one of t s the next waits t (1 - s) / s [1]",
+        lo=0.05,
+        hi=1.0,
+    )
     map_frame: str = param("map", "Frame of the outputs")
 
 
@@ -196,27 +204,28 @@ class TrainerNode(Node):
             self.core.resumed.clear()
             self._publish_status()
 
-    def _sync(self) -> None:
-        """Hand the latest consistent inputs (same stamp for rooms and labels) to the core."""
+    def _sync(self) -> bool:
+        """Hand the latest consistent inputs (same stamp for rooms and labels) to the core;
+        False when they were not consistent yet."""
         from mntf_mapping.conversions import labels_from_msg
 
         with self._lock:
             m, rooms, labels, graph = self._map, self._rooms, self._labels, self._graph
         if m is None or rooms is None or labels is None:
-            return
+            return False
         if (rooms.header.stamp.sec, rooms.header.stamp.nanosec) != (
             labels.header.stamp.sec,
             labels.header.stamp.nanosec,
         ):
-            return
+            return False
         try:
             grid = grid_from_msg(m)
         except GridError as exc:
             self.get_logger().warn(f"map skipped: {exc}", throttle_duration_sec=5.0)
-            return
+            return False
         lab = labels_from_msg(labels)
         if lab.shape != grid.data.shape:
-            return  # the labels belong to another map than the latest: wait for the next pair
+            return False  # the labels belong to another map than the latest: wait for the next pair
         room_info = {r.id: (r.subnetwork_id, r.confirmed) for r in rooms.rooms}
         entries: dict[int, list[tuple[float, float]]] = {}
         if graph is not None:
@@ -228,13 +237,19 @@ class TrainerNode(Node):
         t0 = time.perf_counter()
         self.core.update(grid, lab, room_info, entries)
         self._update_s, self._updates = time.perf_counter() - t0, self._updates + 1
+        return True
 
     def _run(self) -> None:
+        # Maps come every half second; taking one in re-checks every domain (seconds on a
+        # large building), time the networks do not train in.
+        pacer = Pacer(0.0, self.config.max_busy)
         while not self._stop.is_set() and ok(context=self.context):
-            if self._fresh.is_set():
+            started = time.monotonic()
+            if self._fresh.is_set() and pacer.ready(started):
                 self._fresh.clear()
                 try:
-                    self._sync()
+                    if self._sync():
+                        pacer.done(started, time.monotonic())
                     self._announce_resumed()
                 except Exception as exc:  # noqa: BLE001 - a bad input must not stop training
                     self.get_logger().error(f"inputs skipped: {type(exc).__name__}: {exc}", throttle_duration_sec=5.0)
@@ -251,7 +266,10 @@ class TrainerNode(Node):
                 # subscribers that joined after the last change (a restarted planner).
                 if self.core.nets and time.monotonic() - self._status_at >= 1.0:
                     self._publish_status()
-                self._fresh.wait(0.2)
+                if self._fresh.is_set():  # a map waits for the pacer
+                    self._stop.wait(min(max(pacer.wait(time.monotonic()), 0.01), 0.2))
+                else:
+                    self._fresh.wait(0.2)
                 continue
             if net.status == 2:  # finished: checkpoint and predicted weights
                 self._checkpoint(net)
