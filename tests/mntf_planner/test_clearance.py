@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from mntf_common.core.grid import OCCUPIED, UNKNOWN, GridMap
-from mntf_planner.core.clearance import ClearanceMap, centre_path, densify, path_is_safe, polyline_length
+from mntf_planner.core.clearance import ClearanceMap, centre_path, densify, path_is_safe, paths_safe, polyline_length
 
 
 def corridor(width_cells: int = 20, length_cells: int = 60, res: float = 0.05) -> GridMap:
@@ -56,6 +56,23 @@ def test_non_finite_paths_are_unsafe() -> None:
     cm = ClearanceMap(corridor(), 0.1)
     assert not path_is_safe(cm, np.array([[1.0, 0.55], [np.nan, 0.55]]))
     assert not path_is_safe(cm, np.zeros((0, 2)))
+
+
+def test_many_paths_checked_at_once_agree_with_one_at_a_time() -> None:
+    """paths_safe is path_is_safe over a list: random polylines through a room with a pillar,
+    single points, empty and non-finite ones."""
+    data = np.zeros((60, 80), np.int8)
+    data[0, :] = data[-1, :] = data[:, 0] = data[:, -1] = OCCUPIED
+    data[25:35, 35:45] = OCCUPIED
+    data[10, 60] = UNKNOWN
+    cm = ClearanceMap(GridMap(data, 0.05, 0.0, 0.0), 0.15)
+    rng = np.random.default_rng(3)
+    paths = [rng.uniform([-0.2, -0.2], [4.2, 3.2], size=(int(rng.integers(1, 6)), 2)) for _ in range(300)]
+    paths += [np.zeros((0, 2)), np.array([[1.0, np.nan], [2.0, 1.0]]), np.array([[1.0, 1.5]])]
+    got = paths_safe(cm, paths)
+    assert got.tolist() == [path_is_safe(cm, q) for q in paths]
+    assert 20 < got.sum() < len(paths) - 20  # both outcomes met
+    assert paths_safe(cm, []).shape == (0,)
 
 
 def test_another_radius_shares_the_edt_and_agrees_with_a_fresh_map() -> None:

@@ -94,6 +94,36 @@ def test_a_kept_segment_that_no_longer_fits_the_map_is_planned_again(tmp_path: P
         assert np.allclose(seg.points[[0, -1]], first.edge[k].points[[0, -1]])
 
 
+def test_stubs_are_kept_by_the_cells_around_their_entry_point() -> None:
+    """A second build takes every stub from the store, the same points; a wall put next to
+    one entry point makes that entry point's stubs be found again, and only those."""
+    from mntf_common.core.grid import OCCUPIED
+    from mntf_planner.core.hierarchical import RoadmapOptions, build_roadmap
+
+    grid, layout = four_rooms()
+    options = RoadmapOptions()
+    store = SegmentStore()
+    cmap = ClearanceMap(grid, 0.2)
+    first = build_roadmap(grid, cmap, layout, [], options, store)
+    assert first.stubs and len(store.stubs) >= len(first.stubs)
+    kept = dict(store.stubs)
+    again = build_roadmap(grid, cmap, layout, [], options, store)
+    assert store.stubs.keys() == kept.keys()
+    assert again.stubs.keys() == first.stubs.keys()
+    assert all(np.array_equal(v, first.stubs[k]) for k, v in again.stubs.items())
+    # A wall cell in the box of the first entry point only (the boxes reach 2.5 m, the entry
+    # points are 2 m apart): on its far side.
+    d = layout.doors[0]
+    r, c = (int(v) for v in grid.world_to_cell(d.x, d.y))
+    data = grid.data.copy()
+    data[r + 6, c - 30] = OCCUPIED
+    moved = grid.with_data(data)
+    build_roadmap(moved, ClearanceMap(moved, 0.2), layout, [], options, store)
+    new_keys = store.stubs.keys() - kept.keys()
+    assert len(new_keys) == 2  # that entry point's stubs, one per room it joins
+    assert len(kept.keys() - store.stubs.keys()) == len(new_keys)
+
+
 def _bundle(tmp_path: Path) -> tuple[Path, Planner]:
     grid, layout, cks = _world(tmp_path)
     planner = Planner(OPTIONS)

@@ -131,6 +131,30 @@ def path_is_safe(cmap: ClearanceMap, points: npt.NDArray[np.float64]) -> bool:
     return first_unsafe_index(cmap, pts) < 0
 
 
+def paths_safe(cmap: ClearanceMap, paths: list[npt.NDArray[np.float64]]) -> npt.NDArray[np.bool_]:
+    """:func:`path_is_safe` of many polylines in one vectorised pass (the same points are
+    checked: each segment's ends and the points a quarter cell apart between them)."""
+    ok = np.zeros(len(paths), dtype=bool)
+    heads, tails, owner = [], [], []
+    for k, p in enumerate(paths):
+        pts = np.asarray(p, dtype=float).reshape(-1, 2)
+        if len(pts) == 0 or not np.all(np.isfinite(pts)):
+            continue  # refused, as path_is_safe refuses it
+        if len(pts) == 1:
+            heads.append(pts)
+            tails.append(pts)
+        else:
+            heads.append(pts[:-1])
+            tails.append(pts[1:])
+        owner.append(np.full(len(heads[-1]), k))
+        ok[k] = True
+    if not heads:
+        return ok
+    seg_ok = segments_safe(cmap, np.vstack(heads), np.vstack(tails))
+    ok[np.concatenate(owner)[~seg_ok]] = False
+    return ok
+
+
 def segments_safe(cmap: ClearanceMap, a: npt.NDArray[np.float64], b: npt.NDArray[np.float64]) -> npt.NDArray[np.bool_]:
     """Per pair, whether the straight segment a_i -> b_i passes the checker (vectorised)."""
     a = np.asarray(a, dtype=float).reshape(-1, 2)

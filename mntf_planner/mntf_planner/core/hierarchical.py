@@ -50,7 +50,14 @@ from scipy.sparse.csgraph import dijkstra
 from mntf_common.core.grid import GridMap, obstacle_distance
 from mntf_fields.core.cache import AnyCache, FieldBank
 from mntf_fields.core.config import RolloutConfig
-from mntf_planner.core.clearance import ClearanceMap, path_is_safe, polyline_length, push_out, segments_safe
+from mntf_planner.core.clearance import (
+    ClearanceMap,
+    path_is_safe,
+    paths_safe,
+    polyline_length,
+    push_out,
+    segments_safe,
+)
 from mntf_planner.core.fmm import (
     GeodesicField,
     Window,
@@ -326,10 +333,13 @@ class SegmentStore:
     it, placed in the map frame, and the two ends [m]. ``pairs``: the outcome of an
     entry-to-entry pair in a room with a network (neural, or the FMM segment that replaced a
     failed rollout, or None), by the same room digest, the network's key, the two stubs and
-    the roadmap options. A build leaves only what it used (:func:`build_roadmap`)."""
+    the roadmap options. ``stubs``: each (entry point, room) stub by the cells it is found
+    from (:func:`_stubs`). A build leaves only what it used (:func:`build_roadmap`)."""
 
     grid: dict[bytes, npt.NDArray[np.float64] | None] = field(default_factory=dict)
     pairs: dict[bytes, Segment | None] = field(default_factory=dict)
+    # Stubs (None: no anchor) by what they depend on: the cells around the entry point.
+    stubs: dict[bytes, npt.NDArray[np.float64] | None] = field(default_factory=dict)
 
     def __len__(self) -> int:
         return len(self.grid) + len(self.pairs)
@@ -370,7 +380,8 @@ def build_roadmap(
         dist=np.zeros((0, 0)),
         pred=np.zeros((0, 0), dtype=np.int32),
     )
-    stubs = _stubs(grid, cmap, layout, room_doors, options)
+    reuse = _Reuse(rm, cmap, store) if store is not None else None
+    stubs = _stubs(grid, cmap, layout, room_doors, options, reuse)
     rm = replace(rm, stubs=stubs, anchors={k: v[-1] for k, v in stubs.items()})
     # Entry-to-entry segments: all neural pairs in one batch, then checks and fallbacks.
     pairs: list[tuple[int, int, int]] = []  # (room, i, j)
@@ -378,7 +389,6 @@ def build_roadmap(
         for ia in range(len(idx)):
             for ib in range(ia + 1, len(idx)):
                 pairs.append((room, idx[ia], idx[ib]))
-    reuse = _Reuse(rm, cmap, store) if store is not None else None
     net_keys = {i: f.key for i, f in enumerate(fields) if f.key}
     done: dict[int, Segment | None] = {}
     keys: dict[int, bytes] = {}
@@ -389,7 +399,7 @@ def build_roadmap(
                 continue  # no network: its grid segment is kept by the grid store
             keys[k] = key = reuse.pair_key(room, nk, rm.stub(i, room), rm.stub(j, room)[::-1])
             found, seg = reuse.pair(key)
-            if found and (seg is None or _joins(seg.points, rm.stub(i, room)[0], rm.stub(j, room)[0], cmap)):
+            if found and (seg is None or reuse.joins(key, seg.points, rm.stub(i, room)[0], rm.stub(j, room)[0])):
                 done[k] = None if seg is None else replace(seg, room=room)
     todo = [k for k in range(len(pairs)) if k not in done]
     wanted = [(room, rm.inner(i, room), rm.inner(j, room)) for room, i, j in (pairs[k] for k in todo)]
@@ -444,11 +454,19 @@ def _entries(grid: GridMap, cmap: ClearanceMap, layout: RoomLayout, reach_m: flo
 
 
 def _stubs(
-    grid: GridMap, cmap: ClearanceMap, layout: RoomLayout, room_doors: dict[int, list[int]], options: RoadmapOptions
+    grid: GridMap,
+    cmap: ClearanceMap,
+    layout: RoomLayout,
+    room_doors: dict[int, list[int]],
+    options: RoadmapOptions,
+    reuse: _Reuse | None = None,
 ) -> dict[tuple[int, int], npt.NDArray[np.float64]]:
     """Stub of every (entry point, room) that has an anchor (see ``RoadmapOptions.anchor_clearance``):
     straight to the nearest anchor cell when that is safe, else the grid path to the anchor
-    cell nearest along safe cells."""
+    cell nearest along safe cells. Everything a stub is found from lies in the box of
+    ``anchor_path_reach`` around its entry point (the room's cells, the safe cells, the cells
+    clear enough for an anchor), so ``reuse`` keeps stubs by those cells: a new map leaves
+    most entry points' surroundings as they were."""
     out: dict[tuple[int, int], npt.NDArray[np.float64]] = {}
     res = grid.resolution
     need = cmap.robot_radius + options.anchor_clearance + 0.5 * res  # on the centre-to-centre EDT
@@ -463,36 +481,66 @@ def _stubs(
             if r0 >= r1 or c0 >= c1:
                 continue
             inside = layout.labels[r0:r1, c0:c1] == room
-            ok = inside & (cmap.edt[r0:r1, c0:c1] >= need)
-            if options.anchor_depth > 0.0:
-                ok &= obstacle_distance(inside) * res >= options.anchor_depth
-            rr, cc = np.nonzero(ok)
-            if not len(rr):
-                continue
-            d2 = (rr + r0 - r) ** 2 + (cc + c0 - c) ** 2
-            k = int(np.argmin(d2))
-            x, y = grid.cell_to_world(rr[k] + r0, cc[k] + c0)
-            p = np.array([float(x), float(y)])
-            if math.hypot(*(p - door)) <= options.anchor_reach and bool(segments_safe(cmap, door[None], p[None])[0]):
-                out[(i, room)] = np.vstack([door, p])
-                continue
-            if options.anchor_path_reach <= 0.0 or not grid.in_bounds(r, c) or not cmap.safe[r, c]:
-                continue
-            try:
-                fld = geodesic_field(cmap, (r, c), Window(r0, c0, np.ones((r1 - r0, c1 - c0), dtype=bool)))
-            except NoValidPath:
-                continue
-            geo = fld.at(rr + r0, cc + c0)
-            k = int(np.argmin(geo))
-            if not geo[k] <= options.anchor_path_reach:
-                continue
-            cells = extract_path(cmap, fld, (int(rr[k] + r0), int(cc[k] + c0)))[::-1]
-            xs, ys = grid.cell_to_world(cells[:, 0], cells[:, 1])
-            pts = np.column_stack([xs, ys]).astype(np.float64)
-            pts[0] = door
-            if path_is_safe(cmap, pts):
-                out[(i, room)] = shortcut(cmap, pts) if options.smooth else pts
+            clear = cmap.edt[r0:r1, c0:c1] >= need
+            key = b""
+            if reuse is not None:
+                key = reuse.stub_key(door, (r0, c0), inside, clear, cmap.safe[r0:r1, c0:c1])
+                found, kept = reuse.stub(key)
+                if found:
+                    if kept is not None:
+                        out[(i, room)] = kept
+                    continue
+            stub = _stub(grid, cmap, options, door, (r, c), (r0, r1, c0, c1), inside, inside & clear)
+            if reuse is not None:
+                reuse.put_stub(key, stub)
+            if stub is not None:
+                out[(i, room)] = stub
     return out
+
+
+def _stub(
+    grid: GridMap,
+    cmap: ClearanceMap,
+    options: RoadmapOptions,
+    door: npt.NDArray[np.float64],
+    cell: tuple[int, int],
+    box: tuple[int, int, int, int],
+    inside: npt.NDArray[np.bool_],
+    ok: npt.NDArray[np.bool_],
+) -> npt.NDArray[np.float64] | None:
+    """One stub of :func:`_stubs` (None: no anchor): ``ok`` marks the box's cells clear enough
+    for an anchor in the room (``inside``)."""
+    res = grid.resolution
+    r, c = cell
+    r0, r1, c0, c1 = box
+    if options.anchor_depth > 0.0:
+        ok = ok & (obstacle_distance(inside) * res >= options.anchor_depth)
+    rr, cc = np.nonzero(ok)
+    if not len(rr):
+        return None
+    d2 = (rr + r0 - r) ** 2 + (cc + c0 - c) ** 2
+    k = int(np.argmin(d2))
+    x, y = grid.cell_to_world(rr[k] + r0, cc[k] + c0)
+    p = np.array([float(x), float(y)])
+    if math.hypot(*(p - door)) <= options.anchor_reach and bool(segments_safe(cmap, door[None], p[None])[0]):
+        return np.vstack([door, p])
+    if options.anchor_path_reach <= 0.0 or not grid.in_bounds(r, c) or not cmap.safe[r, c]:
+        return None
+    try:
+        fld = geodesic_field(cmap, (r, c), Window(r0, c0, np.ones((r1 - r0, c1 - c0), dtype=bool)))
+    except NoValidPath:
+        return None
+    geo = fld.at(rr + r0, cc + c0)
+    k = int(np.argmin(geo))
+    if not geo[k] <= options.anchor_path_reach:
+        return None
+    cells = extract_path(cmap, fld, (int(rr[k] + r0), int(cc[k] + c0)))[::-1]
+    xs, ys = grid.cell_to_world(cells[:, 0], cells[:, 1])
+    pts = np.column_stack([xs, ys]).astype(np.float64)
+    pts[0] = door
+    if not path_is_safe(cmap, pts):
+        return None
+    return shortcut(cmap, pts) if options.smooth else pts
 
 
 def _with_stubs(
@@ -625,16 +673,13 @@ def _grid_segment(
         return None
 
 
-def _joins(
-    pts: npt.NDArray[np.float64], a: npt.NDArray[np.float64], b: npt.NDArray[np.float64], cmap: ClearanceMap
-) -> bool:
-    """A kept segment may stand in for a -> b [m]: it runs from a to b and passes the check on
-    this map (a store can come from a file)."""
-    return (
-        len(pts) >= 1
-        and bool(np.allclose(pts[0], a, atol=1e-6))
-        and bool(np.allclose(pts[-1], b, atol=1e-6))
-        and path_is_safe(cmap, pts)
+def _ends_at(pts: npt.NDArray[np.float64], a: npt.NDArray[np.float64], b: npt.NDArray[np.float64]) -> bool:
+    """The polyline runs from a to b [m] (within a micrometre)."""
+    if len(pts) < 1:
+        return False
+    h, t = pts[0], pts[-1]
+    return bool(
+        abs(h[0] - a[0]) <= 1e-6 and abs(h[1] - a[1]) <= 1e-6 and abs(t[0] - b[0]) <= 1e-6 and abs(t[1] - b[1]) <= 1e-6
     )
 
 
@@ -649,6 +694,13 @@ class _Reuse:
         self._rooms: dict[int, bytes] = {}
         self._used_grid: set[bytes] = set()
         self._used_pairs: set[bytes] = set()
+        self._used_stubs: set[bytes] = set()
+        # Kept segments still on safe cells of this map, checked in one pass: one call per
+        # segment took a third of a live rebuild on a large building.
+        kept: list[tuple[bytes, npt.NDArray[np.float64]]] = [(k, v) for k, v in store.grid.items() if v is not None]
+        kept += [(k, v.points) for k, v in store.pairs.items() if v is not None]
+        safe = paths_safe(cmap, [v for _, v in kept])
+        self._safe = {k for (k, _), ok in zip(kept, safe.tolist(), strict=True) if ok}
         self._field_room = 0
         # goal cell -> its field and descent (None: unreachable)
         self._fields: dict[tuple[int, ...], tuple[GeodesicField, npt.NDArray[np.int64]] | None] = {}
@@ -698,6 +750,46 @@ class _Reuse:
         self._used_pairs.add(key)
         self._store.pairs[key] = seg
 
+    def joins(
+        self, key: bytes, pts: npt.NDArray[np.float64], a: npt.NDArray[np.float64], b: npt.NDArray[np.float64]
+    ) -> bool:
+        """The kept segment under ``key`` may stand in for a -> b [m]: it runs from a to b and
+        passes the check on this map (a store can come from a file)."""
+        return key in self._safe and _ends_at(pts, a, b)
+
+    def stub_key(
+        self,
+        door: npt.NDArray[np.float64],
+        corner: tuple[int, int],
+        inside: npt.NDArray[np.bool_],
+        clear: npt.NDArray[np.bool_],
+        safe: npt.NDArray[np.bool_],
+    ) -> bytes:
+        """What a stub is found from (:func:`_stubs`): the entry point [m], the box's corner
+        placed in the map frame, and the room's, the clear and the safe cells in the box."""
+        g = self._rm.grid
+        x0, y0 = g.cell_to_world(*corner)
+        head = np.round(np.array([g.resolution, self._cmap.robot_radius, x0, y0, *inside.shape, *door]), 6)
+        return self._digest(
+            b"stub",
+            self._options,
+            head.tobytes(),
+            np.packbits(inside).tobytes(),
+            np.packbits(clear).tobytes(),
+            np.packbits(safe).tobytes(),
+        )
+
+    def stub(self, key: bytes) -> tuple[bool, npt.NDArray[np.float64] | None]:
+        """(found, stub) for a stub key."""
+        self._used_stubs.add(key)
+        if key in self._store.stubs:
+            return True, self._store.stubs[key]
+        return False, None
+
+    def put_stub(self, key: bytes, stub: npt.NDArray[np.float64] | None) -> None:
+        self._used_stubs.add(key)
+        self._store.stubs[key] = stub
+
     def segment(
         self, room: int, a: npt.NDArray[np.float64], b: npt.NDArray[np.float64]
     ) -> npt.NDArray[np.float64] | None:
@@ -706,7 +798,7 @@ class _Reuse:
         if key in self._store.grid:
             pts = self._store.grid[key]
             # Smoothing may cut across cells outside the domain: checked again on this map.
-            if pts is None or _joins(pts, a, b, self._cmap):
+            if pts is None or self.joins(key, pts, a, b):
                 return pts
         pts = self._grid_segment(room, a, b)
         self._store.grid[key] = pts
@@ -754,6 +846,8 @@ class _Reuse:
             del self._store.grid[gk]
         for pk in [k for k in self._store.pairs if k not in self._used_pairs]:
             del self._store.pairs[pk]
+        for sk in [k for k in self._store.stubs if k not in self._used_stubs]:
+            del self._store.stubs[sk]
 
 
 def plan_hierarchical(
