@@ -51,3 +51,41 @@ def test_edges_of_the_grid_are_not_obstacles() -> None:
 def test_no_obstacle_anywhere_is_infinitely_far() -> None:
     assert np.isinf(obstacle_distance(np.ones((5, 6), dtype=bool))).all()
     assert not obstacle_distance(np.zeros((5, 6), dtype=bool)).any()
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_distance_updated_where_the_map_changed_equals_the_whole_transform(seed: int) -> None:
+    """obstacle_distance_update: walls and open space, then patches of cells turned free (a
+    sweep uncovering unknown space) or blocked, near an edge or in the middle."""
+    from mntf_common.core.grid import obstacle_distance_update
+
+    rng = np.random.default_rng(seed)
+    free = rng.random((120, 170)) > 0.02
+    free[40, 10:150] = False
+    free[:, 85] = False
+    d = obstacle_distance(free)
+    for _ in range(5):
+        new = free.copy()
+        r, c = int(rng.integers(0, 110)), int(rng.integers(0, 160))
+        h, w = int(rng.integers(1, 30)), int(rng.integers(1, 30))
+        new[r : r + h, c : c + w] = rng.random() < 0.5
+        new[rng.integers(0, 120, 3), rng.integers(0, 170, 3)] ^= True  # scattered flips too
+        got = obstacle_distance_update(free, d, new)
+        assert np.array_equal(got, obstacle_distance(new))
+        free, d = new, got
+
+
+def test_distance_update_edge_cases() -> None:
+    from mntf_common.core.grid import obstacle_distance_update
+
+    free = np.ones((30, 40), bool)
+    d = obstacle_distance(free)  # all free: inf everywhere
+    new = free.copy()
+    new[3, 4] = False
+    assert np.array_equal(obstacle_distance_update(free, d, new), obstacle_distance(new))
+    back = obstacle_distance_update(new, obstacle_distance(new), free)  # the only obstacle gone
+    assert np.isinf(back).all()
+    same = obstacle_distance(new)
+    assert obstacle_distance_update(new, same, new.copy()) is same  # nothing changed
+    grown = np.ones((31, 40), bool)
+    assert np.array_equal(obstacle_distance_update(new, same, grown), obstacle_distance(grown))

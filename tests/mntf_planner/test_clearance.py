@@ -116,3 +116,26 @@ def test_a_path_on_the_ridge_of_a_narrow_passage_stays() -> None:
     path = np.array([[1.325, 0.5], [1.325, 2.5]])
     moved = centre_path(cmap, path, want=0.40, reach=0.15)
     assert np.allclose(moved[:, 0], 1.325)
+
+
+def test_a_clearance_map_updated_from_the_last_equals_a_fresh_one() -> None:
+    """ClearanceMap.updated: a sweep turns unknown cells free and finds a wall; the EDT and the
+    safe cells equal a fresh map's; a grid placed elsewhere is built fresh."""
+    data = np.full((80, 120), UNKNOWN, np.int8)
+    data[10:70, 10:60] = 0
+    data[10:70, 10] = OCCUPIED
+    first = GridMap(data, 0.05, -1.0, 2.0)
+    prev = ClearanceMap(first, 0.3)
+    swept = data.copy()
+    swept[10:70, 60:100] = 0
+    swept[10:70, 100] = OCCUPIED
+    swept[30:34, 70:74] = OCCUPIED
+    grid = first.with_data(swept)
+    got = ClearanceMap.updated(prev, grid, 0.25)
+    fresh = ClearanceMap(grid, 0.25)
+    assert np.array_equal(got.edt, fresh.edt) and np.array_equal(got.safe, fresh.safe)
+    assert got.grid is grid and got.robot_radius == 0.25
+    assert ClearanceMap.updated(prev, first, 0.3).edt is prev.edt  # nothing changed: shared
+    moved = GridMap(swept, 0.05, -0.95, 2.0)
+    assert np.array_equal(ClearanceMap.updated(prev, moved, 0.25).edt, ClearanceMap(moved, 0.25).edt)
+    assert np.array_equal(ClearanceMap.updated(None, grid, 0.25).safe, fresh.safe)

@@ -147,3 +147,72 @@ def obstacle_distance(free: npt.NDArray[np.bool_]) -> npt.NDArray[np.float64]:
     np.rint(d, out=d)
     np.sqrt(d, out=d)
     return d
+
+
+def obstacle_distance_update(
+    old_free: npt.NDArray[np.bool_],
+    old_distance: npt.NDArray[np.float64],
+    free: npt.NDArray[np.bool_],
+    scale: float = 1.0,
+) -> npt.NDArray[np.float64]:
+    """``obstacle_distance(free) * scale``, given that ``old_distance`` is that of ``old_free``
+    (same shape; ``scale``: e.g. the resolution, for metres): recomputed only where a changed
+    cell can have moved a distance.
+
+    A map that grows by a sensor sweep changes a small part of its cells, and a whole-map
+    transform per map (0.2 s at 11,000 m²) kept an explorer busy. With R the box of changed
+    cells, a cell p can change only if ``old_distance[p] >= dist(p, R)`` (its nearest
+    obstacle is in R, or a new one in R is nearer): those cells A are transformed again in the
+    box of A widened by a margin, doubled until every cell of A is nearer to an obstacle
+    inside the box than to the box's inner edges (so no obstacle outside it can be nearer).
+    The result equals the whole-map transform (the same exact algorithm on a box)."""
+    old_free = np.asarray(old_free, dtype=bool)
+    free = np.asarray(free, dtype=bool)
+    if old_free.shape != free.shape or old_distance.shape != free.shape:
+        return obstacle_distance(free) * scale
+    changed = old_free != free
+    rows = np.flatnonzero(changed.any(axis=1))
+    if not len(rows):
+        return old_distance
+    cols = np.flatnonzero(changed.any(axis=0))
+    h, w = free.shape
+    r0, r1, c0, c1 = int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
+    finite = old_distance[np.isfinite(old_distance)]
+    if not len(finite):
+        return obstacle_distance(free) * scale  # nothing was an obstacle: every distance was inf
+    reach = int(np.ceil(finite.max() / scale)) + 1
+    # The cells that can change lie within ``reach`` of R.
+    s0, s1, t0, t1 = max(r0 - reach, 0), min(r1 + reach, h), max(c0 - reach, 0), min(c1 + reach, w)
+    rr = np.arange(s0, s1)[:, None]
+    cc = np.arange(t0, t1)[None, :]
+    dr = np.maximum(np.maximum(r0 - rr, rr - (r1 - 1)), 0)
+    dc = np.maximum(np.maximum(c0 - cc, cc - (c1 - 1)), 0)
+    affected = old_distance[s0:s1, t0:t1] >= (np.sqrt(dr * dr + dc * dc) - 1e-6) * scale
+    ar = np.flatnonzero(affected.any(axis=1))
+    ac = np.flatnonzero(affected.any(axis=0))
+    a0, a1, b0, b1 = s0 + int(ar[0]), s0 + int(ar[-1]) + 1, t0 + int(ac[0]), t0 + int(ac[-1]) + 1
+    mask = affected[a0 - s0 : a1 - s0, b0 - t0 : b1 - t0]
+    pr, pc = np.nonzero(mask)
+    pr, pc = pr + a0, pc + b0
+    near = old_distance[pr, pc]
+    margin = int(np.ceil(float(near[np.isfinite(near)].max(initial=scale)) / scale)) + 1
+    while True:
+        i0, i1, j0, j1 = max(a0 - margin, 0), min(a1 + margin, h), max(b0 - margin, 0), min(b1 + margin, w)
+        local = obstacle_distance(free[i0:i1, j0:j1])
+        cells = local[pr - i0, pc - j0]
+        # Distance from each cell to the nearest cell outside the box across an inner edge.
+        bound = np.full(len(pr), np.inf)
+        if i0 > 0:
+            bound = np.minimum(bound, pr - i0 + 1)
+        if i1 < h:
+            bound = np.minimum(bound, i1 - pr)
+        if j0 > 0:
+            bound = np.minimum(bound, pc - j0 + 1)
+        if j1 < w:
+            bound = np.minimum(bound, j1 - pc)
+        if bool(np.all(cells <= bound)):
+            break
+        margin *= 2
+    out = old_distance.copy()
+    out[pr, pc] = cells * scale
+    return out

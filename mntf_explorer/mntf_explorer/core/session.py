@@ -238,9 +238,11 @@ class ExplorationSession:
 
     def clearance(self, grid: GridMap) -> ClearanceMap:
         """The clearance map :meth:`on_map` keeps for ``grid`` (views, re-planning checks and
-        recoveries all keep the monitor's margin). It reads only the options: a caller may build
-        it outside its lock, since it is the slow part of taking a map."""
-        return ClearanceMap(grid, self.opts.robot_radius + self.opts.monitor_margin)
+        recoveries all keep the monitor's margin). It reads only the options and the last
+        map's clearance, which only :meth:`on_map` replaces: a caller that also calls that
+        may build it outside its lock, since it is the slow part of taking a map. The EDT is
+        updated from the last map's where cells changed (``ClearanceMap.updated``)."""
+        return ClearanceMap.updated(self.cmap, grid, self.opts.robot_radius + self.opts.monitor_margin)
 
     def on_map(self, grid: GridMap, cmap: ClearanceMap | None = None) -> None:
         """The latest map; ``cmap``: :meth:`clearance` of it, built already (rebuilt when it

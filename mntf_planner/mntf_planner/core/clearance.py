@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
-from mntf_common.core.grid import GridMap, obstacle_distance
+from mntf_common.core.grid import GridMap, obstacle_distance, obstacle_distance_update
 
 
 @dataclass(frozen=True, eq=False)
@@ -35,6 +35,35 @@ class ClearanceMap:
         obstacle = (data >= self.occupied_threshold) | (data < 0)
         object.__setattr__(self, "edt", obstacle_distance(~obstacle) * self.grid.resolution)
         object.__setattr__(self, "safe", self.fits(self.robot_radius))
+
+    @staticmethod
+    def updated(prev: ClearanceMap | None, grid: GridMap, robot_radius: float) -> ClearanceMap:
+        """``ClearanceMap(grid, robot_radius)``, its EDT updated from ``prev``'s around the
+        cells that changed when both grids are placed alike (same shape, origin and
+        resolution; ``obstacle_distance_update``): the same arrays, a fraction of the work
+        for a map that grew by a sweep."""
+        g = prev.grid if prev is not None else None
+        if (
+            prev is None
+            or g is None
+            or g.data.shape != grid.data.shape
+            or (g.resolution, g.origin_x, g.origin_y) != (grid.resolution, grid.origin_x, grid.origin_y)
+        ):
+            return ClearanceMap(grid, robot_radius)
+        out = object.__new__(ClearanceMap)
+        t = prev.occupied_threshold
+        was = (g.data >= t) | (g.data < 0)
+        now = (grid.data >= t) | (grid.data < 0)
+        edt = obstacle_distance_update(~was, prev.edt, ~now, grid.resolution)
+        for name, value in (
+            ("grid", grid),
+            ("robot_radius", float(robot_radius)),
+            ("occupied_threshold", t),
+            ("edt", edt),
+        ):
+            object.__setattr__(out, name, value)
+        object.__setattr__(out, "safe", out.fits(float(robot_radius)))
+        return out
 
     def with_radius(self, radius: float) -> ClearanceMap:
         """The same map's clearance for another robot radius [m]: the EDT does not depend on

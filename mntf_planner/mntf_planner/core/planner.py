@@ -139,6 +139,9 @@ class Planner:
         self._lock = threading.Lock()  # guards cache fills only, never a whole request
         # Segments kept across roadmap builds; one build at a time writes it.
         self._segments = segments if segments is not None else SegmentStore()
+        # The last clearance map built: the next map's EDT is updated from it where cells
+        # changed (a live map changes by a sweep at a time).
+        self._last_cmap: ClearanceMap | None = None
 
     @property
     def segments(self) -> SegmentStore:
@@ -203,7 +206,7 @@ class Planner:
         if latest is not None and latest.grid is grid:
             cmap = self._cmap(latest.cmaps, grid, None)
         else:
-            cmap = ClearanceMap(grid, self._options.robot_radius)
+            cmap = ClearanceMap.updated(self._last_cmap, grid, self._options.robot_radius)
         rm = build_roadmap(grid, cmap, layout, fields, self._options.roadmap, self._segments)
         s = self._state  # read again: a map may have come during the build
         if keep_map and s is not None and s.grid is not grid:
@@ -225,7 +228,10 @@ class Planner:
         cmap = cache.get(key)
         if cmap is None:
             known = next((c for c in list(cache.values()) if c.grid is grid), None)
-            cmap = known.with_radius(radius) if known is not None else ClearanceMap(grid, radius)
+            cmap = (
+                known.with_radius(radius) if known is not None else ClearanceMap.updated(self._last_cmap, grid, radius)
+            )
+            self._last_cmap = cmap
             with self._lock:
                 if len(cache) > 4:
                     cache.clear()
