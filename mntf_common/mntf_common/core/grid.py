@@ -177,42 +177,40 @@ def obstacle_distance_update(
     cols = np.flatnonzero(changed.any(axis=0))
     h, w = free.shape
     r0, r1, c0, c1 = int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
-    finite = old_distance[np.isfinite(old_distance)]
-    if not len(finite):
+    top = float(old_distance.max())
+    if not np.isfinite(top):
         return obstacle_distance(free) * scale  # nothing was an obstacle: every distance was inf
-    reach = int(np.ceil(finite.max() / scale)) + 1
-    # The cells that can change lie within ``reach`` of R.
+    reach = int(np.ceil(top / scale)) + 1
+    # The cells that can change lie within ``reach`` of R; squared distances in cells, with a
+    # tolerance that only ever takes in more cells (exact either way).
     s0, s1, t0, t1 = max(r0 - reach, 0), min(r1 + reach, h), max(c0 - reach, 0), min(c1 + reach, w)
-    rr = np.arange(s0, s1)[:, None]
-    cc = np.arange(t0, t1)[None, :]
-    dr = np.maximum(np.maximum(r0 - rr, rr - (r1 - 1)), 0)
-    dc = np.maximum(np.maximum(c0 - cc, cc - (c1 - 1)), 0)
-    affected = old_distance[s0:s1, t0:t1] >= (np.sqrt(dr * dr + dc * dc) - 1e-6) * scale
+    dr = np.maximum(np.maximum(r0 - np.arange(s0, s1), np.arange(s0, s1) - (r1 - 1)), 0)
+    dc = np.maximum(np.maximum(c0 - np.arange(t0, t1), np.arange(t0, t1) - (c1 - 1)), 0)
+    od = old_distance[s0:s1, t0:t1] / scale
+    affected = od * od >= (dr * dr)[:, None] + (dc * dc)[None, :] - 1e-3
     ar = np.flatnonzero(affected.any(axis=1))
     ac = np.flatnonzero(affected.any(axis=0))
     a0, a1, b0, b1 = s0 + int(ar[0]), s0 + int(ar[-1]) + 1, t0 + int(ac[0]), t0 + int(ac[-1]) + 1
     mask = affected[a0 - s0 : a1 - s0, b0 - t0 : b1 - t0]
-    pr, pc = np.nonzero(mask)
-    pr, pc = pr + a0, pc + b0
-    near = old_distance[pr, pc]
-    margin = int(np.ceil(float(near[np.isfinite(near)].max(initial=scale)) / scale)) + 1
+    margin = int(np.ceil(float(od[a0 - s0 : a1 - s0, b0 - t0 : b1 - t0].max()))) + 1
+    rows_a, cols_a = np.arange(a0, a1), np.arange(b0, b1)
     while True:
         i0, i1, j0, j1 = max(a0 - margin, 0), min(a1 + margin, h), max(b0 - margin, 0), min(b1 + margin, w)
-        local = obstacle_distance(free[i0:i1, j0:j1])
-        cells = local[pr - i0, pc - j0]
+        sub = obstacle_distance(free[i0:i1, j0:j1])[a0 - i0 : a1 - i0, b0 - j0 : b1 - j0]
         # Distance from each cell to the nearest cell outside the box across an inner edge.
-        bound = np.full(len(pr), np.inf)
+        rb = np.full(len(rows_a), np.inf)
+        cb = np.full(len(cols_a), np.inf)
         if i0 > 0:
-            bound = np.minimum(bound, pr - i0 + 1)
+            rb = np.minimum(rb, rows_a - i0 + 1)
         if i1 < h:
-            bound = np.minimum(bound, i1 - pr)
+            rb = np.minimum(rb, i1 - rows_a)
         if j0 > 0:
-            bound = np.minimum(bound, pc - j0 + 1)
+            cb = np.minimum(cb, cols_a - j0 + 1)
         if j1 < w:
-            bound = np.minimum(bound, j1 - pc)
-        if bool(np.all(cells <= bound)):
+            cb = np.minimum(cb, j1 - cols_a)
+        if bool(np.all((sub <= np.minimum(rb[:, None], cb[None, :])) | ~mask)):
             break
         margin *= 2
     out = old_distance.copy()
-    out[pr, pc] = cells * scale
+    out[a0:a1, b0:b1] = np.where(mask, sub * scale, old_distance[a0:a1, b0:b1])
     return out
