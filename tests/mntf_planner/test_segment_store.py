@@ -23,6 +23,7 @@ from mntf_planner.core.bundle import (
     segments_to_arrays,
 )
 from mntf_planner.core.clearance import ClearanceMap, path_is_safe
+from mntf_common.core.grid import GridMap
 from mntf_planner.core.hierarchical import SegmentStore
 from mntf_planner.core.models import FieldLoader, planner_from_bundle
 from mntf_planner.core.planner import Planner, PlannerOptions
@@ -122,6 +123,49 @@ def test_stubs_are_kept_by_the_cells_around_their_entry_point() -> None:
     new_keys = store.stubs.keys() - kept.keys()
     assert len(new_keys) == 2  # that entry point's stubs, one per room it joins
     assert len(kept.keys() - store.stubs.keys()) == len(new_keys)
+
+
+def test_only_segments_near_cells_no_longer_safe_are_checked_again(monkeypatch: pytest.MonkeyPatch) -> None:
+    """After a build the store knows which kept segments passed the check on its map; on the
+    next map only those near a cell that was safe and is not any more are checked again (and
+    planned anew where they fail), the rest are taken as they are; a map placed so that the
+    last one is not inside it gets every segment checked."""
+    from mntf_common.core.grid import OCCUPIED
+    from mntf_planner.core import hierarchical
+    from mntf_planner.core.hierarchical import RoadmapOptions, build_roadmap
+
+    grid, layout = four_rooms()
+    options, store = RoadmapOptions(), SegmentStore()
+    build_roadmap(grid, ClearanceMap(grid, 0.2), layout, [], options, store)
+    assert store.checked is not None and len(store.valid) == len(store.grid) > 0
+    checked: list[int] = []
+    real = hierarchical.paths_safe
+
+    def counting(cmap, paths):  # type: ignore[no-untyped-def]
+        checked.append(len(paths))
+        return real(cmap, paths)
+
+    monkeypatch.setattr(hierarchical, "paths_safe", counting)
+    build_roadmap(grid, ClearanceMap(grid, 0.2), layout, [], options, store)
+    assert checked[0] == 0  # the same map: nothing to check again
+    # A post in room 2 on its segment's line: that one segment is checked, fails, is planned anew.
+    seg2 = next(v for v in store.grid.values() if v is not None and v[:, 0].mean() < 41 * 2 * RES)
+    x, y = (seg2[0] + seg2[-1]) / 2  # the middle of room 2, 1 m from either doorway
+    r, c = (int(v) for v in grid.world_to_cell(x, y))
+    data = grid.data.copy()
+    data[r - 1 : r + 2, c - 1 : c + 2] = OCCUPIED
+    posted = grid.with_data(data)
+    checked.clear()
+    rm = build_roadmap(posted, ClearanceMap(posted, 0.2), layout, [], options, store)
+    assert checked[0] == 1
+    cm = ClearanceMap(posted, 0.2)
+    assert all(path_is_safe(cm, seg.points) for seg in rm.edge.values())
+    # The same cells one cell further along: the grid's placement moved, the old map is not inside.
+    shifted = GridMap(data, RES, RES, 0.0)
+    kept = sum(v is not None for v in store.grid.values())
+    checked.clear()
+    build_roadmap(shifted, ClearanceMap(shifted, 0.2), layout, [], options, store)
+    assert kept == 2 and checked[0] == kept
 
 
 def _bundle(tmp_path: Path) -> tuple[Path, Planner]:

@@ -47,7 +47,7 @@ from scipy import ndimage
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from mntf_common.core.grid import GridMap, obstacle_distance
+from mntf_common.core.grid import GridMap, anchor_offset, obstacle_distance
 from mntf_fields.core.cache import AnyCache, FieldBank
 from mntf_fields.core.config import RolloutConfig
 from mntf_planner.core.clearance import (
@@ -340,6 +340,13 @@ class SegmentStore:
     pairs: dict[bytes, Segment | None] = field(default_factory=dict)
     # Stubs (None: no anchor) by what they depend on: the cells around the entry point.
     stubs: dict[bytes, npt.NDArray[np.float64] | None] = field(default_factory=dict)
+    # The points of each kept segment that passed the check on the safe cells of the last
+    # build (``checked``: that safe mask and the world-anchored index of its cell (0, 0)) and
+    # their boxes [m] (x0, y0, x1, y1): the next build checks again only those near a cell no
+    # longer safe, or whose points are not the ones checked.
+    valid: dict[bytes, npt.NDArray[np.float64]] = field(default_factory=dict)
+    boxes: dict[bytes, tuple[float, float, float, float]] = field(default_factory=dict)
+    checked: tuple[npt.NDArray[np.bool_], tuple[int, int]] | None = None
 
     def __len__(self) -> int:
         return len(self.grid) + len(self.pairs)
@@ -673,6 +680,48 @@ def _grid_segment(
         return None
 
 
+def _box(pts: npt.NDArray[np.float64]) -> tuple[float, float, float, float]:
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    return float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])
+
+
+def _still_valid(
+    store: SegmentStore, cmap: ClearanceMap, kept: list[tuple[bytes, npt.NDArray[np.float64]]]
+) -> set[bytes]:
+    """The keys of ``kept`` whose points passed the check on the last build's map and need
+    no check on this one: no cell within a cell of their box was safe then and is not now.
+    Empty when the last map is not known or does not lie inside this one (nothing assumed)."""
+    if store.checked is None:
+        return set()
+    old_safe, (ar, ac) = store.checked
+    g = cmap.grid
+    nr, nc = anchor_offset(g)
+    r, c = ar - nr, ac - nc  # the old map's cell (0, 0) in this one
+    h, w = old_safe.shape
+    if r < 0 or c < 0 or r + h > g.rows or c + w > g.cols:
+        return set()
+    valid = [k for k, v in kept if store.valid.get(k) is v and k in store.boxes]
+    lost = old_safe & ~cmap.safe[r : r + h, c : c + w]
+    rows = np.flatnonzero(lost.any(axis=1))
+    if not len(rows) or not valid:
+        return set(valid)
+    cols = np.flatnonzero(lost.any(axis=0))
+    r0, r1, c0, c1 = int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
+    # Lost cells per box of cells, by an integral image over the lost cells' own box.
+    area = np.zeros((r1 - r0 + 1, c1 - c0 + 1), np.int64)
+    area[1:, 1:] = lost[r0:r1, c0:c1].cumsum(axis=0).cumsum(axis=1)
+    b = np.array([store.boxes[k] for k in valid])
+    br0, bc0 = g.world_to_cell(b[:, 0], b[:, 1])
+    br1, bc1 = g.world_to_cell(b[:, 2], b[:, 3])
+    # In the old map's cells, one cell wider (a point near a cell's edge), clipped to the box.
+    q0 = np.clip(np.asarray(br0) - r - 1 - r0, 0, r1 - r0)
+    q1 = np.clip(np.asarray(br1) - r + 2 - r0, 0, r1 - r0)
+    p0 = np.clip(np.asarray(bc0) - c - 1 - c0, 0, c1 - c0)
+    p1 = np.clip(np.asarray(bc1) - c + 2 - c0, 0, c1 - c0)
+    hits = area[q1, p1] - area[q0, p1] - area[q1, p0] + area[q0, p0]
+    return {k for k, n in zip(valid, hits.tolist(), strict=True) if n == 0}
+
+
 def _ends_at(pts: npt.NDArray[np.float64], a: npt.NDArray[np.float64], b: npt.NDArray[np.float64]) -> bool:
     """The polyline runs from a to b [m] (within a micrometre)."""
     if len(pts) < 1:
@@ -699,8 +748,10 @@ class _Reuse:
         # segment took a third of a live rebuild on a large building.
         kept: list[tuple[bytes, npt.NDArray[np.float64]]] = [(k, v) for k, v in store.grid.items() if v is not None]
         kept += [(k, v.points) for k, v in store.pairs.items() if v is not None]
-        safe = paths_safe(cmap, [v for _, v in kept])
-        self._safe = {k for (k, _), ok in zip(kept, safe.tolist(), strict=True) if ok}
+        still = _still_valid(store, cmap, kept)
+        todo = [(k, v) for k, v in kept if k not in still]
+        safe = paths_safe(cmap, [v for _, v in todo])
+        self._safe = still | {k for (k, _), ok in zip(todo, safe.tolist(), strict=True) if ok}
         self._field_room = 0
         # goal cell -> its field and descent (None: unreachable)
         self._fields: dict[tuple[int, ...], tuple[GeodesicField, npt.NDArray[np.int64]] | None] = {}
@@ -848,6 +899,17 @@ class _Reuse:
             del self._store.pairs[pk]
         for sk in [k for k in self._store.stubs if k not in self._used_stubs]:
             del self._store.stubs[sk]
+        # What this build computed is checked once here, so that the next build knows every
+        # kept segment's standing on this map.
+        st = self._store
+        kept = [(k, v) for k, v in st.grid.items() if v is not None]
+        kept += [(k, v.points) for k, v in st.pairs.items() if v is not None]
+        new = [(k, v) for k, v in kept if k not in self._safe]
+        ok = paths_safe(self._cmap, [v for _, v in new])
+        passed = {k for (k, _), good in zip(new, ok.tolist(), strict=True) if good}
+        st.valid = {k: v for k, v in kept if k in self._safe or k in passed}
+        st.boxes = {k: _box(v) for k, v in st.valid.items()}
+        st.checked = (self._cmap.safe, anchor_offset(self._cmap.grid))
 
 
 def plan_hierarchical(
