@@ -13,6 +13,7 @@ import pytest
 from test_live_map import RES, _checkpoint, four_rooms
 
 from mntf_common.core.files import sha256_file
+from mntf_common.core.grid import GridMap
 from mntf_fields.core.cache import CacheOptions, LazyCache
 from mntf_planner.core.bundle import (
     SEGMENTS,
@@ -23,7 +24,6 @@ from mntf_planner.core.bundle import (
     segments_to_arrays,
 )
 from mntf_planner.core.clearance import ClearanceMap, path_is_safe
-from mntf_common.core.grid import GridMap
 from mntf_planner.core.hierarchical import SegmentStore
 from mntf_planner.core.models import FieldLoader, planner_from_bundle
 from mntf_planner.core.planner import Planner, PlannerOptions
