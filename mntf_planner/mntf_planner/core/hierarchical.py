@@ -744,14 +744,16 @@ class _Reuse:
         self._used_grid: set[bytes] = set()
         self._used_pairs: set[bytes] = set()
         self._used_stubs: set[bytes] = set()
-        # Kept segments still on safe cells of this map, checked in one pass: one call per
-        # segment took a third of a live rebuild on a large building.
+        # Kept segments on safe cells of this map (key -> the points checked): those the last
+        # build left checked and that no lost safe cell comes near, the rest checked in one
+        # pass (one call per segment took a third of a live rebuild on a large building).
         kept: list[tuple[bytes, npt.NDArray[np.float64]]] = [(k, v) for k, v in store.grid.items() if v is not None]
         kept += [(k, v.points) for k, v in store.pairs.items() if v is not None]
         still = _still_valid(store, cmap, kept)
         todo = [(k, v) for k, v in kept if k not in still]
         safe = paths_safe(cmap, [v for _, v in todo])
-        self._safe = still | {k for (k, _), ok in zip(todo, safe.tolist(), strict=True) if ok}
+        passed = {k for (k, _), ok in zip(todo, safe.tolist(), strict=True) if ok}
+        self._safe = {k: v for k, v in kept if k in still or k in passed}
         self._field_room = 0
         # goal cell -> its field and descent (None: unreachable)
         self._fields: dict[tuple[int, ...], tuple[GeodesicField, npt.NDArray[np.int64]] | None] = {}
@@ -806,7 +808,7 @@ class _Reuse:
     ) -> bool:
         """The kept segment under ``key`` may stand in for a -> b [m]: it runs from a to b and
         passes the check on this map (a store can come from a file)."""
-        return key in self._safe and _ends_at(pts, a, b)
+        return self._safe.get(key) is pts and _ends_at(pts, a, b)
 
     def stub_key(
         self,
@@ -904,10 +906,10 @@ class _Reuse:
         st = self._store
         kept = [(k, v) for k, v in st.grid.items() if v is not None]
         kept += [(k, v.points) for k, v in st.pairs.items() if v is not None]
-        new = [(k, v) for k, v in kept if k not in self._safe]
+        new = [(k, v) for k, v in kept if self._safe.get(k) is not v]
         ok = paths_safe(self._cmap, [v for _, v in new])
         passed = {k for (k, _), good in zip(new, ok.tolist(), strict=True) if good}
-        st.valid = {k: v for k, v in kept if k in self._safe or k in passed}
+        st.valid = {k: v for k, v in kept if self._safe.get(k) is v or k in passed}
         st.boxes = {k: _box(v) for k, v in st.valid.items()}
         st.checked = (self._cmap.safe, anchor_offset(self._cmap.grid))
 
