@@ -20,6 +20,12 @@ import numpy.typing as npt
 from mntf_common.core.grid import GridMap, obstacle_distance, obstacle_distance_update
 
 
+def _free(grid: GridMap, threshold: int) -> npt.NDArray[np.bool_]:
+    """Cells that are no obstacle: known and below ``threshold`` (unknown counts as obstacle)."""
+    data = grid.data
+    return np.asarray((data < threshold) & (data >= 0))
+
+
 @dataclass(frozen=True, eq=False)
 class ClearanceMap:
     """The grid, its EDT [m] and the safe-cell mask for one robot radius."""
@@ -31,10 +37,23 @@ class ClearanceMap:
     safe: npt.NDArray[np.bool_] = field(init=False)
 
     def __post_init__(self) -> None:
-        data = self.grid.data
-        obstacle = (data >= self.occupied_threshold) | (data < 0)
-        object.__setattr__(self, "edt", obstacle_distance(~obstacle) * self.grid.resolution)
+        free = _free(self.grid, self.occupied_threshold)
+        object.__setattr__(self, "edt", obstacle_distance(free) * self.grid.resolution)
         object.__setattr__(self, "safe", self.fits(self.robot_radius))
+
+    @staticmethod
+    def _of(grid: GridMap, radius: float, threshold: int, edt: npt.NDArray[np.float64]) -> ClearanceMap:
+        """A clearance map of ``grid`` from an EDT computed already (no transform here)."""
+        out = object.__new__(ClearanceMap)
+        for name, value in (
+            ("grid", grid),
+            ("robot_radius", float(radius)),
+            ("occupied_threshold", threshold),
+            ("edt", edt),
+        ):
+            object.__setattr__(out, name, value)
+        object.__setattr__(out, "safe", out.fits(float(radius)))
+        return out
 
     @staticmethod
     def updated(prev: ClearanceMap | None, grid: GridMap, robot_radius: float) -> ClearanceMap:
@@ -50,34 +69,14 @@ class ClearanceMap:
             or (g.resolution, g.origin_x, g.origin_y) != (grid.resolution, grid.origin_x, grid.origin_y)
         ):
             return ClearanceMap(grid, robot_radius)
-        out = object.__new__(ClearanceMap)
         t = prev.occupied_threshold
-        was = (g.data >= t) | (g.data < 0)
-        now = (grid.data >= t) | (grid.data < 0)
-        edt = obstacle_distance_update(~was, prev.edt, ~now, grid.resolution)
-        for name, value in (
-            ("grid", grid),
-            ("robot_radius", float(robot_radius)),
-            ("occupied_threshold", t),
-            ("edt", edt),
-        ):
-            object.__setattr__(out, name, value)
-        object.__setattr__(out, "safe", out.fits(float(robot_radius)))
-        return out
+        edt = obstacle_distance_update(_free(g, t), prev.edt, _free(grid, t), grid.resolution)
+        return ClearanceMap._of(grid, robot_radius, t, edt)
 
     def with_radius(self, radius: float) -> ClearanceMap:
         """The same map's clearance for another robot radius [m]: the EDT does not depend on
         it and is shared, only the safe mask is new (a map-sized float64 array saved per radius)."""
-        out = object.__new__(ClearanceMap)
-        for name, value in (
-            ("grid", self.grid),
-            ("robot_radius", float(radius)),
-            ("occupied_threshold", self.occupied_threshold),
-            ("edt", self.edt),
-        ):
-            object.__setattr__(out, name, value)
-        object.__setattr__(out, "safe", out.fits(float(radius)))
-        return out
+        return ClearanceMap._of(self.grid, radius, self.occupied_threshold, self.edt)
 
     def fits(self, radius: float) -> npt.NDArray[np.bool_]:
         """Cells where a disc of ``radius`` [m] is safe by the rule above (``safe`` is this for

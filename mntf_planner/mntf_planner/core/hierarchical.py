@@ -680,6 +680,13 @@ def _grid_segment(
         return None
 
 
+def _kept_paths(store: SegmentStore) -> list[tuple[bytes, npt.NDArray[np.float64]]]:
+    """(key, points) of every kept segment of ``store`` (grid and pair segments, not the Nones)."""
+    kept = [(k, v) for k, v in store.grid.items() if v is not None]
+    kept += [(k, v.points) for k, v in store.pairs.items() if v is not None]
+    return kept
+
+
 def _box(pts: npt.NDArray[np.float64]) -> tuple[float, float, float, float]:
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     return float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])
@@ -747,8 +754,7 @@ class _Reuse:
         # Kept segments on safe cells of this map (key -> the points checked): those the last
         # build left checked and that no lost safe cell comes near, the rest checked in one
         # pass (one call per segment took a third of a live rebuild on a large building).
-        kept: list[tuple[bytes, npt.NDArray[np.float64]]] = [(k, v) for k, v in store.grid.items() if v is not None]
-        kept += [(k, v.points) for k, v in store.pairs.items() if v is not None]
+        kept = _kept_paths(store)
         still = _still_valid(store, cmap, kept)
         todo = [(k, v) for k, v in kept if k not in still]
         safe = paths_safe(cmap, [v for _, v in todo])
@@ -904,13 +910,14 @@ class _Reuse:
         # What this build computed is checked once here, so that the next build knows every
         # kept segment's standing on this map.
         st = self._store
-        kept = [(k, v) for k, v in st.grid.items() if v is not None]
-        kept += [(k, v.points) for k, v in st.pairs.items() if v is not None]
+        kept = _kept_paths(st)
         new = [(k, v) for k, v in kept if self._safe.get(k) is not v]
         ok = paths_safe(self._cmap, [v for _, v in new])
         passed = {k for (k, _), good in zip(new, ok.tolist(), strict=True) if good}
+        last, boxes = st.valid, st.boxes
         st.valid = {k: v for k, v in kept if self._safe.get(k) is v or k in passed}
-        st.boxes = {k: _box(v) for k, v in st.valid.items()}
+        # A box stays with the points it was taken of.
+        st.boxes = {k: boxes[k] if last.get(k) is v and k in boxes else _box(v) for k, v in st.valid.items()}
         st.checked = (self._cmap.safe, anchor_offset(self._cmap.grid))
 
 
