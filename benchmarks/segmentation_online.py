@@ -27,6 +27,14 @@ and times its roadmap rebuild, kept segments carried from build to build as the 
     python benchmarks/segmentation_online.py WORLD.yaml [--step 10] [--start X Y] [--trainer] [--planner] [--out R.json]
     python benchmarks/segmentation_online.py --bag OUT/bag [--every 5] [--trainer] [--planner]
 
+The last step's rooms are scored against ground truth (``benchmarks/segmentation.py``'s
+best-overlap precision, recall and F1, the pieces of a cut corridor as one room) when the
+world has a ``NAME_rooms.png``, or ``--truth WORLD.yaml`` names the world a bag was recorded
+in; printed with them: how many rooms are under 4 m^2 and the median room area, which show
+how much a growing map fragments the rooms (frozen slivers and pieces of half-seen halls).
+
+    python benchmarks/segmentation_online.py --bag OUT/bag --every 5 --truth WORLD.yaml
+
 ``--bag`` needs a sourced workspace (the bag reader and message types are the product's).
 """
 
@@ -43,9 +51,10 @@ import numpy as np
 import skfmm
 from procstatus import memory_mb
 from scipy import ndimage
+from segmentation import score
 
 from mntf_common.core.grid import UNKNOWN, GridMap
-from mntf_common.core.world import load_world
+from mntf_common.core.world import labels_path_for, load_labels, load_world
 from mntf_mapping.core.graph import GraphOptions
 from mntf_mapping.core.pipeline import RoomGraphBuilder
 from mntf_mapping.core.rooms import SegmentationOptions
@@ -127,6 +136,21 @@ def _recorded(bag: str, every: int) -> Iterator[tuple[GridMap, bool, float, floa
             yield g, False, float(np.count_nonzero(g.data == 0)) * g.resolution**2, (m.timestamp - start) * 1e-9
 
 
+def _against_truth(labels: np.ndarray, g: GridMap, truth_yaml: str) -> dict[str, float]:
+    """Best-overlap scores of ``labels`` (on ``g``) against the world's ground-truth rooms,
+    the labels placed on the world's grid by the two origins."""
+    world = load_world(truth_yaml).grid
+    gt = load_labels(labels_path_for(truth_yaml), world.data.shape)
+    r0 = int(round((g.origin_y - world.origin_y) / world.resolution))
+    c0 = int(round((g.origin_x - world.origin_x) / world.resolution))
+    pred = np.zeros_like(gt)
+    rr, cc = np.nonzero(labels)
+    wr, wc = rr + r0, cc + c0
+    ok = (wr >= 0) & (wr < gt.shape[0]) & (wc >= 0) & (wc < gt.shape[1])
+    pred[wr[ok], wc[ok]] = labels[rr[ok], cc[ok]]
+    return score(pred, gt, world.resolution**2)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("world", nargs="?", default="", help="map_server world YAML (or --bag)")
@@ -147,6 +171,7 @@ def main() -> None:
     ap.add_argument("--trainer", action="store_true", help="also time the trainer core's update per step")
     ap.add_argument("--planner", action="store_true", help="also time the planner core's roadmap rebuild per step")
     ap.add_argument("--profile", type=int, default=0, help="with --planner: print the N costliest functions")
+    ap.add_argument("--truth", default="", help="with --bag: the world the bag was recorded in, to score the rooms")
     ap.add_argument("--out", default="")
     args = ap.parse_args()
     if bool(args.world) == bool(args.bag):
@@ -246,6 +271,16 @@ def main() -> None:
         import pstats
 
         pstats.Stats(profile).sort_stats("cumulative").print_stats(args.profile)
+    truth = args.truth or (args.world if args.world and labels_path_for(args.world).exists() else "")
+    seg = rg.segmentation
+    areas = np.array([room.area_cells for room in seg.rooms.values()], float) * seg.grid.resolution**2
+    summary.update(rooms_under_4m2=int((areas < 4.0).sum()), median_room_m2=float(np.median(areas)))
+    line = f"rooms: {len(areas)}, {summary['rooms_under_4m2']} under 4 m^2, median {summary['median_room_m2']:.1f} m^2"
+    if truth:
+        summary["truth"] = _against_truth(seg.whole_room_labels(), seg.grid, truth)
+        t = summary["truth"]
+        line += f"; against {Path(truth).stem}: P {t['precision']:.3f} R {t['recall']:.3f} F1 {t['f1']:.3f}"
+    print(line)
     if args.out:
         Path(args.out).write_text(json.dumps(summary, indent=2))
 

@@ -1,4 +1,4 @@
-"""mntf_common.core.grid.obstacle_distance: the exact EDT every clearance check uses."""
+"""mntf_common.core.grid: the exact EDT every clearance check uses; which unknown space counts."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import pytest
 from conftest import SHARED_WORLD_NAMES, building, shared_world
 from scipy import ndimage
 
-from mntf_common.core.grid import obstacle_distance
+from mntf_common.core.grid import FREE, OCCUPIED, UNKNOWN, GridMap, obstacle_distance, open_unknown, unseen_floor
 from mntf_common.core.world import load_world
 
 
@@ -57,7 +57,7 @@ def test_no_obstacle_anywhere_is_infinitely_far() -> None:
 def test_distance_updated_where_the_map_changed_equals_the_whole_transform(seed: int) -> None:
     """obstacle_distance_update: walls and open space, then patches of cells turned free (a
     sweep uncovering unknown space) or blocked, near an edge or in the middle."""
-    from mntf_common.core.grid import obstacle_distance_update
+    from mntf_common.core.grid import obstacle_distance, obstacle_distance_update
 
     rng = np.random.default_rng(seed)
     free = rng.random((120, 170)) > 0.02
@@ -76,7 +76,7 @@ def test_distance_updated_where_the_map_changed_equals_the_whole_transform(seed:
 
 
 def test_distance_update_edge_cases() -> None:
-    from mntf_common.core.grid import obstacle_distance_update
+    from mntf_common.core.grid import obstacle_distance, obstacle_distance_update
 
     free = np.ones((30, 40), bool)
     d = obstacle_distance(free)  # all free: inf everywhere
@@ -89,3 +89,24 @@ def test_distance_update_edge_cases() -> None:
     assert obstacle_distance_update(new, same, new.copy()) is same  # nothing changed
     grown = np.ones((31, 40), bool)
     assert np.array_equal(obstacle_distance_update(new, same, grown), obstacle_distance(grown))
+
+
+def test_unseen_floor_keeps_thin_unknown_away_from_walls() -> None:
+    data = np.full((80, 120), FREE, np.int8)
+    data[:, 0] = data[:, -1] = data[0] = data[-1] = OCCUPIED
+    data[10:70, 20:26] = UNKNOWN  # a 0.3 m thick wall's inside ...
+    data[10:70, 19] = data[10:70, 26] = OCCUPIED  # ... between its two faces
+    data[30:40, 19] = UNKNOWN  # a 0.5 m stretch of one face no ray hit
+    data[40:44, 60:100] = UNKNOWN  # a 0.2 m gap across open floor, 2 m long
+    data[:, 110:] = UNKNOWN  # wide unknown space
+    grid = GridMap(data, 0.05, 0.0, 0.0)
+    wide = open_unknown(grid, 0.4)
+    floor = unseen_floor(grid, 0.4)
+    assert np.array_equal(floor & ~wide, floor ^ wide)  # only ever adds to open_unknown
+    assert not floor[10:70, 19:27].any()  # the wall stays a wall
+    assert floor[40:44, 60:100].sum() > 0.8 * 4 * 40  # the floor gap counts, but ...
+    assert not wide[40:44, 60:100].any()  # ... open_unknown leaves it out
+    assert floor[:, 112:119].all()
+    # What it adds lies farther than 0.4 m from every occupied cell.
+    near = obstacle_distance(data != OCCUPIED) * 0.05 <= 0.4
+    assert not (floor & ~wide & near).any()

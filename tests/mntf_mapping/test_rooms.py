@@ -139,6 +139,40 @@ def test_a_dotted_thick_wall_does_not_keep_its_rooms_open() -> None:
     assert all(r.confirmed for r in done.rooms.values())
 
 
+def _hall_seen_to_range(spacing_deg: float, tips: float) -> GridMap:
+    """A 40 x 30 m hall seen from its middle out to 8 m, rays every ``spacing_deg`` going on
+    ``tips`` [m] further with unknown between their tips (a range edge), unknown beyond."""
+    from mntf_common.core.grid import OCCUPIED
+
+    res = 0.05
+    data = np.full((600, 800), UNKNOWN, np.int8)
+    data[0, :] = data[-1, :] = data[:, 0] = data[:, -1] = OCCUPIED
+    rr, cc = np.mgrid[0:600, 0:800]
+    centre = (300, 300)
+    data[np.hypot(rr - centre[0], cc - centre[1]) * res <= 8.0] = FREE
+    for a in np.deg2rad(np.arange(0.0, 360.0, spacing_deg)):
+        for d in np.arange(8.0, 8.0 + tips, res / 2):
+            data[int(round(centre[0] + d / res * np.sin(a))), int(round(centre[1] + d / res * np.cos(a)))] = FREE
+    return GridMap(data, res, 0.0, 0.0)
+
+
+@pytest.mark.parametrize(("spacing_deg", "tips"), [(1.0, 0.5), (1.0, 1.0), (2.0, 0.4)])
+def test_the_ragged_edge_of_a_range_keeps_a_hall_open(spacing_deg: float, tips: float) -> None:
+    # The unknown fringe between the tips of rays is thinner than min_unknown_width but lies
+    # far from any wall: floor not seen yet. Left out, the hall's edge on it touches unknown
+    # space only at the tips, in stretches shorter than max_open_gap, and the pieces of the
+    # half-seen hall were confirmed and frozen (the live runs' arcs of tiny rooms).
+    grid = _hall_seen_to_range(spacing_deg, tips)
+    seg = segment_once(grid)
+    edge = {rid for rid, r in seg.rooms.items() if np.hypot(r.cells[:, 0] - 300, r.cells[:, 1] - 300).max() > 150}
+    assert edge and not any(seg.rooms[rid].confirmed for rid in edge)
+    # Seen all the way to the walls, nothing is left open.
+    full = grid.data.copy()
+    full[full == UNKNOWN] = FREE
+    full[0, :] = full[-1, :] = full[:, 0] = full[:, -1] = 100
+    assert all(r.confirmed for r in segment_once(GridMap(full, 0.05, 0.0, 0.0)).rooms.values())
+
+
 def test_frozen_rooms_survive_a_moving_origin() -> None:
     b = generate_building(BuildingOptions(rooms=4, seed=1, furniture_per_room=(0, 0)))
     g = b.grid

@@ -122,6 +122,31 @@ def open_unknown(grid: GridMap, min_width: float) -> npt.NDArray[np.bool_]:
     return np.asarray(opened, dtype=bool)
 
 
+def unseen_floor(grid: GridMap, min_width: float, free_threshold: int = 0) -> npt.NDArray[np.bool_]:
+    """Unknown cells that may hide more floor: those of :func:`open_unknown`, and the thinner
+    unknown space farther than ``min_width`` [m] from every occupied cell (value above
+    ``free_threshold``).
+
+    Thin unknown space is not always part of a wall. Where the rays of one scan end at the
+    sensor's range, their tips leave a fringe of unknown cells between them, thinner than
+    ``min_width``, all along the edge of what is seen, with the wide unknown space behind it;
+    far from walls, thin gaps between two scans' coverage lie in the middle of a floor. Only
+    unknown space near an occupied cell is a wall's inside or an unhit stretch of its face:
+    the rest is floor not seen yet. (A disc of ``min_width`` across the fringe reaches no
+    occupied cell, while every cell of a wall thinner than ``min_width``, or of a gap in a
+    dotted wall line, lies within ``min_width`` of one of its hits.)
+    """
+    wide = open_unknown(grid, min_width)
+    thin = (grid.data < 0) & ~wide
+    if not thin.any():
+        return wide
+    not_occupied = (grid.data <= free_threshold).astype(np.uint8)  # unknown (-1) and free
+    if not_occupied.all():
+        return np.asarray(wide | thin, dtype=bool)
+    dist = cv2.distanceTransform(not_occupied, cv2.DIST_L2, cv2.DIST_MASK_PRECISE) * grid.resolution
+    return np.asarray(wide | (thin & (dist > min_width)), dtype=bool)
+
+
 def anchor_offset(grid: GridMap) -> tuple[int, int]:
     """World-anchored index of the grid's cell (0, 0): map-frame origin at cell (0, 0), so that
     a cell keeps its index while a growing map's origin moves."""

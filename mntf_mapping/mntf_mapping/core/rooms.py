@@ -20,8 +20,10 @@
    cut from, so the room as a whole can still be scored against ground truth.
 4. A room is *confirmed* when no stretch of its cells next to unknown space is longer than
    ``max_open_gap`` (a sensor hole behind furniture is not an opening; 0 demands none at all);
-   unknown space thinner than ``min_unknown_width`` does not count (``open_unknown``, the
-   explorer's frontier rule: exploration leaves it unknown). Once exploration has finished every
+   unknown space thinner than ``min_unknown_width`` and within that of an occupied cell does
+   not count (a wall's inside, the gaps of a dotted wall: exploration leaves it unknown), but
+   thin unknown space away from walls does (``unseen_floor``: the fringe between the tips of
+   rays at the sensor's range is the edge of floor not seen yet). Once exploration has finished every
    room is confirmed (``complete``). Confirmed rooms are frozen: later segmentations keep their id and their cells
    exactly and only segment the free space outside them. Unconfirmed rooms take the id of the
    previous room they overlap most, so ids stay stable while the map grows.
@@ -41,7 +43,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy import ndimage
 
-from mntf_common.core.grid import GridMap, anchor_offset, open_unknown
+from mntf_common.core.grid import GridMap, anchor_offset, unseen_floor
 
 _EIGHT = np.ones((3, 3), dtype=bool)
 
@@ -64,7 +66,7 @@ class SegmentationOptions:
     )
     max_room_length: float = 20.0  # [m] longer rooms (corridors) are cut into pieces this long at most (0: never)
     min_unknown_width: float = (
-        0.4  # [m] thinner unknown space (wall insides, wall holes) opens no room (the explorer's rule)
+        0.4  # [m] thinner unknown space within this of a wall (wall insides, wall holes) opens no room
     )
     # Gaps between two collinear wall stretches at most this wide are doorways (door lines, step
     # 1); 0 turns them off. Double doors are about 1.5 m; wider gaps are openings the erosion
@@ -577,9 +579,12 @@ class RoomSegmenter:
         rows, cols = grid.rows, grid.cols
         # 3. ids: match to the previous unconfirmed rooms by overlap, else new; confirmation
         # Room cells 8-adjacent to unknown space: a room holding any is not confirmed. Unknown
-        # space too thin to see into is left out, as the explorer leaves it out of frontiers:
-        # else a room behind a dotted wall stays open after exploration ended.
-        unknown = open_unknown(grid, o.min_unknown_width)
+        # space too thin to see into and near a wall is left out (a dotted wall's gaps, a
+        # thick wall's inside: exploration never fills them); thin unknown space away from
+        # walls is floor not seen yet, such as the fringe between the tips of rays that end at
+        # the sensor's range: left out, it cuts a room's edge on the unseen rest of a hall
+        # into stretches short enough to pass for sensor holes.
+        unknown = unseen_floor(grid, o.min_unknown_width, o.free_threshold)
         near_unknown = _dilate(unknown, eight=True)
         out = fixed.copy()
         rooms: dict[int, Room] = dict(self._frozen)

@@ -59,7 +59,7 @@ class RoomSegmenterConfig:
     )
     min_unknown_width: float = param(
         0.4,
-        "Unknown space thinner than this does not keep a room open (the explorer's frontier rule) [m]",
+        "Unknown space thinner than this and within this of a wall does not keep a room open [m]",
         lo=0.0,
         hi=5.0,
     )
