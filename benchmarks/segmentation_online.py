@@ -22,7 +22,11 @@ resident memory: what the trainer's map handling costs as the map grows.
 ``--planner`` also hands each step's rooms and doorways to one ``Planner`` (the planner node's
 core, default options, no networks: every room crossed on the grid, as while networks wait)
 and times its roadmap rebuild, kept segments carried from build to build as the node does;
-``--profile N`` prints the N functions with the most cumulative time over all rebuilds.
+``--profile N`` prints the N functions with the most cumulative time over all rebuilds;
+``--memory`` traces the rebuilds' allocations (tracemalloc, numpy's arrays included): what the
+planner holds after each rebuild and its peak during it [MB], and at the end the lines of the
+planner's code holding the most of what is left (tracing makes the rebuilds several times
+slower: time them without it).
 
     python benchmarks/segmentation_online.py WORLD.yaml [--step 10] [--start X Y] [--trainer] [--planner] [--out R.json]
     python benchmarks/segmentation_online.py --bag OUT/bag [--every 5] [--trainer] [--planner]
@@ -91,6 +95,18 @@ def _rebuild(planner, g: GridMap, rg, profile) -> tuple[float, int, int]:  # typ
     if profile is not None:
         profile.disable()
     return time.perf_counter() - t0, len(layout.doors), len(planner.segments)
+
+
+def _traced(fn, *args):  # type: ignore[no-untyped-def]
+    """``fn(*args)``'s result, and what is allocated and not freed after it and the peak while it ran
+    [MB], both counted from before the call (tracemalloc must be tracing)."""
+    import tracemalloc
+
+    before = tracemalloc.get_traced_memory()[0]
+    tracemalloc.reset_peak()
+    out = fn(*args)
+    now, peak = tracemalloc.get_traced_memory()
+    return out, (now - before) / 1e6, (peak - before) / 1e6
 
 
 def _revealed(args: argparse.Namespace) -> Iterator[tuple[GridMap, bool, float, float]]:
@@ -171,6 +187,7 @@ def main() -> None:
     ap.add_argument("--trainer", action="store_true", help="also time the trainer core's update per step")
     ap.add_argument("--planner", action="store_true", help="also time the planner core's roadmap rebuild per step")
     ap.add_argument("--profile", type=int, default=0, help="with --planner: print the N costliest functions")
+    ap.add_argument("--memory", action="store_true", help="with --planner: trace the rebuilds' allocations")
     ap.add_argument("--truth", default="", help="with --bag: the world the bag was recorded in, to score the rooms")
     ap.add_argument("--out", default="")
     args = ap.parse_args()
@@ -196,6 +213,11 @@ def main() -> None:
 
             profile = cProfile.Profile()
 
+    held = 0.0  # [MB] what the planner's rebuilds allocated and kept, in all
+    if args.memory:
+        import tracemalloc
+
+        tracemalloc.start(25)  # frames: numpy and scipy allocate below the planner's lines
     name = args.bag or Path(args.world).stem
     steps = _recorded(args.bag, args.every) if args.bag else _revealed(args)
     builder = RoomGraphBuilder(SegmentationOptions(), GraphOptions(estimate=args.estimate))
@@ -232,8 +254,16 @@ def main() -> None:
             r["rss_mb"] = memory_mb()
             extra = f"  trainer {r['trainer_s']:5.2f} s, domains {r['domains_mb']:7.1f} MB, RSS {r['rss_mb']:6.0f} MB"
         if planner is not None:
-            r["planner_s"], r["entries"], r["kept"] = _rebuild(planner, g, rg, profile)
+            if args.memory:
+                out, grown, peak = _traced(_rebuild, planner, g, rg, profile)
+                held += grown
+                r["planner_held_mb"], r["planner_peak_mb"] = held, held - grown + peak
+            else:
+                out = _rebuild(planner, g, rg, profile)
+            r["planner_s"], r["entries"], r["kept"] = out
             extra += f"  planner {r['planner_s']:5.2f} s ({r['entries']} entries, {r['kept']} kept segments)"
+            if args.memory:
+                extra += f", holds {r['planner_held_mb']:6.1f} MB, peak {r['planner_peak_mb']:6.1f} MB"
         print(
             f"{radius:7.0f} {'s' if args.bag else 'm'} {r['free_m2']:8.0f} m^2 {r['rooms']:4d} rooms ({r['confirmed']:4d} confirmed) "
             f"{r['subnetworks']:4d} nets {dt:6.2f} s{extra}{'  (complete)' if last else ''}",
@@ -267,6 +297,22 @@ def main() -> None:
             f"planner: median {summary['planner_median_s']:.2f} s, worst {summary['planner_max_s']:.2f} s, "
             f"{summary['planner_total_s']:.1f} s in all rebuilds"
         )
+    if planner is not None and args.memory:
+        summary.update(
+            planner_held_mb=rows[-1]["planner_held_mb"], planner_peak_mb=max(r["planner_peak_mb"] for r in rows)
+        )
+        print(
+            f"planner memory: holds {summary['planner_held_mb']:.0f} MB at the end, peak {summary['planner_peak_mb']:.0f} MB"
+        )
+        # Each allocation under the planner's code, named by the planner's line it came through.
+        snap = tracemalloc.take_snapshot().filter_traces([tracemalloc.Filter(True, "*mntf_planner*", all_frames=True)])
+        by_line: dict[str, int] = {}
+        for stat in snap.statistics("traceback"):
+            frame = next(f for f in reversed(stat.traceback) if "mntf_planner" in f.filename)
+            key = f"{Path(frame.filename).name}:{frame.lineno}"
+            by_line[key] = by_line.get(key, 0) + stat.size
+        for key, size in sorted(by_line.items(), key=lambda kv: -kv[1])[:10]:
+            print(f"  {size / 1e6:8.1f} MB  {key}")
     if profile is not None:
         import pstats
 
@@ -274,7 +320,9 @@ def main() -> None:
     truth = args.truth or (args.world if args.world and labels_path_for(args.world).exists() else "")
     seg = rg.segmentation
     areas = np.array([room.area_cells for room in seg.rooms.values()], float) * seg.grid.resolution**2
-    summary.update(rooms_under_4m2=int((areas < 4.0).sum()), median_room_m2=float(np.median(areas)))
+    summary.update(
+        rooms_under_4m2=int((areas < 4.0).sum()), median_room_m2=float(np.median(areas)) if len(areas) else 0.0
+    )
     line = f"rooms: {len(areas)}, {summary['rooms_under_4m2']} under 4 m^2, median {summary['median_room_m2']:.1f} m^2"
     if truth:
         summary["truth"] = _against_truth(seg.whole_room_labels(), seg.grid, truth)
