@@ -23,9 +23,9 @@ resident memory: what the trainer's map handling costs as the map grows.
 core, default options, no networks: every room crossed on the grid, as while networks wait)
 and times its roadmap rebuild, kept segments carried from build to build as the node does;
 ``--profile N`` prints the N functions with the most cumulative time over all rebuilds;
-``--memory`` traces the rebuilds' allocations (tracemalloc, numpy's arrays included): what the
-planner holds after each rebuild and its peak during it [MB], and at the end the lines of the
-planner's code holding the most of what is left (tracing makes the rebuilds several times
+``--memory`` traces the rebuilds' allocations (tracemalloc, numpy's arrays included): the peak
+of each rebuild above what was allocated before it [MB], and at the end what the planner's code
+holds, by the lines that allocated the most of it (tracing makes the rebuilds several times
 slower: time them without it).
 
     python benchmarks/segmentation_online.py WORLD.yaml [--step 10] [--start X Y] [--trainer] [--planner] [--out R.json]
@@ -98,15 +98,14 @@ def _rebuild(planner, g: GridMap, rg, profile) -> tuple[float, int, int]:  # typ
 
 
 def _traced(fn, *args):  # type: ignore[no-untyped-def]
-    """``fn(*args)``'s result, and what is allocated and not freed after it and the peak while it ran
-    [MB], both counted from before the call (tracemalloc must be tracing)."""
+    """``fn(*args)``'s result and the peak of traced memory while it ran above what was traced
+    before the call [MB] (tracemalloc must be tracing)."""
     import tracemalloc
 
     before = tracemalloc.get_traced_memory()[0]
     tracemalloc.reset_peak()
     out = fn(*args)
-    now, peak = tracemalloc.get_traced_memory()
-    return out, (now - before) / 1e6, (peak - before) / 1e6
+    return out, (tracemalloc.get_traced_memory()[1] - before) / 1e6
 
 
 def _revealed(args: argparse.Namespace) -> Iterator[tuple[GridMap, bool, float, float]]:
@@ -213,7 +212,6 @@ def main() -> None:
 
             profile = cProfile.Profile()
 
-    held = 0.0  # [MB] what the planner's rebuilds allocated and kept, in all
     if args.memory:
         import tracemalloc
 
@@ -255,15 +253,13 @@ def main() -> None:
             extra = f"  trainer {r['trainer_s']:5.2f} s, domains {r['domains_mb']:7.1f} MB, RSS {r['rss_mb']:6.0f} MB"
         if planner is not None:
             if args.memory:
-                out, grown, peak = _traced(_rebuild, planner, g, rg, profile)
-                held += grown
-                r["planner_held_mb"], r["planner_peak_mb"] = held, held - grown + peak
+                out, r["planner_peak_mb"] = _traced(_rebuild, planner, g, rg, profile)
             else:
                 out = _rebuild(planner, g, rg, profile)
             r["planner_s"], r["entries"], r["kept"] = out
             extra += f"  planner {r['planner_s']:5.2f} s ({r['entries']} entries, {r['kept']} kept segments)"
             if args.memory:
-                extra += f", holds {r['planner_held_mb']:6.1f} MB, peak {r['planner_peak_mb']:6.1f} MB"
+                extra += f", peak +{r['planner_peak_mb']:.0f} MB"
         print(
             f"{radius:7.0f} {'s' if args.bag else 'm'} {r['free_m2']:8.0f} m^2 {r['rooms']:4d} rooms ({r['confirmed']:4d} confirmed) "
             f"{r['subnetworks']:4d} nets {dt:6.2f} s{extra}{'  (complete)' if last else ''}",
@@ -298,12 +294,6 @@ def main() -> None:
             f"{summary['planner_total_s']:.1f} s in all rebuilds"
         )
     if planner is not None and args.memory:
-        summary.update(
-            planner_held_mb=rows[-1]["planner_held_mb"], planner_peak_mb=max(r["planner_peak_mb"] for r in rows)
-        )
-        print(
-            f"planner memory: holds {summary['planner_held_mb']:.0f} MB at the end, peak {summary['planner_peak_mb']:.0f} MB"
-        )
         # Each allocation under the planner's code, named by the planner's line it came through.
         snap = tracemalloc.take_snapshot().filter_traces([tracemalloc.Filter(True, "*mntf_planner*", all_frames=True)])
         by_line: dict[str, int] = {}
@@ -311,6 +301,13 @@ def main() -> None:
             frame = next(f for f in reversed(stat.traceback) if "mntf_planner" in f.filename)
             key = f"{Path(frame.filename).name}:{frame.lineno}"
             by_line[key] = by_line.get(key, 0) + stat.size
+        summary.update(
+            planner_held_mb=sum(by_line.values()) / 1e6, planner_peak_mb=max(r["planner_peak_mb"] for r in rows)
+        )
+        print(
+            f"planner memory: its code holds {summary['planner_held_mb']:.0f} MB at the end; "
+            f"a rebuild's peak up to +{summary['planner_peak_mb']:.0f} MB"
+        )
         for key, size in sorted(by_line.items(), key=lambda kv: -kv[1])[:10]:
             print(f"  {size / 1e6:8.1f} MB  {key}")
     if profile is not None:
