@@ -22,6 +22,9 @@ resident memory: what the trainer's map handling costs as the map grows.
 ``--planner`` also hands each step's rooms and doorways to one ``Planner`` (the planner node's
 core, default options, no networks: every room crossed on the grid, as while networks wait)
 and times its roadmap rebuild, kept segments carried from build to build as the node does;
+After each rebuild the process's resident memory is read, then freed heap memory is handed
+back to the OS as the planner node does (``mntf_common.core.heap``) and it is read again: what
+the trim saves (the segmenter's code runs in the same process).
 ``--profile N`` prints the N functions with the most cumulative time over all rebuilds;
 ``--memory`` traces the rebuilds' allocations (tracemalloc, numpy's arrays included): the peak
 of each rebuild above what was allocated before it [MB], and at the end what the planner's code
@@ -204,9 +207,11 @@ def main() -> None:
     planner = None
     profile = None
     if args.planner:
+        from mntf_common.core.heap import HeapTrimmer
         from mntf_planner.core.planner import Planner, PlannerOptions
 
         planner = Planner(PlannerOptions())
+        heap = HeapTrimmer()
         if args.profile > 0:
             import cProfile
 
@@ -257,7 +262,11 @@ def main() -> None:
             else:
                 out = _rebuild(planner, g, rg, profile)
             r["planner_s"], r["entries"], r["kept"] = out
+            r["planner_rss_mb"] = memory_mb()
+            heap.trim()
+            r["planner_rss_trimmed_mb"] = memory_mb()
             extra += f"  planner {r['planner_s']:5.2f} s ({r['entries']} entries, {r['kept']} kept segments)"
+            extra += f", RSS {r['planner_rss_mb']:.0f} -> {r['planner_rss_trimmed_mb']:.0f} MB trimmed"
             if args.memory:
                 extra += f", peak +{r['planner_peak_mb']:.0f} MB"
         print(
@@ -289,9 +298,14 @@ def main() -> None:
         psecs = np.array([r["planner_s"] for r in rows])
         summary.update(planner_median_s=float(np.median(psecs)), planner_max_s=float(psecs.max()))
         summary.update(planner_total_s=float(psecs.sum()))
+        summary.update(
+            planner_rss_mb_max=max(r["planner_rss_mb"] for r in rows),
+            planner_rss_trimmed_mb_max=max(r["planner_rss_trimmed_mb"] for r in rows),
+        )
         print(
             f"planner: median {summary['planner_median_s']:.2f} s, worst {summary['planner_max_s']:.2f} s, "
-            f"{summary['planner_total_s']:.1f} s in all rebuilds"
+            f"{summary['planner_total_s']:.1f} s in all rebuilds; RSS after a rebuild up to "
+            f"{summary['planner_rss_mb_max']:.0f} MB, {summary['planner_rss_trimmed_mb_max']:.0f} MB trimmed"
         )
     if planner is not None and args.memory:
         # Each allocation under the planner's code, named by the planner's line it came through.

@@ -31,6 +31,7 @@ from visualization_msgs.msg import MarkerArray
 from mntf_common.conversions import grid_from_msg
 from mntf_common.core.files import atomic_write_bytes
 from mntf_common.core.health import Health, Level, RateMeter
+from mntf_common.core.heap import HeapTrimmer
 from mntf_common.core.pacing import Pacer
 from mntf_common.core.robot import ROBOT_RADIUS
 from mntf_common.diagnostics import Diagnostics
@@ -243,12 +244,14 @@ class TrainerNode(Node):
         # Maps come every half second; taking one in re-checks every domain (seconds on a
         # large building), time the networks do not train in.
         pacer = Pacer(0.0, self.config.max_busy)
+        heap = HeapTrimmer()  # each intake's map-sized temporaries would stay resident
         while not self._stop.is_set() and ok(context=self.context):
             started = time.monotonic()
             if self._fresh.is_set() and pacer.ready(started):
                 self._fresh.clear()
                 try:
                     if self._sync():
+                        heap.trim()
                         pacer.done(started, time.monotonic())
                     self._announce_resumed()
                 except Exception as exc:  # noqa: BLE001 - a bad input must not stop training

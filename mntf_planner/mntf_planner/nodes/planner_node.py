@@ -54,6 +54,7 @@ from rclpy.task import Future
 
 from mntf_common.conversions import grid_digest, grid_from_msg, map_digest, path_to_msg, pose_xy
 from mntf_common.core.health import Health, Latencies, Level, RateMeter, summary
+from mntf_common.core.heap import HeapTrimmer
 from mntf_common.core.pacing import Pacer
 from mntf_common.core.robot import ROBOT_RADIUS
 from mntf_common.diagnostics import Diagnostics
@@ -371,6 +372,7 @@ class PlannerNode(ManagedNode):
 
     def _run(self) -> None:
         pacer = Pacer(self.config.rebuild_period, self.config.max_busy)
+        heap = HeapTrimmer()  # a rebuild's map-sized temporaries would stay resident
         while not self._stop.is_set():
             if not self._fresh.wait(0.5):
                 continue
@@ -385,9 +387,11 @@ class PlannerNode(ManagedNode):
             try:
                 self._fetch_weights()
                 with self._build_lock:
-                    if self._rebuild_live():
-                        # Waiting for missing inputs is no rebuild: build as they come.
-                        pacer.done(t, time.monotonic())
+                    built = self._rebuild_live()
+                if built:
+                    heap.trim()
+                    # Waiting for missing inputs is no rebuild: build as they come.
+                    pacer.done(t, time.monotonic())
             except Exception as exc:  # noqa: BLE001 - a bad input must not stop the planner
                 self.get_logger().error(f"roadmap not rebuilt: {type(exc).__name__}: {exc}", throttle_duration_sec=5.0)
 
