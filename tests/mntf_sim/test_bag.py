@@ -164,6 +164,50 @@ def test_truncated_closed_bag_is_read_up_to_the_cut(tmp_path: Path) -> None:
     assert 0 < n < 50
 
 
+def test_a_recording_without_index_streams_in_receive_order(tmp_path: Path) -> None:
+    import tracemalloc
+
+    import numpy as np
+
+    # Receive times as threads writing to one recorder leave them: mostly rising, some a
+    # second behind the message before; one 20 s behind (later than the reorder window).
+    stamps = []
+    for i in range(400):
+        t = i * 250_000_000  # 4 Hz over 100 s
+        stamps.append(t - 900_000_000 if i % 7 == 3 else t)
+    stamps[40] = stamps[39] - 20 * 10**9
+    Array = STORE.types["std_msgs/msg/UInt8MultiArray"]
+    Layout = STORE.types["std_msgs/msg/MultiArrayLayout"]
+    w = BagWriter(tmp_path / "r", typestore_with(), flush_period=0.0)
+    w.add_topic("/blob", "std_msgs/msg/UInt8MultiArray")
+    for i, t in enumerate(stamps):
+        blob = Array(layout=Layout(dim=[], data_offset=0), data=np.full(50_000, i % 256, np.uint8))
+        w.write("/blob", 10**12 + t, bytes(STORE.serialize_cdr(blob, "std_msgs/msg/UInt8MultiArray")))
+    w.close()
+    data = (tmp_path / "r" / "r.mcap").read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: int(len(data) * 0.9)])  # no summary, no index: record by record
+    del data
+    got = []
+    with BagReader(cut) as r:
+        assert r.recovered
+        tracemalloc.start()
+        try:
+            for m in r.messages(["/blob"]):
+                got.append(m.timestamp - 10**12)
+            peak = tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+    # 18 MB of messages read, a window of them held: not the whole bag in memory at once.
+    assert peak < 8e6, peak
+    assert 300 < len(got) < 400
+    late = stamps[40]
+    rest = [t for t in got if t != late]
+    assert rest == sorted(rest)  # within the window: in order
+    assert late in got  # beyond it: played, not lost
+    assert sorted(got) == sorted(stamps[: len(got)])
+
+
 @pytest.mark.skipif(not (ROOT / "bags" / "sample_default" / "metadata.yaml").exists(), reason="sample bag absent")
 def test_sample_bag_is_readable() -> None:
     with BagReader(ROOT / "bags" / "sample_default") as r:

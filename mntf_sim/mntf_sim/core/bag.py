@@ -8,7 +8,8 @@ chunk is closed and flushed to disk every ``flush_period`` seconds, so a killed 
 
 Reading takes a rosbag2 directory (metadata.yaml + storage, sqlite3 or MCAP, as written by
 ``ros2 bag record`` or by this module), a bare ``.mcap`` file, or an unfinished recording (an
-MCAP without summary, read record by record up to its last complete chunk). A directory whose
+MCAP without summary, read record by record up to its last complete chunk, streamed in
+receive-time order within ``REORDER_WINDOW_NS``). A directory whose
 metadata.yaml survived but whose MCAP was cut (a full disk, a copy stopped half-way) is read
 the same way, record by record. Every failure is a :class:`BagError` that names the file and
 the problem.
@@ -27,6 +28,7 @@ recorder (still playable) is renamed aside to ``BAG.recording.stale-<time>/``.
 
 from __future__ import annotations
 
+import heapq
 import os
 import struct
 import time
@@ -45,6 +47,9 @@ from mntf_common.core.files import move_aside
 from mntf_sim.errors import BagError
 
 RECORDING_SUFFIX = ".recording"
+# [ns] how far out of receive order a message in an MCAP without index may be and still be
+# played in order (record by record, a window of messages in memory, not the whole bag).
+REORDER_WINDOW_NS = 5 * 10**9
 
 
 @dataclass(frozen=True)
@@ -368,16 +373,25 @@ class BagReader:
             return
         from mcap.records import Message
 
-        pending: list[BagMessage] = []
-        for rec in self._records():
+        # Streamed, not sorted whole: a long run's recording holds tens of GB of maps and
+        # clouds. Messages are written as the recorder receives them, so their receive times
+        # rise but for threads that overtake each other; a message waits in the heap until
+        # one received REORDER_WINDOW later has been read, so those come out in order.
+        pending: list[tuple[int, int, BagMessage]] = []
+        newest = -(2**63)
+        for seq, rec in enumerate(self._records()):
             if isinstance(rec, Message):
                 ch = self._channels.get(rec.channel_id)
                 if ch is None or (wanted is not None and ch.topic not in wanted):
                     continue
                 schema = self._schemas.get(ch.schema_id)
-                pending.append(BagMessage(ch.topic, schema.name if schema else "", int(rec.log_time), bytes(rec.data)))
-        pending.sort(key=lambda m: m.timestamp)
-        yield from pending
+                msg = BagMessage(ch.topic, schema.name if schema else "", int(rec.log_time), bytes(rec.data))
+                newest = max(newest, msg.timestamp)
+                heapq.heappush(pending, (msg.timestamp, seq, msg))
+                while pending[0][0] < newest - REORDER_WINDOW_NS:
+                    yield heapq.heappop(pending)[2]
+        while pending:
+            yield heapq.heappop(pending)[2]
 
     def _mcap_library_messages(self, wanted: set[str] | None) -> Iterator[BagMessage]:
         """The rosbag2 directory's MCAP files through the mcap library, types from metadata.yaml."""
