@@ -376,7 +376,7 @@ class BagReader:
         # Streamed, not sorted whole: a long run's recording holds tens of GB of maps and
         # clouds. Messages are written as the recorder receives them, so their receive times
         # rise but for threads that overtake each other; a message waits in the heap until
-        # one received REORDER_WINDOW later has been read, so those come out in order.
+        # one received REORDER_WINDOW_NS later has been read, so those come out in order.
         pending: list[tuple[int, int, BagMessage]] = []
         newest = -(2**63)
         for seq, rec in enumerate(self._records()):
