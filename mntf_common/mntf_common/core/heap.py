@@ -9,7 +9,8 @@ memory keeps what its largest update ever needed, plus fragmentation. ``malloc_t
 returns the free pages of every arena (from the middle of the heap too, since glibc 2.8).
 
 Replaying a growing kth_50010535_PLAN1 map through the segmenter's and the planner's code, the
-resident memory after each rebuild was 100-190 MB more than after a trim (``docs/benchmarks.md``).
+resident memory after each rebuild was 36-184 MB more than after a trim (``docs/benchmarks.md``);
+in a live run the planner's median and peak did not fall: its peaks are transient allocations.
 Other C libraries (musl, macOS) have no ``malloc_trim``: there the trimmer does nothing.
 """
 
