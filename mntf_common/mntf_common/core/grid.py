@@ -140,10 +140,8 @@ def unseen_floor(grid: GridMap, min_width: float, free_threshold: int = 0) -> np
     thin = (grid.data < 0) & ~wide
     if not thin.any():
         return wide
-    not_occupied = (grid.data <= free_threshold).astype(np.uint8)  # unknown (-1) and free
-    if not_occupied.all():
-        return np.asarray(wide | thin, dtype=bool)
-    dist = cv2.distanceTransform(not_occupied, cv2.DIST_L2, cv2.DIST_MASK_PRECISE) * grid.resolution
+    # [m] to the nearest occupied cell (+inf when there is none); unknown and free cells alike
+    dist = obstacle_distance(grid.data <= free_threshold) * grid.resolution
     return np.asarray(wide | (thin & (dist > min_width)), dtype=bool)
 
 
