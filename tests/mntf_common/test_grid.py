@@ -53,25 +53,44 @@ def test_no_obstacle_anywhere_is_infinitely_far() -> None:
     assert not obstacle_distance(np.zeros((5, 6), dtype=bool)).any()
 
 
+def test_float32_distance_is_the_float64_one_rounded() -> None:
+    """In cells, the float32 transform is the float64 one rounded (the correctly rounded square
+    root of the same integers); in metres it is within a rounding of it."""
+    rng = np.random.default_rng(3)
+    free = rng.random((150, 200)) > 0.01
+    d64 = obstacle_distance(free)
+    d32 = obstacle_distance(free, dtype=np.float32)
+    assert d32.dtype == np.float32 and np.array_equal(d32, d64.astype(np.float32))
+    m32 = obstacle_distance(free, 0.05, np.float32)
+    assert m32.dtype == np.float32
+    np.testing.assert_allclose(m32, d64 * 0.05, rtol=3e-7, atol=0)
+    assert np.array_equal(obstacle_distance(free, 0.05), d64 * 0.05)
+    with pytest.raises(ValueError, match="dtype"):
+        obstacle_distance(free, dtype=np.float16)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
 @pytest.mark.parametrize("seed", range(6))
-def test_distance_updated_where_the_map_changed_equals_the_whole_transform(seed: int) -> None:
+def test_distance_updated_where_the_map_changed_equals_the_whole_transform(seed: int, dtype: type) -> None:
     """obstacle_distance_update: walls and open space, then patches of cells turned free (a
-    sweep uncovering unknown space) or blocked, near an edge or in the middle."""
+    sweep uncovering unknown space) or blocked, near an edge or in the middle; in cells and in
+    metres, in either precision, the same bits as the whole transform."""
     from mntf_common.core.grid import obstacle_distance, obstacle_distance_update
 
     rng = np.random.default_rng(seed)
+    scale = 1.0 if seed % 2 else 0.05
     free = rng.random((120, 170)) > 0.02
     free[40, 10:150] = False
     free[:, 85] = False
-    d = obstacle_distance(free)
+    d = obstacle_distance(free, scale, dtype)
     for _ in range(5):
         new = free.copy()
         r, c = int(rng.integers(0, 110)), int(rng.integers(0, 160))
         h, w = int(rng.integers(1, 30)), int(rng.integers(1, 30))
         new[r : r + h, c : c + w] = rng.random() < 0.5
         new[rng.integers(0, 120, 3), rng.integers(0, 170, 3)] ^= True  # scattered flips too
-        got = obstacle_distance_update(free, d, new)
-        assert np.array_equal(got, obstacle_distance(new))
+        got = obstacle_distance_update(free, d, new, scale)
+        assert got.dtype == dtype and np.array_equal(got, obstacle_distance(new, scale, dtype))
         free, d = new, got
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy import ndimage
 
 from mntf_common.core.grid import OCCUPIED, UNKNOWN, GridMap
 from mntf_planner.core.clearance import ClearanceMap, centre_path, densify, path_is_safe, paths_safe, polyline_length
@@ -139,3 +140,23 @@ def test_a_clearance_map_updated_from_the_last_equals_a_fresh_one() -> None:
     moved = GridMap(swept, 0.05, -0.95, 2.0)
     assert np.array_equal(ClearanceMap.updated(prev, moved, 0.25).edt, ClearanceMap(moved, 0.25).edt)
     assert np.array_equal(ClearanceMap.updated(None, grid, 0.25).safe, fresh.safe)
+
+
+@pytest.mark.parametrize("res", [0.05, 0.1])
+def test_float32_clearance_keeps_the_exact_rule(res: float) -> None:
+    """The float32 distances [m] give the safe cells of the rule in exact arithmetic, whose
+    squared distances are integers: ``d2 >= ((r + res / 2) / res)^2`` in cells, for radii
+    whose threshold falls exactly on a cell distance (0.375 m at 0.05 m) and between them."""
+    rng = np.random.default_rng(7)
+    data = np.where(rng.random((300, 400)) < 0.004, OCCUPIED, 0).astype(np.int8)
+    data[150, 40:360] = OCCUPIED
+    data[rng.random(data.shape) < 0.001] = UNKNOWN
+    grid = GridMap(data, res, -3.0, 2.0)
+    free = (data >= 0) & (data < 50)
+    d2 = np.rint(ndimage.distance_transform_edt(free) ** 2)  # integers, exact
+    for radius in (0.25, 0.3, 0.35, 0.375, 0.4, 0.45, 0.475, 0.55, 1.0, 1.25):
+        cm = ClearanceMap(grid, radius)
+        assert cm.edt.dtype == np.float32
+        need = (radius + 0.5 * res) / res
+        want = d2 >= need * need - 1e-9 * need
+        assert np.array_equal(cm.safe, want), radius

@@ -10,6 +10,7 @@ practice); a non-zero yaw is refused by the loaders rather than silently misused
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import cv2
 import numpy as np
@@ -151,36 +152,49 @@ def anchor_offset(grid: GridMap) -> tuple[int, int]:
     return int(round(grid.origin_y / grid.resolution)), int(round(grid.origin_x / grid.resolution))
 
 
-def obstacle_distance(free: npt.NDArray[np.bool_]) -> npt.NDArray[np.float64]:
+DISTANCE_DTYPES = (np.float64, np.float32)
+
+
+def obstacle_distance(
+    free: npt.NDArray[np.bool_], scale: float = 1.0, dtype: type[np.floating[Any]] = np.float64
+) -> npt.NDArray[Any]:
     """[cells] Euclidean distance from each cell's centre to the nearest cell that is not
     ``free`` (0 on those), as ``scipy.ndimage.distance_transform_edt(free)`` gives it, and +inf
-    everywhere when every cell is free.
+    everywhere when every cell is free; times ``scale`` (e.g. the resolution, for metres).
 
     OpenCV's exact algorithm (``DIST_MASK_PRECISE``, Felzenszwalb and Huttenlocher's lower
     envelope of parabolas) runs several times faster than scipy's on map-sized grids; it works
     in float32, so the squared distances, which are integers between cell centres, are rounded
-    back to them: the result equals scipy's to the last bit for distances up to about a
-    thousand cells, and within float32's relative precision beyond."""
+    back to them: in float64 the result equals scipy's to the last bit for distances up to
+    about a thousand cells, and within float32's relative precision beyond. ``dtype`` float32
+    gives the correctly rounded float32 of the same distance (the square roots of those
+    integers) at half the memory: a map-sized float64 array is 90 MB at 11,000 m^2."""
+    if dtype not in DISTANCE_DTYPES:
+        raise ValueError(f"distance dtype must be one of {DISTANCE_DTYPES}, got {dtype!r}")
     free = np.asarray(free, dtype=bool)
     if free.all():
-        return np.full(free.shape, np.inf)
-    d = cv2.distanceTransform(free.astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE).astype(np.float64)
+        return np.full(free.shape, np.inf, dtype=dtype)
+    d = cv2.distanceTransform(free.astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    if dtype is np.float64:
+        d = d.astype(np.float64)
     # In place: three map-sized temporaries cost a third of the transform's own time.
     np.multiply(d, d, out=d)
     np.rint(d, out=d)
     np.sqrt(d, out=d)
-    return d
+    if scale != 1.0:
+        np.multiply(d, dtype(scale), out=d)
+    return np.asarray(d)
 
 
 def obstacle_distance_update(
     old_free: npt.NDArray[np.bool_],
-    old_distance: npt.NDArray[np.float64],
+    old_distance: npt.NDArray[Any],
     free: npt.NDArray[np.bool_],
     scale: float = 1.0,
-) -> npt.NDArray[np.float64]:
-    """``obstacle_distance(free) * scale``, given that ``old_distance`` is that of ``old_free``
-    (same shape; ``scale``: e.g. the resolution, for metres): recomputed only where a changed
-    cell can have moved a distance.
+) -> npt.NDArray[Any]:
+    """``obstacle_distance(free, scale, old_distance.dtype)``, given that ``old_distance`` is
+    that of ``old_free`` (same shape; ``scale``: e.g. the resolution, for metres): recomputed
+    only where a changed cell can have moved a distance.
 
     A map that grows by a sensor sweep changes a small part of its cells, and a whole-map
     transform per map (0.2 s at 11,000 m²) kept an explorer busy. With R the box of changed
@@ -191,8 +205,9 @@ def obstacle_distance_update(
     The result equals the whole-map transform (the same exact algorithm on a box)."""
     old_free = np.asarray(old_free, dtype=bool)
     free = np.asarray(free, dtype=bool)
+    dtype = np.float32 if old_distance.dtype == np.float32 else np.float64
     if old_free.shape != free.shape or old_distance.shape != free.shape:
-        return obstacle_distance(free) * scale
+        return obstacle_distance(free, scale, dtype)
     changed = old_free != free
     rows = np.flatnonzero(changed.any(axis=1))
     if not len(rows):
@@ -202,15 +217,16 @@ def obstacle_distance_update(
     r0, r1, c0, c1 = int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
     top = float(old_distance.max())
     if not np.isfinite(top):
-        return obstacle_distance(free) * scale  # nothing was an obstacle: every distance was inf
+        return obstacle_distance(free, scale, dtype)  # nothing was an obstacle: every distance was inf
     reach = int(np.ceil(top / scale)) + 1
     # The cells that can change lie within ``reach`` of R; squared distances in cells, with a
-    # tolerance that only ever takes in more cells (exact either way).
+    # tolerance that only ever takes in more cells (exact either way), relative too, for the
+    # rounding of float32 distances.
     s0, s1, t0, t1 = max(r0 - reach, 0), min(r1 + reach, h), max(c0 - reach, 0), min(c1 + reach, w)
     dr = np.maximum(np.maximum(r0 - np.arange(s0, s1), np.arange(s0, s1) - (r1 - 1)), 0)
     dc = np.maximum(np.maximum(c0 - np.arange(t0, t1), np.arange(t0, t1) - (c1 - 1)), 0)
-    od = old_distance[s0:s1, t0:t1] / scale
-    affected = od * od >= (dr * dr)[:, None] + (dc * dc)[None, :] - 1e-3
+    od = old_distance[s0:s1, t0:t1].astype(np.float64) / scale
+    affected = od * od * (1.0 + 1e-5) >= (dr * dr)[:, None] + (dc * dc)[None, :] - 1e-3
     ar = np.flatnonzero(affected.any(axis=1))
     ac = np.flatnonzero(affected.any(axis=0))
     a0, a1, b0, b1 = s0 + int(ar[0]), s0 + int(ar[-1]) + 1, t0 + int(ac[0]), t0 + int(ac[-1]) + 1
@@ -219,7 +235,7 @@ def obstacle_distance_update(
     rows_a, cols_a = np.arange(a0, a1), np.arange(b0, b1)
     while True:
         i0, i1, j0, j1 = max(a0 - margin, 0), min(a1 + margin, h), max(b0 - margin, 0), min(b1 + margin, w)
-        sub = obstacle_distance(free[i0:i1, j0:j1])[a0 - i0 : a1 - i0, b0 - j0 : b1 - j0]
+        sub = obstacle_distance(free[i0:i1, j0:j1], 1.0, dtype)[a0 - i0 : a1 - i0, b0 - j0 : b1 - j0]
         # Distance from each cell to the nearest cell outside the box across an inner edge.
         rb = np.full(len(rows_a), np.inf)
         cb = np.full(len(cols_a), np.inf)
@@ -235,5 +251,7 @@ def obstacle_distance_update(
             break
         margin *= 2
     out = old_distance.copy()
-    out[a0:a1, b0:b1] = np.where(mask, sub * scale, old_distance[a0:a1, b0:b1])
+    if scale != 1.0:
+        np.multiply(sub, dtype(scale), out=sub)  # the whole transform's rounding, in its dtype
+    out[a0:a1, b0:b1] = np.where(mask, sub, old_distance[a0:a1, b0:b1])
     return out

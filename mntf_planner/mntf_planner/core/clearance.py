@@ -5,8 +5,14 @@ judged alike): obstacle cells are occupied **or unknown** cells; ``D(c)`` is the
 distance from the centre of cell ``c`` to the centre of the nearest obstacle cell (exact EDT,
 ``mntf_common.core.grid.obstacle_distance``). A point is safe for a disc of radius ``r`` when
 the cell that contains it satisfies ``D(c) >= r + resolution / 2``, i.e. the disc centred on
-that cell keeps ``r`` from the nearest obstacle cell's face. A polyline is safe when every point of it, densified to a quarter
-cell, is safe. Points outside the grid are never safe.
+that cell keeps ``r`` from the nearest obstacle cell's face. A polyline is safe when every
+point of it, densified to a quarter cell, is safe. Points outside the grid are never safe.
+
+``D`` is held in float32 metres (a map-sized float64 array is 90 MB at 11,000 m^2, and a
+planner holds two or three): the correctly rounded distance, compared with the threshold to
+within a millionth of it so that a distance that equals it exactly stays safe whatever the
+rounding. A cell's distance is the square root of an integer number of cells squared, so no
+other distance lies that close to a threshold of a radius given in millimetres.
 """
 
 from __future__ import annotations
@@ -33,16 +39,16 @@ class ClearanceMap:
     grid: GridMap
     robot_radius: float  # [m]
     occupied_threshold: int = 50  # [occupancy value] at or above which a cell is an obstacle
-    edt: npt.NDArray[np.float64] = field(init=False)  # [m] centre-to-centre distance to obstacles
+    edt: npt.NDArray[np.float32] = field(init=False)  # [m] centre-to-centre distance to obstacles
     safe: npt.NDArray[np.bool_] = field(init=False)
 
     def __post_init__(self) -> None:
         free = _free(self.grid, self.occupied_threshold)
-        object.__setattr__(self, "edt", obstacle_distance(free) * self.grid.resolution)
+        object.__setattr__(self, "edt", obstacle_distance(free, self.grid.resolution, np.float32))
         object.__setattr__(self, "safe", self.fits(self.robot_radius))
 
     @staticmethod
-    def _of(grid: GridMap, radius: float, threshold: int, edt: npt.NDArray[np.float64]) -> ClearanceMap:
+    def _of(grid: GridMap, radius: float, threshold: int, edt: npt.NDArray[np.float32]) -> ClearanceMap:
         """A clearance map of ``grid`` from an EDT computed already (no transform here)."""
         out = object.__new__(ClearanceMap)
         for name, value in (
@@ -75,13 +81,18 @@ class ClearanceMap:
 
     def with_radius(self, radius: float) -> ClearanceMap:
         """The same map's clearance for another robot radius [m]: the EDT does not depend on
-        it and is shared, only the safe mask is new (a map-sized float64 array saved per radius)."""
+        it and is shared, only the safe mask is new (a map-sized float32 array saved per radius)."""
         return ClearanceMap._of(self.grid, radius, self.occupied_threshold, self.edt)
 
     def fits(self, radius: float) -> npt.NDArray[np.bool_]:
         """Cells where a disc of ``radius`` [m] is safe by the rule above (``safe`` is this for
         ``robot_radius``)."""
-        return np.asarray(self.edt >= radius + 0.5 * self.grid.resolution - 1e-9, dtype=bool)
+        return np.asarray(self.edt >= self.threshold(radius), dtype=bool)
+
+    def threshold(self, clearance: float) -> np.float32:
+        """The least float32 distance [m] that counts as keeping ``clearance`` [m] from the
+        nearest obstacle cell's face (see the module docstring)."""
+        return np.float32((clearance + 0.5 * self.grid.resolution) * (1.0 - 1e-6))
 
     def cells(
         self, points: npt.NDArray[np.float64]
@@ -98,7 +109,7 @@ class ClearanceMap:
     def clearance_at(self, points: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
         """[m] distance to the nearest obstacle cell's face (negative inside), -inf outside."""
         r, c, inside = self.cells(np.asarray(points, dtype=float))
-        return np.where(inside, self.edt[r, c] - 0.5 * self.grid.resolution, -np.inf)
+        return np.where(inside, self.edt[r, c].astype(np.float64) - 0.5 * self.grid.resolution, -np.inf)
 
     def gradient(
         self, r: npt.NDArray[np.int64], c: npt.NDArray[np.int64]
@@ -109,7 +120,7 @@ class ClearanceMap:
         rows, cols = self.edt.shape
 
         def at(rr: npt.NDArray[np.int64], cc: npt.NDArray[np.int64]) -> npt.NDArray[np.float64]:
-            v = self.edt[rr, cc]
+            v = self.edt[rr, cc].astype(np.float64)
             return np.where(np.isfinite(v), v, 0.0)  # no obstacle on the map: a flat field
 
         c0, c1 = np.maximum(c - 1, 0), np.minimum(c + 1, cols - 1)
@@ -273,7 +284,7 @@ def push_out(
     for _ in range(iterations):
         inner = pts[1:-1]
         r, c, inside = cmap.cells(inner)
-        lack = np.where(inside, need - cmap.edt[r, c], 0.0)
+        lack = np.where(inside, need - cmap.edt[r, c].astype(np.float64), 0.0)
         bad = lack > 0
         if not bad.any():
             break

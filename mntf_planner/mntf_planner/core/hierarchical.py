@@ -476,7 +476,7 @@ def _stubs(
     most entry points' surroundings as they were."""
     out: dict[tuple[int, int], npt.NDArray[np.float64]] = {}
     res = grid.resolution
-    need = cmap.robot_radius + options.anchor_clearance + 0.5 * res  # on the centre-to-centre EDT
+    need = cmap.threshold(cmap.robot_radius + options.anchor_clearance)  # on the centre-to-centre EDT
     reach = int(math.ceil(max(options.anchor_reach, options.anchor_path_reach) / res))
     for room, idx in room_doors.items():
         for i in idx:
