@@ -274,6 +274,8 @@ def test_align_labels_shifts_by_the_origin_offset() -> None:
     assert np.array_equal(out[5:, 5:], lab) and not out[:5].any()
     with pytest.raises(ValueError):
         align_labels(lab, (0.0, 0.0), 0.05, grid)
+    placed = np.arange(100, dtype=np.int32).reshape(10, 10)
+    assert align_labels(placed, (-0.5, -0.5), 0.1, grid) is placed  # already on the grid: no copy
 
 
 def test_segments_safe_agrees_with_path_is_safe() -> None:

@@ -1049,12 +1049,15 @@ def align_labels(
     """Room labels of another grid geometry (a map that has grown since) on ``grid``'s cells.
 
     Both grids must share the resolution; the labels are shifted by the whole-cell offset of
-    the origins and cropped or padded with 0.
+    the origins and cropped or padded with 0. Labels placed as the grid already are returned
+    as they are, not copied (a map-sized int32 array: 45 MB at 11,000 m^2).
     """
     if abs(resolution - grid.resolution) > 1e-6 * grid.resolution:
         raise ValueError(f"room labels at {resolution} m/cell cannot be aligned to a {grid.resolution} m/cell map")
     dr = int(round((origin[1] - grid.origin_y) / grid.resolution))
     dc = int(round((origin[0] - grid.origin_x) / grid.resolution))
+    if dr == 0 and dc == 0 and labels.shape == grid.data.shape and labels.dtype == np.int32:
+        return labels
     out = np.zeros(grid.data.shape, dtype=np.int32)
     h, w = labels.shape
     r0, c0 = max(dr, 0), max(dc, 0)
