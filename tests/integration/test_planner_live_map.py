@@ -105,4 +105,7 @@ def test_goal_in_newly_mapped_space_is_planned_before_the_roadmap_catches_up(  #
         spin(0.5)
     assert float(diag["roadmap_map_lag_s"]) > 0.0, diag
     assert float(diag["roadmap_build_s"]) > 0.0, diag
+    # Its memory, as the kernel counts it, and the encoder tables within their budget.
+    assert 50.0 < float(diag["resident_mb"]) <= float(diag["resident_peak_mb"]) < 4096.0, diag
+    assert 0.0 <= float(diag["encoder_tables_mb"]) <= float(diag["encoder_tables_budget_mb"]), diag
     launch.supervisor.check()

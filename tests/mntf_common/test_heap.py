@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from mntf_common.core.heap import HeapTrimmer
+from mntf_common.core.heap import HeapTrimmer, resident_memory
 
 
 def _rss_mb() -> float:
@@ -35,3 +35,19 @@ def test_freed_heap_chunks_leave_the_resident_memory() -> None:
     assert before - after > 100.0, (before, after)
     del keeper
     assert isinstance(trimmer.trim(), bool)  # again: nothing or little left, no error
+
+
+def test_resident_memory_follows_what_the_process_touches(tmp_path: Path) -> None:
+    before = resident_memory()
+    assert before is not None and 0 < before.rss <= before.peak
+    block = bytearray(64 * 2**20)
+    block[::4096] = b"\1" * len(block[::4096])
+    after = resident_memory()
+    assert after is not None and after.rss >= before.rss + 60 * 2**20 and after.peak >= after.rss
+    del block
+    # Where the kernel reports nothing usable: None, not an error.
+    assert resident_memory(tmp_path / "absent") is None
+    (tmp_path / "status").write_text("Name:\tx\nVmRSS:\t12 kB\n")
+    assert resident_memory(tmp_path / "status") is None
+    (tmp_path / "status").write_text("VmHWM:\t20 kB\nVmRSS:\t12 kB\n")
+    assert resident_memory(tmp_path / "status") == type(before)(12 * 1024, 20 * 1024)

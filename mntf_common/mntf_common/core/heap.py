@@ -12,6 +12,9 @@ Replaying a growing kth_50010535_PLAN1 map through the segmenter's and the plann
 resident memory after each rebuild was 36-184 MB more than after a trim (``docs/benchmarks.md``);
 in a live run the planner's median and peak did not fall: its peaks are transient allocations.
 Other C libraries (musl, macOS) have no ``malloc_trim``: there the trimmer does nothing.
+
+``resident_memory`` reads the process's resident memory and its high-water mark, which the
+planner and the trainer report in their diagnostics (docs/diagnostics.md).
 """
 
 from __future__ import annotations
@@ -19,6 +22,8 @@ from __future__ import annotations
 import ctypes
 import ctypes.util
 from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
 
 
 class HeapTrimmer:
@@ -43,3 +48,29 @@ class HeapTrimmer:
     def trim(self) -> bool:
         """Return free heap pages to the OS; True when some memory was released."""
         return bool(self._trim(0)) if self._trim is not None else False
+
+
+@dataclass(frozen=True)
+class ResidentMemory:
+    """What the kernel counts for a process (``/proc/PID/status``)."""
+
+    rss: int  # [bytes] resident now (VmRSS)
+    peak: int  # [bytes] the most it has been resident (VmHWM)
+
+
+def resident_memory(status: str | Path = "/proc/self/status") -> ResidentMemory | None:
+    """This process's resident memory, or None where the kernel does not report it (no
+    /proc, another OS)."""
+    try:
+        text = Path(status).read_text()
+    except OSError:
+        return None
+    fields: dict[str, int] = {}
+    for line in text.splitlines():
+        key, _, value = line.partition(":")
+        parts = value.split()
+        if key in ("VmRSS", "VmHWM") and len(parts) == 2 and parts[1] == "kB" and parts[0].isdigit():
+            fields[key] = int(parts[0]) * 1024
+    if "VmRSS" not in fields or "VmHWM" not in fields:
+        return None
+    return ResidentMemory(fields["VmRSS"], fields["VmHWM"])

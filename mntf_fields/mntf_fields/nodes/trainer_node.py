@@ -31,7 +31,7 @@ from visualization_msgs.msg import MarkerArray
 from mntf_common.conversions import grid_from_msg
 from mntf_common.core.files import atomic_write_bytes
 from mntf_common.core.health import Health, Level, RateMeter
-from mntf_common.core.heap import HeapTrimmer
+from mntf_common.core.heap import HeapTrimmer, resident_memory
 from mntf_common.core.pacing import Pacer
 from mntf_common.core.robot import ROBOT_RADIUS
 from mntf_common.diagnostics import Diagnostics
@@ -372,6 +372,9 @@ class TrainerNode(Node):
         values: dict[str, object] = {name: states.count(name) for name in _STATE_NAMES.values()}
         values.update(device=self.field_config.train.device, slice_failures=self.failure_rate.total)
         values.update(map_updates=self._updates, map_update_s="none yet" if self._update_s is None else self._update_s)
+        mem = resident_memory()
+        if mem is not None:
+            values.update(resident_mb=mem.rss / 2**20, resident_peak_mb=mem.peak / 2**20)
         items = [Health.of("training", level, message, values)]
         for net, state in zip(nets, states, strict=True):
             st = net.state

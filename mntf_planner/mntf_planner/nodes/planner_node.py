@@ -54,7 +54,7 @@ from rclpy.task import Future
 
 from mntf_common.conversions import grid_digest, grid_from_msg, map_digest, path_to_msg, pose_xy
 from mntf_common.core.health import Health, Latencies, Level, RateMeter, summary
-from mntf_common.core.heap import HeapTrimmer
+from mntf_common.core.heap import HeapTrimmer, resident_memory
 from mntf_common.core.pacing import Pacer
 from mntf_common.core.robot import ROBOT_RADIUS
 from mntf_common.diagnostics import Diagnostics
@@ -665,6 +665,14 @@ class PlannerNode(ManagedNode):
             values["roadmap_build_s"] = "none yet" if self._build_s is None else self._build_s
             values["roadmap_builds"] = self._builds
             values["roadmap_map_lag_s"] = lag
+        # Memory (issue 21: a planner within 1 GB however long it runs): the encoder tables
+        # against their budget, and what the process holds now and held at most.
+        values["encoder_tables_mb"] = rm.bank.nbytes / 2**20 if rm is not None and rm.bank is not None else 0.0
+        values["encoder_tables_budget_mb"] = self._cache.budget_mb
+        mem = resident_memory()
+        if mem is not None:
+            values["resident_mb"] = mem.rss / 2**20
+            values["resident_peak_mb"] = mem.peak / 2**20
         values.update({f"answers_{k}": v for k, v in sorted(outcomes.items())})
         return [Health.of("planning", level, message, values)]
 
