@@ -93,3 +93,27 @@ def test_codes_match_the_service_definition() -> None:
 
     for code in PlanErrorCode:
         assert getattr(PlanPath.Response, code.name) == int(code)
+
+
+def test_views_weighed_from_one_start_share_the_whole_map_solve() -> None:
+    """Grid answers from one start (an explorer weighing candidate views) solve the whole map
+    once while the map stays; a new map drops the field and solves again. Behind a wall open
+    only at its far end no box around a pair proves its path: each needs the whole map."""
+    from mntf_common.core.grid import GridMap
+
+    data = np.zeros((400, 400), np.int8)
+    data[200:204, 0:390] = 100
+    grid = GridMap(data, 0.05, 0.0, 0.0)
+    planner = Planner(PlannerOptions(robot_radius=0.1))
+    planner.set_map(grid)
+    cm = planner.clearance()
+    start = (5.5, 9.0)
+    goals = [(5.5, 10.6), (3.0, 11.5), (8.0, 12.0), (1.2, 19.0), (12.0, 14.0)]
+    for goal in goals:
+        out = planner.plan(start, goal)
+        assert out.planner == "fmm" and out.length > 20.0 and path_is_safe(cm, out.points)
+        assert np.allclose(out.points[0], start) and np.allclose(out.points[-1], goal)
+    assert planner.whole_map_solves == (1, len(goals) - 1)
+    planner.set_map(grid.with_data(grid.data.copy()))  # a new map, the same cells
+    planner.plan(start, goals[0])
+    assert planner.whole_map_solves == (2, len(goals) - 1)

@@ -153,3 +153,38 @@ def test_pointers_of_one_descent_give_the_cells_of_each_walk(office, seed: int) 
         walked += 1
         assert np.array_equal(follow_descent(fld, nxt, s), want), s
     assert walked >= 30
+
+
+def test_goals_from_one_start_share_one_whole_grid_solve() -> None:
+    """Behind a wall open only at its far end every goal needs the whole grid: the field from
+    the start serves them all, with the whole grid's geodesics and safe paths from start to
+    goal; another start, another map or a cleared cache solves again."""
+    from mntf_common.core.grid import GridMap
+    from mntf_planner.core.clearance import path_is_safe
+    from mntf_planner.core.fmm import StartFields, plan_fmm, plan_fmm_windowed
+
+    data = np.zeros((400, 400), np.int8)
+    data[200:204, 0:390] = 100  # a wall across, open only at its right end
+    data[300, 300:320] = data[319, 300:320] = data[300:320, 300] = data[300:320, 319] = 100  # a closed pocket
+    cmap = ClearanceMap(GridMap(data, 0.05, 0.0, 0.0), 0.1)
+    fields = StartFields()
+    start = (5.5, 9.0)
+    goals = [(5.5, 10.6), (3.0, 11.5), (8.0, 12.0), (1.2, 19.0)]
+    for g in goals:
+        got = plan_fmm_windowed(cmap, start, g, min_margin=1.0, fields=fields)
+        want = plan_fmm(cmap, start, g)
+        # The discrete field from the start, read at the goal: the geodesic to 1e-3 of it.
+        assert got.geodesic == pytest.approx(want.geodesic, rel=1e-3) and got.geodesic > 20.0
+        assert np.allclose(got.points[0], start) and np.allclose(got.points[-1], g)
+        assert path_is_safe(cmap, got.points)
+        assert got.length == pytest.approx(want.length, rel=0.05)
+    assert (fields.solves, fields.hits) == (1, len(goals) - 1)
+    plan_fmm_windowed(cmap, (6.0, 9.0), goals[0], min_margin=1.0, fields=fields)
+    assert fields.solves == 2  # another start
+    plan_fmm_windowed(ClearanceMap(cmap.grid, 0.1), (6.0, 9.0), goals[0], min_margin=1.0, fields=fields)
+    assert fields.solves == 3  # another clearance map (a new map)
+    fields.clear()
+    plan_fmm_windowed(ClearanceMap(cmap.grid, 0.1), (6.0, 9.0), goals[0], min_margin=1.0, fields=fields)
+    assert fields.solves == 4
+    with pytest.raises(NoValidPath):
+        plan_fmm_windowed(cmap, start, (15.5, 15.5), min_margin=1.0, fields=fields)  # in the closed pocket

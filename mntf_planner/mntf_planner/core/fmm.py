@@ -10,12 +10,16 @@ collision rule, which keeps clearance by construction.
 ``plan_fmm_windowed`` plans in a box around start and goal first and keeps that path only when
 it is provably the whole grid's shortest: any path that leaves the box is at least as long as
 the straight distances from start and from goal to the box's open edges. On a large map the
-box is a small part of it, and so are the solver's arrays.
+box is a small part of it, and so are the solver's arrays. When the whole grid must be solved,
+``StartFields`` lets the requests from one start share one solve: the field from the start
+serves every goal (the geodesic is symmetric; the path is descended from the goal and
+reversed), as when an explorer weighs several candidate views from where the robot stands.
 """
 
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass
 from typing import TypeVar
 
@@ -288,19 +292,90 @@ def path_on_field(
     return GridPath(pts, polyline_length(pts), geodesic)
 
 
+class StartFields:
+    """The whole grid's distance field from the last start solved, for the next goals planned
+    from that start on the same clearance map (one solve instead of one per goal).
+
+    A whole-map solve of an 11,000 m^2 map takes about half a second and 170 MB while it runs
+    (scikit-fmm's inputs, flags and output: about 37 bytes a cell of the safe cells' box); the
+    field kept is 8 bytes a cell of that box. One field is kept, of one clearance map; a solve
+    holds the lock, so concurrent requests never run two whole-map solves at once.
+    """
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._key: tuple[ClearanceMap, tuple[int, int]] | None = None
+        self._field: GeodesicField | None = None
+        self.solves = 0  # whole-map solves made
+        self.hits = 0  # goals served by a field solved before
+
+    def field(self, cmap: ClearanceMap, start_cell: tuple[int, int]) -> GeodesicField:
+        """The field from ``start_cell`` over ``cmap``'s safe cells (NoValidPath as
+        :func:`geodesic_field`)."""
+        with self._lock:
+            key = self._key
+            if key is not None and key[0] is cmap and key[1] == start_cell and self._field is not None:
+                self.hits += 1
+                return self._field
+            self._key, self._field = None, None  # the old field goes before the new one is solved
+            fld = geodesic_field(cmap, start_cell)
+            self._key, self._field = (cmap, start_cell), fld
+            self.solves += 1
+            return fld
+
+    def holds(self, cmap: ClearanceMap, start_cell: tuple[int, int]) -> bool:
+        """A field from ``start_cell`` over ``cmap`` is kept (a goal then needs no solve)."""
+        key = self._key
+        return key is not None and key[0] is cmap and key[1] == start_cell
+
+    def clear(self) -> None:
+        """Drop the field kept (its map is no longer the latest). Never waits for a solve
+        running meanwhile: the next solve replaces what that one keeps."""
+        if self._lock.acquire(blocking=False):
+            try:
+                self._key, self._field = None, None
+            finally:
+                self._lock.release()
+
+
+def plan_fmm_from_start(
+    cmap: ClearanceMap,
+    fields: StartFields,
+    start: tuple[float, float],
+    goal: tuple[float, float],
+    smooth: bool = True,
+) -> GridPath:
+    """:func:`plan_fmm` on the whole grid with the field from ``start`` (kept in ``fields``):
+    the steepest descent from the goal, reversed, then shortened like any grid path. The
+    geodesic is the field's value at the goal (the discrete fields from either end agree to
+    about 1e-3 of it)."""
+    grid = cmap.grid
+    sr, sc = (int(v) for v in grid.world_to_cell(start[0], start[1]))
+    fld = fields.field(cmap, (sr, sc))
+    back = path_on_field(cmap, fld, goal, start, smooth=False)
+    pts = back.points[::-1].copy()
+    if smooth:
+        pts = shortcut(cmap, pts)
+    if not path_is_safe(cmap, pts):
+        raise NoValidPath("grid path failed the clearance check")
+    return GridPath(pts, polyline_length(pts), back.geodesic)
+
+
 def plan_fmm_windowed(
     cmap: ClearanceMap,
     start: tuple[float, float],
     goal: tuple[float, float],
     min_margin: float = 10.0,  # [m]
     smooth: bool = True,
+    fields: StartFields | None = None,
 ) -> GridPath:
     """``plan_fmm`` on the whole grid, solved in a box first: start and goal's bounding box
     grown on every side by their distance (at least ``min_margin``). The box's path is the
     answer when its geodesic is no longer than the shortest way out of the box and back (the
     straight distance from start to the nearest box edge inside the grid, plus goal's): then no
     path through the rest of the grid can be shorter. Otherwise, or when the box holds no path,
-    the whole grid is solved."""
+    the whole grid is solved (from the start with ``fields``, which keeps that field for the
+    next goals from the same start: those need no box then)."""
     grid = cmap.grid
     res = grid.resolution
     sr, sc = (int(v) for v in grid.world_to_cell(start[0], start[1]))
@@ -312,8 +387,14 @@ def plan_fmm_windowed(
     # Edges on the grid's border cannot be crossed: they bound nothing.
     edges = [(r0 > 0, 0, r0), (r1 < rows, 0, r1 - 1), (c0 > 0, 1, c0), (c1 < cols, 1, c1 - 1)]
     open_edges = [(axis, at) for is_open, axis, at in edges if is_open]
-    if not open_edges:
-        return plan_fmm(cmap, start, goal, smooth=smooth)
+
+    def whole() -> GridPath:
+        if fields is None:
+            return plan_fmm(cmap, start, goal, smooth=smooth)
+        return plan_fmm_from_start(cmap, fields, start, goal, smooth)
+
+    if not open_edges or (fields is not None and fields.holds(cmap, (sr, sc))):
+        return whole()  # the whole grid's field from this start is kept: no box to solve
 
     def way_out(cell: tuple[int, int]) -> float:
         return float(min(abs(cell[axis] - at) for axis, at in open_edges) * res)
@@ -325,4 +406,4 @@ def plan_fmm_windowed(
     else:
         if gp.geodesic <= way_out((sr, sc)) + way_out((gr, gc)):
             return gp
-    return plan_fmm(cmap, start, goal, smooth=smooth)
+    return whole()

@@ -4,7 +4,8 @@
 the robot radius of an obstacle) and plans it: hierarchically with the mNTFields roadmap
 (:mod:`mntf_planner.core.hierarchical`, paper Sec. IV.D) once one is set, else on the whole
 grid with FMM (``fmm.plan_fmm_windowed``: the whole grid's shortest path, solved in a box
-around start and goal when that provably suffices). The grid FMM is also the last resort when the graph
+around start and goal when that provably suffices, else from the start, a field that serves
+the next goals from that start too). The grid FMM is also the last resort when the graph
 route fails its check (reported as planner "fmm", every segment fallen back). A map or roadmap
 update replaces the immutable planning state in one reference assignment, so a request in
 flight always sees one consistent map and model set.
@@ -30,7 +31,7 @@ import numpy.typing as npt
 from mntf_common.core.grid import GridMap
 from mntf_common.core.robot import ROBOT_RADIUS
 from mntf_planner.core.clearance import ClearanceMap, path_is_safe, polyline_length
-from mntf_planner.core.fmm import plan_fmm_windowed
+from mntf_planner.core.fmm import StartFields, plan_fmm_windowed
 from mntf_planner.core.hierarchical import (
     Roadmap,
     RoadmapOptions,
@@ -142,6 +143,9 @@ class Planner:
         # The last clearance map built: the next map's EDT is updated from it where cells
         # changed (a live map changes by a sweep at a time).
         self._last_cmap: ClearanceMap | None = None
+        # The whole grid's field from the last start planned on the grid: an explorer asks
+        # about several views from where the robot stands, one whole-map solve serves them.
+        self._start_fields = StartFields()
 
     @property
     def segments(self) -> SegmentStore:
@@ -159,6 +163,12 @@ class Planner:
         if options.roadmap != self._options.roadmap or options.require_graph != self._options.require_graph:
             raise ValueError("roadmap options and require_graph cannot change on a running planner")
         self._options = options
+
+    @property
+    def whole_map_solves(self) -> tuple[int, int]:
+        """Whole-map FMM solves made for grid answers, and answers served by a field solved
+        before (the same start on the same map)."""
+        return self._start_fields.solves, self._start_fields.hits
 
     @property
     def grid(self) -> GridMap | None:
@@ -184,6 +194,7 @@ class Planner:
             self._state = _State(grid)
         else:
             self._state = _State(grid, {}, s.roadmap, s.rm_cmaps)
+        self._start_fields.clear()
 
     def set_roadmap(
         self,
@@ -308,7 +319,7 @@ class Planner:
             if graph_error is not None and not self._options.grid_fallback:
                 raise graph_error
             try:
-                gp = plan_fmm_windowed(cmap, start, goal, smooth=self._options.smooth)
+                gp = plan_fmm_windowed(cmap, start, goal, smooth=self._options.smooth, fields=self._start_fields)
             except NoValidPath:
                 if graph_error is not None:
                     raise graph_error from None
