@@ -70,7 +70,14 @@ from mntf_msgs.srv import GetWeights, LoadMap, PlanPath, SaveMap
 from mntf_planner.conversions import layout_from_msgs
 from mntf_planner.core.bundle import BundleContent, load_bundle, save_bundle
 from mntf_planner.core.codes import PlanErrorCode, nav2_code
-from mntf_planner.core.hierarchical import RoadmapOptions, RoomBoxes, SegmentStore, SubnetField, roadmap_edges
+from mntf_planner.core.hierarchical import (
+    RoadmapOptions,
+    RoomBoxes,
+    RoomLayout,
+    SegmentStore,
+    SubnetField,
+    roadmap_edges,
+)
 from mntf_planner.core.models import FieldLoader, load_fields, table_pool
 from mntf_planner.core.planner import Planner, PlannerOptions, PlanOutcome
 from mntf_planner.core.weights import WeightStore
@@ -208,6 +215,10 @@ class PlannerNode(ManagedNode):
         self._build_lock = threading.Lock()  # one roadmap build at a time (worker or save_map)
         self._inputs: dict[str, Any] = {}
         self._signatures: dict[str, object] = {}
+        # The last room layout and what it was converted from (the signatures of the labels,
+        # rooms and graph, the map's geometry): rebuilds follow every map, the segmenter's
+        # output changes far less often, and each conversion is two map-sized int32 arrays.
+        self._layout: tuple[object, RoomLayout] | None = None
         self._fresh = threading.Event()
         self._stop = threading.Event()
         self._bundle_mode = False
@@ -318,6 +329,7 @@ class PlannerNode(ManagedNode):
             self._checkpoints = {}
             self._fields.clear()
             self._signatures.clear()
+            self._layout = None
         self._fresh.set()  # live inputs kept: the next roadmap is built from them
         return TransitionCallbackReturn.SUCCESS
 
@@ -400,12 +412,19 @@ class PlannerNode(ManagedNode):
         was loaded meanwhile."""
         with self._lock:
             inp = dict(self._inputs)
+            sigs = tuple(self._signatures.get(k) for k in ("room_labels", "rooms", "nav_graph"))
         m, labels, rooms, graph = (inp.get(k) for k in ("map", "room_labels", "rooms", "nav_graph"))
         if m is None or labels is None or rooms is None or graph is None:
             return False
         t0 = time.perf_counter()
         grid = inp["grid"] if inp.get("grid") is not None else grid_from_msg(m)
-        layout = layout_from_msgs(labels, rooms, graph, grid)
+        key = (sigs, grid.data.shape, grid.resolution, grid.origin_x, grid.origin_y)
+        last = self._layout
+        if last is not None and last[0] == key:
+            layout = last[1]
+        else:
+            layout = layout_from_msgs(labels, rooms, graph, grid)
+            self._layout = (key, layout)
         status = inp.get("subnetwork_status")
         fields: list[SubnetField] = []
         checkpoints: dict[int, Path] = {}
