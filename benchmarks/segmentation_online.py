@@ -118,7 +118,12 @@ def _revealed(args: argparse.Namespace) -> Iterator[tuple[GridMap, bool, float, 
     grid = world.grid
     free = grid.data == 0
     if args.start is None:
-        rr, cc = np.nonzero(free)
+        # in the largest free region: the cell nearest the centre can lie in an enclosed pocket
+        # (lab_c's: the inside of the object in its middle hall)
+        parts, n = ndimage.label(free)
+        sizes = np.bincount(parts.ravel(), minlength=n + 1)
+        sizes[0] = 0
+        rr, cc = np.nonzero(parts == int(np.argmax(sizes)))
         k = int(np.argmin((rr - rr.mean()) ** 2 + (cc - cc.mean()) ** 2))
         start = (int(rr[k]), int(cc[k]))
     else:
@@ -180,7 +185,7 @@ def main() -> None:
         type=float,
         nargs=2,
         default=None,
-        help="[m] start (default: the free cell nearest the map's centre of free space)",
+        help="[m] start (default: the free cell of the largest free region nearest its centre)",
     )
     ap.add_argument("--wall-depth", type=int, default=3, help="[cells] walls known next to known free space")
     ap.add_argument(

@@ -10,6 +10,7 @@
     max_room_length: 20.0      # [m] corridors longer than this are cut into pieces
     min_unknown_width: 0.4     # [m] thinner unknown space near walls (wall insides, wall holes) keeps no room open
     max_door_width: 1.5        # [m] gaps between collinear walls up to this wide are doorways (0: off)
+    max_bay_width: 4.0         # [m] parallel walls ending level this close close the bay between them (0: off)
     min_wall_run: 0.3          # [m] shortest wall stretch beside a doorway
     min_closed_room_area: 4.0  # [m^2] smaller rooms behind a doorway (closets) join the room in front
     single_room: false         # true: one room, one network over the whole map (ANTFields baseline)

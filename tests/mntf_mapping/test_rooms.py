@@ -59,12 +59,14 @@ def test_generated_building_rooms_and_doors() -> None:
         assert e.travel_time > 0 and np.isfinite(e.length) and not e.predicted
 
 
-@pytest.mark.parametrize("name", ["ipa_Freiburg52_scan", "ipa_office_d"])
+@pytest.mark.parametrize("name", ["ipa_Freiburg52_scan", "ipa_lab_c_scan", "ipa_office_d"])
 def test_shared_world_segmentation_quality(name: str) -> None:
+    """Best-overlap F1 of at least 0.92 (issue 21's goal) on the plans whose ground truth
+    labels all their free space; lab_c needs its bays closed by bay lines."""
     w = load_world(shared_world(name))
     gt = load_labels(labels_path_for(w.yaml_path), w.grid.data.shape)
     seg = segment_once(w.grid)
-    assert best_overlap_f1(seg.whole_room_labels(), gt) > 0.9
+    assert best_overlap_f1(seg.whole_room_labels(), gt) >= 0.92
 
 
 def test_long_corridor_is_cut_into_pieces_joined_by_doorways() -> None:
@@ -241,8 +243,72 @@ def test_open_bays_along_a_corridor_become_rooms_of_their_own() -> None:
             rooms.add(int(v[np.argmax(n)]))
         return len(rooms)
 
-    assert bay_rooms(SegmentationOptions(max_grown_area=0.0)) == 1
-    assert bay_rooms(SegmentationOptions()) == 4
+    assert bay_rooms(SegmentationOptions(max_grown_area=0.0, max_bay_width=0.0)) == 1
+    assert bay_rooms(SegmentationOptions(max_bay_width=0.0)) == 4
+    # Bay lines close the bays whatever the erosion does, and the corridor is a room of its own.
+    assert bay_rooms(SegmentationOptions(max_grown_area=0.0)) == 4
+    labels = segment_once(grid, SegmentationOptions(max_grown_area=0.0)).labels
+    corridor = labels[25:53, 15:345]
+    assert np.all(corridor == corridor[0, 0]) and corridor[0, 0] not in labels[80:158, 20:80]
+
+
+def _bays(width_m: float, depth_m: float, res: float = 0.05) -> np.ndarray:
+    """A 2 m corridor (rows 20-59) with walls 0.1 m thick hanging below it, ``width_m`` apart
+    (free width between them) and ``depth_m`` long, standing on a back wall: three bays, open
+    floor beyond the fourth wall."""
+    data = np.full((60 + round(depth_m / res) + 20, 400), FREE, np.int8)
+    data[:, 0] = data[:, -1] = data[0, :] = data[-1, :] = 100
+    data[:20, :] = 100  # the corridor's far wall
+    bottom = 60 + round(depth_m / res)
+    data[bottom:, :] = 100  # the bays' back wall
+    w = round(width_m / res)
+    for k in range(4):
+        c = 20 + k * (w + 2)
+        data[60:bottom, c : c + 2] = 100
+    return data
+
+
+@pytest.mark.parametrize(
+    ("width_m", "depth_m", "lines"),
+    [(2.4, 5.0, True), (3.9, 5.0, True), (4.2, 5.0, False), (3.0, 2.0, False)],
+)
+def test_bay_lines_close_the_open_side_of_bays(width_m: float, depth_m: float, lines: bool) -> None:
+    """Parallel walls ending level, at most max_bay_width apart and at least as deep as that:
+    their ends are joined across the bay's open side, on row 60 (the walls' first row)."""
+    from mntf_mapping.core.rooms import door_lines
+
+    res = 0.05
+    data = _bays(width_m, depth_m, res)
+    free = data == FREE
+    got = door_lines(data > 0, free, SegmentationOptions(max_door_width=0.0), res)
+    w = round(width_m / res)
+    expected = np.zeros_like(free)
+    if lines:
+        for k in range(3):
+            c = 20 + k * (w + 2)
+            expected[60, c + 2 : c + 2 + w] = True
+    assert np.array_equal(got, expected)
+
+
+def test_bay_lines_need_level_ends_and_real_ends() -> None:
+    from mntf_mapping.core.rooms import door_lines
+
+    res = 0.05
+    opts = SegmentationOptions(max_door_width=1.5)
+    data = _bays(2.4, 5.0, res)
+    # The second wall starts 0.5 m lower: the bays beside it have no level ends.
+    data[60:70, 70:72] = FREE
+    lines = door_lines(data > 0, data == FREE, opts, res)
+    assert lines[60, 22:70].sum() == 0 and lines[60, 72:120].sum() == 0
+    assert lines[60, 122:170].all()  # the third bay still closes
+    # A 1 m hole in the first wall, level with the second's end (a doorway): neither end of the
+    # hole pairs with the walls beside it.
+    data = _bays(2.4, 5.0, res)
+    data[80:100, 20:22] = FREE
+    data[80:100, 70:72] = FREE
+    lines = door_lines(data > 0, data == FREE, SegmentationOptions(max_door_width=1.5, max_bay_width=4.0), res)
+    assert not lines[79, 22:70].any() and not lines[100, 22:70].any()
+    assert lines[60, 22:70].all()  # the bay's open side is still one
 
 
 def test_single_room_mode_makes_one_room_and_no_doorways() -> None:

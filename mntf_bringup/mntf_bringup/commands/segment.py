@@ -54,6 +54,12 @@ def add_parser(sub: SubParsers) -> None:
         default=d.max_door_width,
         help="[m] gaps between two collinear walls up to this wide are doorways (0: off)",
     )
+    p.add_argument(
+        "--max-bay-width",
+        type=float,
+        default=d.max_bay_width,
+        help="[m] parallel walls ending level at most this far apart bound a bay open on that side (0: off)",
+    )
     p.set_defaults(func=run)
 
 
@@ -66,6 +72,7 @@ def run(args: argparse.Namespace) -> int:
         min_component_area=args.min_component_area,
         max_room_length=args.max_room_length,
         max_door_width=args.max_door_width,
+        max_bay_width=args.max_bay_width,
     )
     t0 = time.perf_counter()
     rg = RoomGraphBuilder(opts, GraphOptions()).update(world.grid)

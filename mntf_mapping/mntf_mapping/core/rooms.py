@@ -8,7 +8,11 @@
    collinear stretches of wall (``door_lines``): in a floor plan a doorway is where a wall
    stops and goes on, and the erosion alone meets the fronts of two rooms wherever they happen
    to meet, often a metre into one of them, or not at all when a doorway is as wide as the
-   room behind it. Door lines are walls for steps 1-2 and free again afterwards.
+   room behind it. *Bay lines* close the open side of a bay: the segment joining the ends of two
+   parallel wall stretches that end level with each other (within 0.15 m), at most
+   ``max_bay_width`` apart and each at least as long as that (lab bays, cubicle rows, a corridor
+   opening into a hall), when nothing else lies between the two ends. Door and bay lines are
+   walls for steps 1-2 and free again afterwards.
 2. Rooms are grown back over ``F`` by a geodesic wavefront from the seeds (``_flood``), so no
    room reaches through a wall. Free regions no seed reaches become rooms of their own if at
    least ``min_room_area``; smaller ones stay unlabelled (unreachable specks).
@@ -42,6 +46,7 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 from scipy import ndimage
+from scipy.spatial import cKDTree
 
 from mntf_common.core.grid import GridMap, anchor_offset, unseen_floor
 
@@ -72,6 +77,11 @@ class SegmentationOptions:
     # 1); 0 turns them off. Double doors are about 1.5 m; wider gaps are openings the erosion
     # decides on.
     max_door_width: float = 1.5  # [m]
+    # Two parallel wall stretches whose ends lie level with each other, at most this far apart
+    # and each at least as long as the gap, are the side walls of a bay: the line joining their
+    # ends is its open side (bay lines, step 1; 0 turns them off). Lab bays and cubicle rows
+    # open their whole width onto a corridor, wider than any door.
+    max_bay_width: float = 4.0  # [m]
     # A wall stretch is at least this long along its direction, and longer along it than
     # across it (so a thick wall seen end-on is no stretch across a corridor).
     min_wall_run: float = 0.3  # [m]
@@ -217,25 +227,119 @@ def _row_door_lines(
     return _paint_runs(wall.shape, width, starts[bounded], ends[bounded], ones) > 0
 
 
+def _row_bay_lines(
+    wall: npt.NDArray[np.bool_],
+    free: npt.NDArray[np.bool_],
+    along: npt.NDArray[np.int32],
+    across: npt.NDArray[np.int32],
+    min_run: int,
+    max_gap: int,
+    tolerance: int,
+    resume: int,
+) -> npt.NDArray[np.bool_]:
+    """Bay lines across rows: the open sides of bays whose side walls run along rows.
+
+    Every wall stretch (as in ``_row_door_lines``) has two ends, each an end only where the
+    cell beyond it is free: a stretch that stops at a thick wall (a bay's back wall) ends in
+    it, and one that stops at unknown space may go on unseen. An end is paired with the
+    nearest end of the same kind (left with left, right with right) in a row below, at most
+    ``tolerance`` columns away. The segment between them is a bay line if, walked from one end
+    to the other, it leaves the first wall, crosses at most ``max_gap`` cells that are no wall,
+    and enters the second wall without meeting a third, and both stretches are at least as
+    long as that crossing (a bay is at least as deep as it is wide). An end where another
+    stretch of the same row resumes within ``resume`` cells is the edge of a doorway or of a
+    hole in a scanned wall, not the end of a wall: it pairs with nothing (and the wall's
+    length spans the hole). The rows of one thick
+    wall pair with each other too, across no free cell: those pairs draw nothing."""
+    cols = wall.shape[1]
+    stretch = wall & (along >= min_run) & (along > across)
+    starts, ends, width = _runs(stretch)
+    out = np.zeros(wall.shape, dtype=bool)
+    if len(starts) < 2:
+        return out
+    rows = starts // width
+    same_row = rows[1:] == rows[:-1]
+    # the wall goes on past the end: the previous run (left ends) or the next (right ends) is near
+    near = same_row & (starts[1:] - ends[:-1] <= resume)
+    resumed_left = np.r_[False, near]
+    resumed_right = np.r_[near, False]
+    # a wall's length spans the holes it resumes after
+    wall_of = np.cumsum(np.r_[True, ~near]) - 1
+    first = np.flatnonzero(np.r_[True, ~near])
+    last = np.r_[first[1:] - 1, len(starts) - 1]
+    length = (ends[last] - starts[first])[wall_of]
+    for tip_col, resumed, step in ((starts % width, resumed_left, -1), (ends % width - 1, resumed_right, 1)):
+        beyond = tip_col + step
+        inside = (beyond >= 0) & (beyond < cols)
+        resumed = resumed | ~inside
+        resumed[inside] |= ~free[rows[inside], beyond[inside]]
+        # Chebyshev distance with columns stretched: |dcol| <= tolerance and |drow| <= max_gap + 1.
+        pts = np.column_stack([tip_col * ((max_gap + 1) / max(tolerance, 1)), rows]).astype(np.float64)
+        pairs = cKDTree(pts).query_pairs(r=max_gap + 1, p=np.inf, output_type="ndarray")
+        if len(pairs) == 0:
+            continue
+        a, b = pairs[:, 0], pairs[:, 1]
+        swap = rows[a] > rows[b]
+        a, b = np.where(swap, b, a), np.where(swap, a, b)  # a above b
+        drow = rows[b] - rows[a]
+        keep = drow > 0
+        a, b, drow = a[keep], b[keep], drow[keep]
+        # the nearest end below each end
+        order = np.lexsort((drow, a))
+        a, b, drow = a[order], b[order], drow[order]
+        first = np.r_[True, a[1:] != a[:-1]] & ~resumed[a] & ~resumed[b]
+        a, b, drow = a[first], b[first], drow[first]
+        # walk each segment row by row, its column interpolated between the two ends
+        n = drow + 1
+        seg = np.repeat(np.arange(len(a)), n)
+        t = np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n)
+        rr = rows[a][seg] + t
+        cc = np.rint(tip_col[a][seg] + (tip_col[b][seg] - tip_col[a][seg]) * t / drow[seg]).astype(np.int64)
+        cc = np.clip(cc, 0, cols - 1)
+        w = wall[rr, cc]
+        # one run of non-wall cells between the two walls: exactly one wall -> non-wall step
+        leave = np.zeros(len(w), dtype=bool)
+        leave[1:] = w[:-1] & ~w[1:] & (seg[1:] == seg[:-1])
+        leaves = np.bincount(seg, weights=leave, minlength=len(a))
+        gap = np.bincount(seg, weights=~w, minlength=len(a))
+        ok = (leaves == 1) & (gap >= 1) & (gap <= max_gap) & (length[a] >= gap) & (length[b] >= gap)
+        on = ok[seg] & ~w
+        out[rr[on], cc[on]] = True
+    return out
+
+
 def door_lines(
     wall: npt.NDArray[np.bool_], free: npt.NDArray[np.bool_], opts: SegmentationOptions, res: float
 ) -> npt.NDArray[np.bool_]:
     """Free cells on a doorway: between the ends of two collinear wall stretches, across a gap
-    of at most ``max_door_width``, along rows and along columns (step 1).
+    of at most ``max_door_width``, along rows and along columns; and on the open side of a bay,
+    between the level ends of two parallel stretches at most ``max_bay_width`` apart (step 1).
 
     A stretch must be longer along the gap's direction than across it, so the two walls of a
     narrow corridor, each thick but short when cut across, never count as one wall with a gap.
     Walls at an angle to the grid are found only where they run within a cell of a row or
     column; elsewhere the erosion decides alone, as without door lines."""
-    if opts.max_door_width <= 0:
-        return np.zeros(free.shape, dtype=bool)
+    lines = np.zeros(free.shape, dtype=bool)
+    if opts.max_door_width <= 0 and opts.max_bay_width <= 0:
+        return lines
     min_run = max(2, round(opts.min_wall_run / res))
-    max_gap = int(opts.max_door_width / res)
     wall_t = np.ascontiguousarray(wall.T)  # columns as rows: runs are read along memory
     horizontal = _run_length(wall)
     vertical_t = _run_length(wall_t)
-    lines = _row_door_lines(wall, horizontal, np.ascontiguousarray(vertical_t.T), min_run, max_gap)
-    lines |= _row_door_lines(wall_t, vertical_t, np.ascontiguousarray(horizontal.T), min_run, max_gap).T
+    horizontal_t = np.ascontiguousarray(horizontal.T)
+    vertical = np.ascontiguousarray(vertical_t.T)
+    if opts.max_door_width > 0:
+        max_gap = int(opts.max_door_width / res)
+        lines |= _row_door_lines(wall, horizontal, vertical, min_run, max_gap)
+        lines |= _row_door_lines(wall_t, vertical_t, horizontal_t, min_run, max_gap).T
+    if opts.max_bay_width > 0:
+        max_gap = int(opts.max_bay_width / res)
+        # Ends count as level within 0.15 m: scanned walls end raggedly.
+        tolerance = max(1, round(0.15 / res))
+        resume = max(1, int(opts.max_door_width / res))
+        free_t = np.ascontiguousarray(free.T)
+        lines |= _row_bay_lines(wall, free, horizontal, vertical, min_run, max_gap, tolerance, resume)
+        lines |= _row_bay_lines(wall_t, free_t, vertical_t, horizontal_t, min_run, max_gap, tolerance, resume).T
     return lines & free
 
 

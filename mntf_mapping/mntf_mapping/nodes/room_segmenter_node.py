@@ -66,6 +66,12 @@ class RoomSegmenterConfig:
     max_door_width: float = param(
         1.5, "Gaps between two collinear wall stretches up to this wide are doorways (0: off) [m]", lo=0.0, hi=10.0
     )
+    max_bay_width: float = param(
+        4.0,
+        "Parallel walls ending level up to this far apart, each at least as long, bound a bay open on that side (0: off) [m]",
+        lo=0.0,
+        hi=20.0,
+    )
     min_wall_run: float = param(
         0.3, "A wall stretch is at least this long, and longer along than across [m]", lo=0.05, hi=10.0
     )
@@ -108,6 +114,7 @@ class RoomSegmenterNode(Node):
                 max_room_length=c.max_room_length,
                 min_unknown_width=c.min_unknown_width,
                 max_door_width=c.max_door_width,
+                max_bay_width=c.max_bay_width,
                 min_wall_run=c.min_wall_run,
                 min_closed_room_area=c.min_closed_room_area,
                 single_room=c.single_room,
