@@ -309,6 +309,12 @@ def test_bay_lines_need_level_ends_and_real_ends() -> None:
     lines = door_lines(data > 0, data == FREE, SegmentationOptions(max_door_width=1.5, max_bay_width=4.0), res)
     assert not lines[79, 22:70].any() and not lines[100, 22:70].any()
     assert lines[60, 22:70].all()  # the bay's open side is still one
+    # The first wall's face (column 21) broken for 2.5 m, 2 m below its end: that row of the wall
+    # is shorter than the bay is wide, the row behind it is not, and joins the second wall.
+    data = _bays(2.4, 5.0, res)
+    data[100:150, 21] = FREE
+    lines = door_lines(data > 0, data == FREE, opts, res)
+    assert lines[60, 22:70].all()
 
 
 def test_single_room_mode_makes_one_room_and_no_doorways() -> None:

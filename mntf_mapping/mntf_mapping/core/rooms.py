@@ -51,6 +51,9 @@ from scipy.spatial import cKDTree
 from mntf_common.core.grid import GridMap, anchor_offset, unseen_floor
 
 _EIGHT = np.ones((3, 3), dtype=bool)
+# Ends below an end that bay lines try (``_row_bay_lines``): a wall up to 15 rows thick
+# (0.75 m at 5 cm cells) and the wall across.
+_BAY_CANDIDATES = 16
 
 
 @dataclass(frozen=True)
@@ -239,18 +242,18 @@ def _row_bay_lines(
 ) -> npt.NDArray[np.bool_]:
     """Bay lines across rows: the open sides of bays whose side walls run along rows.
 
-    Every wall stretch (as in ``_row_door_lines``) has two ends, each an end only where the
-    cell beyond it is free: a stretch that stops at a thick wall (a bay's back wall) ends in
-    it, and one that stops at unknown space may go on unseen. An end is paired with the
-    nearest end of the same kind (left with left, right with right) in a row below, at most
-    ``tolerance`` columns away. The segment between them is a bay line if, walked from one end
-    to the other, it leaves the first wall, crosses at most ``max_gap`` cells that are no wall,
-    and enters the second wall without meeting a third, and both stretches are at least as
-    long as that crossing (a bay is at least as deep as it is wide). An end where another
-    stretch of the same row resumes within ``resume`` cells is the edge of a doorway or of a
-    hole in a scanned wall, not the end of a wall: it pairs with nothing (and the wall's
-    length spans the hole). The rows of one thick
-    wall pair with each other too, across no free cell: those pairs draw nothing."""
+    Every wall stretch (as in ``_row_door_lines``) has two ends. An end counts only where the
+    cell beyond it is free (a stretch that stops at a thick wall, a bay's back wall, ends in
+    it; one that stops at unknown space may go on unseen) and no stretch of the same row
+    resumes within ``resume`` cells (the edge of a doorway or of a hole in a scanned wall; the
+    wall's length spans such holes). Two ends of the same kind (left with left, right with
+    right) in different rows, at most ``tolerance`` columns apart, are joined if the segment
+    between them, walked from one to the other, leaves the first wall, crosses at most
+    ``max_gap`` cells that are no wall and enters the second wall without meeting a third (a
+    single free cell between two wall cells is a hole in the wall), and both walls are at
+    least as long as that crossing (a bay is at least as deep as it is wide). The rows of one
+    thick wall are ends of the same kind side by side: between them the walk crosses nothing,
+    and of two such rows the one broken by holes may be too short where its neighbour is not."""
     cols = wall.shape[1]
     stretch = wall & (along >= min_run) & (along > across)
     starts, ends, width = _runs(stretch)
@@ -282,13 +285,17 @@ def _row_bay_lines(
         swap = rows[a] > rows[b]
         a, b = np.where(swap, b, a), np.where(swap, a, b)  # a above b
         drow = rows[b] - rows[a]
-        keep = drow > 0
+        keep = (drow > 0) & ~resumed[a] & ~resumed[b]
         a, b, drow = a[keep], b[keep], drow[keep]
-        # the nearest end below each end
+        # Only the nearest few ends below each end: the rows of its own thick wall, then the
+        # wall across the bay; farther ends lie behind that wall. (Where rooms stand in rows,
+        # every wall's ends are level with dozens of others.)
         order = np.lexsort((drow, a))
         a, b, drow = a[order], b[order], drow[order]
-        first = np.r_[True, a[1:] != a[:-1]] & ~resumed[a] & ~resumed[b]
-        a, b, drow = a[first], b[first], drow[first]
+        group = np.flatnonzero(np.r_[True, a[1:] != a[:-1]])
+        rank = np.arange(len(a)) - np.repeat(group, np.diff(np.r_[group, len(a)]))
+        nearest = rank < _BAY_CANDIDATES
+        a, b, drow = a[nearest], b[nearest], drow[nearest]
         # walk each segment row by row, its column interpolated between the two ends
         n = drow + 1
         seg = np.repeat(np.arange(len(a)), n)
@@ -297,6 +304,9 @@ def _row_bay_lines(
         cc = np.rint(tip_col[a][seg] + (tip_col[b][seg] - tip_col[a][seg]) * t / drow[seg]).astype(np.int64)
         cc = np.clip(cc, 0, cols - 1)
         w = wall[rr, cc]
+        # a single cell missing between wall cells is a hole in a scanned wall, still wall
+        inner = (seg[2:] == seg[:-2]) & w[:-2] & w[2:]
+        w[1:-1] |= inner
         # one run of non-wall cells between the two walls: exactly one wall -> non-wall step
         leave = np.zeros(len(w), dtype=bool)
         leave[1:] = w[:-1] & ~w[1:] & (seg[1:] == seg[:-1])
