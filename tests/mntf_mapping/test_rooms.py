@@ -528,3 +528,25 @@ def test_updates_keep_doorways_and_distances_of_confirmed_rooms() -> None:
     assert all(kept._kept[rid][2] is arr for rid, arr in solved.items())
     fresh = room_edges(again.segmentation, again.doors, GraphOptions(), RoomDistances())
     assert fresh == again.edges  # what was kept is what a fresh solve gives
+
+
+def test_bay_lines_among_dozens_of_level_ends() -> None:
+    """Stretches 0.3 m long on every third row, 2 m apart along it (no floor plan; a map
+    message can be anything): each end is level with 26 others within the bay width. Each
+    end still tries only its nearest beyond its own wall, and joins the end right below it
+    across the two free rows between; the map is still segmented."""
+    from mntf_mapping.core.rooms import door_lines
+
+    res = 0.05
+    data = np.full((600, 600), FREE, np.int8)
+    for c in range(0, 600, 40):
+        data[::3, c : c + 6] = 100
+    lines = door_lines(data > 0, data == FREE, SegmentationOptions(max_door_width=0.0), res)
+    expected = np.zeros_like(lines)
+    for r in range(0, 597, 3):
+        for c in range(0, 600, 40):
+            # a left end at the map's edge has nothing beyond it: no end
+            for end in [c + 5] if c == 0 else [c, c + 5]:
+                expected[r + 1 : r + 3, end] = True
+    assert np.array_equal(lines, expected)
+    segment_once(GridMap(data, res, 0.0, 0.0))

@@ -46,14 +46,15 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 from scipy import ndimage
-from scipy.spatial import cKDTree
 
 from mntf_common.core.grid import GridMap, anchor_offset, unseen_floor
 
 _EIGHT = np.ones((3, 3), dtype=bool)
-# Ends below an end that bay lines try (``_row_bay_lines``): a wall up to 15 rows thick
-# (0.75 m at 5 cm cells) and the wall across.
-_BAY_CANDIDATES = 16
+# Ends beyond an end's own wall that bay lines try (``_row_bay_lines``): the rows of the wall
+# across the bay, its face first (behind a face broken by holes, the next row).
+_BAY_CANDIDATES = 8
+# Cells of bay-line segments walked at once: bounds the walk's arrays (about 50 bytes a cell).
+_BAY_WALK_CELLS = 1 << 20
 
 
 @dataclass(frozen=True)
@@ -253,7 +254,8 @@ def _row_bay_lines(
     single free cell between two wall cells is a hole in the wall), and both walls are at
     least as long as that crossing (a bay is at least as deep as it is wide). The rows of one
     thick wall are ends of the same kind side by side: between them the walk crosses nothing,
-    and of two such rows the one broken by holes may be too short where its neighbour is not."""
+    and of two such rows the one broken by holes may be too short where its neighbour is not.
+    Each end tries at most ``_BAY_CANDIDATES`` ends, its nearest beyond its own wall."""
     cols = wall.shape[1]
     stretch = wall & (along >= min_run) & (along > across)
     starts, ends, width = _runs(stretch)
@@ -276,45 +278,97 @@ def _row_bay_lines(
         inside = (beyond >= 0) & (beyond < cols)
         resumed = resumed | ~inside
         resumed[inside] |= ~free[rows[inside], beyond[inside]]
-        # Chebyshev distance with columns stretched: |dcol| <= tolerance and |drow| <= max_gap + 1.
-        pts = np.column_stack([tip_col * ((max_gap + 1) / max(tolerance, 1)), rows]).astype(np.float64)
-        pairs = cKDTree(pts).query_pairs(r=max_gap + 1, p=np.inf, output_type="ndarray")
-        if len(pairs) == 0:
+        real = np.flatnonzero(~resumed)
+        if len(real) < 2:
             continue
-        a, b = pairs[:, 0], pairs[:, 1]
-        swap = rows[a] > rows[b]
-        a, b = np.where(swap, b, a), np.where(swap, a, b)  # a above b
+        # b lies beyond a's own wall: past the wall cells below a (a thick wall's rows are
+        # ends level with each other and bound nothing)
+        thick = np.zeros(len(rows), np.int64)
+        going = ~resumed
+        for k in range(1, max_gap + 2):
+            below = rows + k
+            going &= below < wall.shape[0]
+            going[going] = wall[below[going], tip_col[going]]
+            if not going.any():
+                break
+            thick[going] = k
+        # Real ends sorted by column, then row: for each end and each column within
+        # ``tolerance``, the first few ends below its wall are one binary search away. A bounded
+        # number of candidates per end, however dense a map message is in level ends.
+        span = int(rows.max()) + max_gap + 3
+        key = tip_col[real] * span + rows[real]
+        order = np.argsort(key, kind="stable")
+        sorted_key, sorted_end = key[order], real[order]
+        cand_a, cand_b = [], []
+        for d in range(-tolerance, tolerance + 1):
+            col = tip_col[real] + d
+            lo = col * span + rows[real] + thick[real] + 1
+            hi = col * span + rows[real] + max_gap + 1
+            pos = np.searchsorted(sorted_key, lo, side="left")
+            for k in range(_BAY_CANDIDATES):
+                idx = pos + k
+                ok = idx < len(sorted_key)
+                ok[ok] = sorted_key[idx[ok]] <= hi[ok]
+                if not ok.any():
+                    break
+                cand_a.append(real[ok])
+                cand_b.append(sorted_end[idx[ok]])
+        if not cand_a:
+            continue
+        a, b = np.concatenate(cand_a), np.concatenate(cand_b)
         drow = rows[b] - rows[a]
-        keep = (drow > 0) & ~resumed[a] & ~resumed[b]
-        a, b, drow = a[keep], b[keep], drow[keep]
-        # Only the nearest few ends below each end: the rows of its own thick wall, then the
-        # wall across the bay; farther ends lie behind that wall. (Where rooms stand in rows,
-        # every wall's ends are level with dozens of others.)
+        # Only the nearest few ends beyond it: the rows of the wall across the bay; farther
+        # ends lie behind that wall. (Where rooms stand in rows, every wall's ends are level
+        # with dozens of others.)
         order = np.lexsort((drow, a))
         a, b, drow = a[order], b[order], drow[order]
         group = np.flatnonzero(np.r_[True, a[1:] != a[:-1]])
         rank = np.arange(len(a)) - np.repeat(group, np.diff(np.r_[group, len(a)]))
         nearest = rank < _BAY_CANDIDATES
-        a, b, drow = a[nearest], b[nearest], drow[nearest]
-        # walk each segment row by row, its column interpolated between the two ends
-        n = drow + 1
-        seg = np.repeat(np.arange(len(a)), n)
-        t = np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n)
-        rr = rows[a][seg] + t
-        cc = np.rint(tip_col[a][seg] + (tip_col[b][seg] - tip_col[a][seg]) * t / drow[seg]).astype(np.int64)
-        cc = np.clip(cc, 0, cols - 1)
-        w = wall[rr, cc]
-        # a single cell missing between wall cells is a hole in a scanned wall, still wall
-        inner = (seg[2:] == seg[:-2]) & w[:-2] & w[2:]
-        w[1:-1] |= inner
-        # one run of non-wall cells between the two walls: exactly one wall -> non-wall step
-        leave = np.zeros(len(w), dtype=bool)
-        leave[1:] = w[:-1] & ~w[1:] & (seg[1:] == seg[:-1])
-        leaves = np.bincount(seg, weights=leave, minlength=len(a))
-        gap = np.bincount(seg, weights=~w, minlength=len(a))
-        ok = (leaves == 1) & (gap >= 1) & (gap <= max_gap) & (length[a] >= gap) & (length[b] >= gap)
-        on = ok[seg] & ~w
-        out[rr[on], cc[on]] = True
+        a, b = a[nearest], b[nearest]
+        # walk each segment row by row, its column interpolated between the two ends, a chunk
+        # of segments at a time (each at most max_gap + 2 cells)
+        chunk = max(1, _BAY_WALK_CELLS // (max_gap + 2))
+        for i in range(0, len(a), chunk):
+            out |= _walk_bay_lines(wall, rows, tip_col, length, a[i : i + chunk], b[i : i + chunk], max_gap)
+    return out
+
+
+def _walk_bay_lines(
+    wall: npt.NDArray[np.bool_],
+    rows: npt.NDArray[np.int64],
+    tip_col: npt.NDArray[np.int64],
+    length: npt.NDArray[np.int64],
+    a: npt.NDArray[np.int64],
+    b: npt.NDArray[np.int64],
+    max_gap: int,
+) -> npt.NDArray[np.bool_]:
+    """The cells of the segments from end ``a`` to end ``b`` below it that are bay lines (see
+    ``_row_bay_lines``)."""
+    out = np.zeros(wall.shape, dtype=bool)
+    if not len(a):
+        return out
+    drow = rows[b] - rows[a]
+    n = drow + 1
+    seg = np.repeat(np.arange(len(a)), n)
+    t = np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n)
+    rr = rows[a][seg] + t
+    cc = np.rint(tip_col[a][seg] + (tip_col[b][seg] - tip_col[a][seg]) * t / drow[seg]).astype(np.int64)
+    cc = np.clip(cc, 0, wall.shape[1] - 1)
+    w = wall[rr, cc]
+    # a single cell missing between wall cells is a hole in a scanned wall, still wall
+    inner = (seg[2:] == seg[:-2]) & w[:-2] & w[2:]
+    w[1:-1] |= inner
+    # one run of non-wall cells between the two walls: exactly one wall -> non-wall step
+    leave = np.zeros(len(w), dtype=bool)
+    leave[1:] = w[:-1] & ~w[1:] & (seg[1:] == seg[:-1])
+    leaves = np.bincount(seg, weights=leave, minlength=len(a))
+    gap = np.bincount(seg, weights=~w, minlength=len(a))
+    ok = (leaves == 1) & (gap >= 1) & (gap <= max_gap) & (length[a] >= gap) & (length[b] >= gap)
+    on = ok[seg] & ~w
+    out[rr[on], cc[on]] = True
+    return out
+
     return out
 
 
