@@ -253,9 +253,10 @@ def _row_bay_lines(
     ``max_gap`` cells that are no wall and enters the second wall without meeting a third (a
     single free cell between two wall cells is a hole in the wall), and both walls are at
     least as long as that crossing (a bay is at least as deep as it is wide). The rows of one
-    thick wall are ends of the same kind side by side: between them the walk crosses nothing,
-    and of two such rows the one broken by holes may be too short where its neighbour is not.
-    Each end tries at most ``_BAY_CANDIDATES`` ends, its nearest beyond its own wall."""
+    thick wall are ends of the same kind side by side, bounding nothing: an end looks only
+    past its own wall's rows, and tries at most ``_BAY_CANDIDATES`` ends there, the nearest
+    (each row of the wall across: the one behind a face broken by holes may be long enough
+    where the face is not)."""
     cols = wall.shape[1]
     stretch = wall & (along >= min_run) & (along > across)
     starts, ends, width = _runs(stretch)
@@ -330,11 +331,12 @@ def _row_bay_lines(
         # of segments at a time (each at most max_gap + 2 cells)
         chunk = max(1, _BAY_WALK_CELLS // (max_gap + 2))
         for i in range(0, len(a), chunk):
-            out |= _walk_bay_lines(wall, rows, tip_col, length, a[i : i + chunk], b[i : i + chunk], max_gap)
+            _walk_bay_lines(out, wall, rows, tip_col, length, a[i : i + chunk], b[i : i + chunk], max_gap)
     return out
 
 
 def _walk_bay_lines(
+    out: npt.NDArray[np.bool_],
     wall: npt.NDArray[np.bool_],
     rows: npt.NDArray[np.int64],
     tip_col: npt.NDArray[np.int64],
@@ -342,12 +344,11 @@ def _walk_bay_lines(
     a: npt.NDArray[np.int64],
     b: npt.NDArray[np.int64],
     max_gap: int,
-) -> npt.NDArray[np.bool_]:
-    """The cells of the segments from end ``a`` to end ``b`` below it that are bay lines (see
-    ``_row_bay_lines``)."""
-    out = np.zeros(wall.shape, dtype=bool)
+) -> None:
+    """Marks in ``out`` the cells of the segments from end ``a`` to end ``b`` below it that
+    are bay lines (see ``_row_bay_lines``)."""
     if not len(a):
-        return out
+        return
     drow = rows[b] - rows[a]
     n = drow + 1
     seg = np.repeat(np.arange(len(a)), n)
@@ -367,9 +368,6 @@ def _walk_bay_lines(
     ok = (leaves == 1) & (gap >= 1) & (gap <= max_gap) & (length[a] >= gap) & (length[b] >= gap)
     on = ok[seg] & ~w
     out[rr[on], cc[on]] = True
-    return out
-
-    return out
 
 
 def door_lines(
