@@ -217,33 +217,36 @@ def _run_length(mask: npt.NDArray[np.bool_]) -> npt.NDArray[np.int32]:
     return _paint_runs(mask.shape, width, starts, ends, (ends - starts).astype(np.int32))
 
 
-def _row_door_lines(
-    wall: npt.NDArray[np.bool_], along: npt.NDArray[np.int32], across: npt.NDArray[np.int32], min_run: int, max_gap: int
+def _stretches(
+    wall: npt.NDArray[np.bool_], along: npt.NDArray[np.int32], across: npt.NDArray[np.int32], min_run: int
 ) -> npt.NDArray[np.bool_]:
+    """Wall stretches along rows: wall cells whose run along the row is at least ``min_run``
+    and longer than their run across it."""
+    return wall & (along >= min_run) & (along > across)
+
+
+def _row_door_lines(stretch: npt.NDArray[np.bool_], max_gap: int) -> npt.NDArray[np.bool_]:
     """Door lines along rows: gaps of at most ``max_gap`` cells between two wall stretches
-    (wall cells whose run along the row is at least ``min_run`` and longer than across)."""
-    cols = wall.shape[1]
-    stretch = wall & (along >= min_run) & (along > across)
+    (``_stretches``)."""
+    cols = stretch.shape[1]
     starts, ends, width = _runs(~stretch)
     col0, col1 = starts % width, ends % width
     bounded = (col0 > 0) & (col1 < cols) & (ends - starts <= max_gap)  # a stretch on both sides
     ones = np.ones(int(bounded.sum()), np.int32)
-    return _paint_runs(wall.shape, width, starts[bounded], ends[bounded], ones) > 0
+    return _paint_runs(stretch.shape, width, starts[bounded], ends[bounded], ones) > 0
 
 
 def _row_bay_lines(
     wall: npt.NDArray[np.bool_],
     free: npt.NDArray[np.bool_],
-    along: npt.NDArray[np.int32],
-    across: npt.NDArray[np.int32],
-    min_run: int,
+    stretch: npt.NDArray[np.bool_],
     max_gap: int,
     tolerance: int,
     resume: int,
 ) -> npt.NDArray[np.bool_]:
     """Bay lines across rows: the open sides of bays whose side walls run along rows.
 
-    Every wall stretch (as in ``_row_door_lines``) has two ends. An end counts only where the
+    Every wall stretch (``_stretches``) has two ends. An end counts only where the
     cell beyond it is free (a stretch that stops at a thick wall, a bay's back wall, ends in
     it; one that stops at unknown space may go on unseen) and no stretch of the same row
     resumes within ``resume`` cells (the edge of a doorway or of a hole in a scanned wall; the
@@ -258,7 +261,6 @@ def _row_bay_lines(
     (each row of the wall across: the one behind a face broken by holes may be long enough
     where the face is not)."""
     cols = wall.shape[1]
-    stretch = wall & (along >= min_run) & (along > across)
     starts, ends, width = _runs(stretch)
     out = np.zeros(wall.shape, dtype=bool)
     if len(starts) < 2:
@@ -388,20 +390,20 @@ def door_lines(
     wall_t = np.ascontiguousarray(wall.T)  # columns as rows: runs are read along memory
     horizontal = _run_length(wall)
     vertical_t = _run_length(wall_t)
-    horizontal_t = np.ascontiguousarray(horizontal.T)
-    vertical = np.ascontiguousarray(vertical_t.T)
+    along_rows = _stretches(wall, horizontal, np.ascontiguousarray(vertical_t.T), min_run)
+    along_cols_t = _stretches(wall_t, vertical_t, np.ascontiguousarray(horizontal.T), min_run)
     if opts.max_door_width > 0:
         max_gap = int(opts.max_door_width / res)
-        lines |= _row_door_lines(wall, horizontal, vertical, min_run, max_gap)
-        lines |= _row_door_lines(wall_t, vertical_t, horizontal_t, min_run, max_gap).T
+        lines |= _row_door_lines(along_rows, max_gap)
+        lines |= _row_door_lines(along_cols_t, max_gap).T
     if opts.max_bay_width > 0:
         max_gap = int(opts.max_bay_width / res)
         # Ends count as level within 0.15 m: scanned walls end raggedly.
         tolerance = max(1, round(0.15 / res))
         resume = max(1, int(opts.max_door_width / res))
         free_t = np.ascontiguousarray(free.T)
-        lines |= _row_bay_lines(wall, free, horizontal, vertical, min_run, max_gap, tolerance, resume)
-        lines |= _row_bay_lines(wall_t, free_t, vertical_t, horizontal_t, min_run, max_gap, tolerance, resume).T
+        lines |= _row_bay_lines(wall, free, along_rows, max_gap, tolerance, resume)
+        lines |= _row_bay_lines(wall_t, free_t, along_cols_t, max_gap, tolerance, resume).T
     return lines & free
 
 
