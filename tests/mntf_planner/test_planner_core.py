@@ -117,3 +117,11 @@ def test_views_weighed_from_one_start_share_the_whole_map_solve() -> None:
     planner.set_map(grid.with_data(grid.data.copy()))  # a new map, the same cells
     planner.plan(start, goals[0])
     assert planner.whole_map_solves == (2, len(goals) - 1)
+    # A goal sealed off from the start: refused with no solve.
+    sealed = grid.data.copy()
+    sealed[300, 300:320] = sealed[319, 300:320] = sealed[300:320, 300] = sealed[300:320, 319] = 100
+    planner.set_map(grid.with_data(sealed))
+    with pytest.raises(PlanningError) as err:
+        planner.plan(start, (15.5, 15.5))
+    assert err.value.code == PlanErrorCode.NO_VALID_PATH
+    assert planner.whole_map_solves == (2, len(goals) - 1) and planner.whole_map_refusals == 1

@@ -186,5 +186,61 @@ def test_goals_from_one_start_share_one_whole_grid_solve() -> None:
     fields.clear()
     plan_fmm_windowed(ClearanceMap(cmap.grid, 0.1), (6.0, 9.0), goals[0], min_margin=1.0, fields=fields)
     assert fields.solves == 4
-    with pytest.raises(NoValidPath):
+    with pytest.raises(NoValidPath, match="do not reach"):
         plan_fmm_windowed(cmap, start, (15.5, 15.5), min_margin=1.0, fields=fields)  # in the closed pocket
+    assert (fields.solves, fields.refusals) == (4, 1)  # refused by the flood, no solve
+
+
+def test_reach_is_what_fast_marching_reaches() -> None:
+    """Two safe regions touching only at a corner are two components (the solver's stencil and
+    the descent join axis neighbours only), a pocket is its own, and every cell's reach agrees
+    with where the whole grid's field from the start is finite."""
+    from mntf_common.core.grid import GridMap
+    from mntf_planner.core.fmm import reach
+
+    data = np.full((60, 60), 100, np.int8)
+    data[5:30, 5:30] = 0  # a room
+    data[30:55, 30:55] = 0  # another, touching the first at the corner (29, 29) / (30, 30) only
+    data[40:50, 5:15] = 0  # a pocket
+    cmap = ClearanceMap(GridMap(data, 0.05, 0.0, 0.0), 0.0)
+    for start in [(10, 10), (29, 29), (30, 30), (45, 8)]:
+        w = reach(cmap, start)
+        assert w is not None
+        fld = geodesic_field(cmap, start)
+        rr, cc = np.mgrid[0:60, 0:60]
+        finite = np.isfinite(fld.at(rr.ravel(), cc.ravel())).reshape(60, 60)
+        held = np.array([[w.holds((r, c)) for c in range(60)] for r in range(60)])
+        assert np.array_equal(held, finite), start
+        assert w.mask.shape == (int(finite.any(axis=1).sum()), int(finite.any(axis=0).sum()))
+    assert reach(cmap, (0, 0)) is None and reach(cmap, (-1, 3)) is None and reach(cmap, (3, 60)) is None
+
+
+def test_refusals_by_reach_agree_with_whole_grid_solves(office) -> None:  # type: ignore[no-untyped-def]
+    """Random pairs at a radius that closes some doorways: a pair the whole grid has no path
+    for is refused without a solve, every other one gets the whole grid's geodesic."""
+    from mntf_planner.core.fmm import StartFields, plan_fmm, plan_fmm_windowed
+
+    cmap0, _ = office
+    cmap = ClearanceMap(cmap0.grid, 0.45)
+    rng = np.random.default_rng(5)
+    cells = np.argwhere(cmap.safe)
+    fields = StartFields()
+    refused = planned = 0
+    for _ in range(16):
+        a, b = cells[rng.integers(len(cells), size=2)]
+        s = tuple(float(v) for v in cmap.grid.cell_to_world(a[0], a[1]))
+        g = tuple(float(v) for v in cmap.grid.cell_to_world(b[0], b[1]))
+        try:
+            want = plan_fmm(cmap, s, g)  # type: ignore[arg-type]
+        except NoValidPath:
+            solves = fields.solves
+            with pytest.raises(NoValidPath, match="do not reach"):
+                plan_fmm_windowed(cmap, s, g, min_margin=1.0, fields=fields)  # type: ignore[arg-type]
+            assert fields.solves == solves
+            refused += 1
+            continue
+        got = plan_fmm_windowed(cmap, s, g, min_margin=1.0, fields=fields)  # type: ignore[arg-type]
+        # A box's answer is the goal's field, a whole-grid one the start's: they agree to ~1e-3.
+        assert got.geodesic == pytest.approx(want.geodesic, rel=3e-3)
+        planned += 1
+    assert refused >= 3 and planned >= 3 and fields.refusals == refused

@@ -14,6 +14,9 @@ box is a small part of it, and so are the solver's arrays. When the whole grid m
 ``StartFields`` lets the requests from one start share one solve: the field from the start
 serves every goal (the geodesic is symmetric; the path is descended from the goal and
 reversed), as when an explorer weighs several candidate views from where the robot stands.
+Before any solve it floods the safe cells from the start (``reach``, OpenCV's flood fill, a
+byte a cell): a goal outside the start's component is refused without marching the grid, and
+the whole-grid solve covers that component's box only.
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ import threading
 from dataclasses import dataclass
 from typing import TypeVar
 
+import cv2
 import numpy as np
 import numpy.typing as npt
 import skfmm
@@ -60,6 +64,29 @@ class Window:
         if r1 <= r0 or c1 <= c0:
             return Window(0, 0, np.zeros((0, 0), dtype=bool))
         return Window(r0, c0, self.mask[r0 - self.r0 : r1 - self.r0, c0 - self.c0 : c1 - self.c0])
+
+    def holds(self, cell: tuple[int, int]) -> bool:
+        """Grid cell (row, col) is one of the window's cells."""
+        i, j = cell[0] - self.r0, cell[1] - self.c0
+        h, w = self.mask.shape
+        return 0 <= i < h and 0 <= j < w and bool(self.mask[i, j])
+
+
+def reach(cmap: ClearanceMap, cell: tuple[int, int]) -> Window | None:
+    """The safe cells 4-connected to ``cell`` over their bounding box (None when ``cell`` is
+    no safe cell): exactly the cells a march from ``cell`` reaches, since the solver's stencil
+    joins a cell to its four axis neighbours only (two safe cells touching at a corner are not
+    joined, and the descent never cuts such a corner either). A byte a cell while it runs,
+    against the solver's 35."""
+    safe = cmap.safe
+    r, c = cell
+    if not (0 <= r < safe.shape[0] and 0 <= c < safe.shape[1]) or not safe[r, c]:
+        return None
+    mask = np.zeros((safe.shape[0] + 2, safe.shape[1] + 2), dtype=np.uint8)
+    # MASK_ONLY leaves the image as it is: the safe mask is read through a byte view, no copy.
+    flags = 4 | cv2.FLOODFILL_MASK_ONLY | (1 << 8)
+    _, _, _, (x, y, w, h) = cv2.floodFill(safe.view(np.uint8), mask, (c, r), 0, 0, 0, flags)
+    return Window(y, x, mask[1 + y : 1 + y + h, 1 + x : 1 + x + w].astype(bool))
 
 
 @dataclass(frozen=True, eq=False)
@@ -296,44 +323,66 @@ class StartFields:
     """The whole grid's distance field from the last start solved, for the next goals planned
     from that start on the same clearance map (one solve instead of one per goal).
 
-    A whole-map solve of an 11,000 m^2 map takes about half a second and 170 MB while it runs
-    (scikit-fmm's inputs, flags and output: about 37 bytes a cell of the safe cells' box); the
+    A whole-map solve of an 11,000 m^2 map takes one to two seconds and 170 MB while it runs
+    (scikit-fmm's inputs, flags and output: about 35 bytes a cell of the safe cells' box); the
     field kept is 8 bytes a cell of that box. One field is kept, of one clearance map; a solve
-    holds the lock, so concurrent requests never run two whole-map solves at once.
+    holds the lock, so concurrent requests never run two whole-map solves at once. With it the
+    start's :func:`reach` is kept (a byte a cell of its box): a goal it does not hold needs no
+    solve to be refused, as when a view lies behind a doorway too narrow for the radius asked.
     """
 
     def __init__(self) -> None:
         self._lock = threading.Lock()
         self._key: tuple[ClearanceMap, tuple[int, int]] | None = None
         self._field: GeodesicField | None = None
+        self._reach: Window | None = None  # of ``_key``'s start on its map
         self.solves = 0  # whole-map solves made
         self.hits = 0  # goals served by a field solved before
+        self.refusals = 0  # goals refused by the start's reach, with no solve
+
+    def _take(self, cmap: ClearanceMap, start_cell: tuple[int, int]) -> Window | None:
+        """(Under the lock.) Make ``(cmap, start_cell)`` the key, the start's reach computed."""
+        key = self._key
+        if key is None or key[0] is not cmap or key[1] != start_cell:
+            # The old field and reach go before the new ones are made.
+            self._key, self._field, self._reach = None, None, None
+            self._reach = reach(cmap, start_cell)
+            self._key = (cmap, start_cell)
+        return self._reach
+
+    def reaches(self, cmap: ClearanceMap, start_cell: tuple[int, int], goal_cell: tuple[int, int]) -> bool:
+        """``goal_cell`` is safe and connected to ``start_cell`` through safe cells (False also
+        when the start is no safe cell); a False counts as a refusal."""
+        with self._lock:
+            w = self._take(cmap, start_cell)
+            ok = w is not None and w.holds(goal_cell)
+            self.refusals += not ok
+            return ok
 
     def field(self, cmap: ClearanceMap, start_cell: tuple[int, int]) -> GeodesicField:
-        """The field from ``start_cell`` over ``cmap``'s safe cells (NoValidPath as
-        :func:`geodesic_field`)."""
+        """The field from ``start_cell`` over ``cmap``'s safe cells connected to it
+        (NoValidPath as :func:`geodesic_field`)."""
         with self._lock:
-            key = self._key
-            if key is not None and key[0] is cmap and key[1] == start_cell and self._field is not None:
+            w = self._take(cmap, start_cell)
+            if self._field is not None:
                 self.hits += 1
                 return self._field
-            self._key, self._field = None, None  # the old field goes before the new one is solved
-            fld = geodesic_field(cmap, start_cell)
-            self._key, self._field = (cmap, start_cell), fld
+            fld = geodesic_field(cmap, start_cell, w)
+            self._field = fld
             self.solves += 1
             return fld
 
     def holds(self, cmap: ClearanceMap, start_cell: tuple[int, int]) -> bool:
         """A field from ``start_cell`` over ``cmap`` is kept (a goal then needs no solve)."""
         key = self._key
-        return key is not None and key[0] is cmap and key[1] == start_cell
+        return key is not None and key[0] is cmap and key[1] == start_cell and self._field is not None
 
     def clear(self) -> None:
-        """Drop the field kept (its map is no longer the latest). Never waits for a solve
-        running meanwhile: the next solve replaces what that one keeps."""
+        """Drop the field and reach kept (their map is no longer the latest). Never waits for
+        a solve running meanwhile: the next solve replaces what that one keeps."""
         if self._lock.acquire(blocking=False):
             try:
-                self._key, self._field = None, None
+                self._key, self._field, self._reach = None, None, None
             finally:
                 self._lock.release()
 
@@ -375,7 +424,8 @@ def plan_fmm_windowed(
     straight distance from start to the nearest box edge inside the grid, plus goal's): then no
     path through the rest of the grid can be shorter. Otherwise, or when the box holds no path,
     the whole grid is solved (from the start with ``fields``, which keeps that field for the
-    next goals from the same start: those need no box then)."""
+    next goals from the same start: those need no box then). With ``fields`` a goal that the
+    start's safe cells do not reach is refused first, with no solve at all."""
     grid = cmap.grid
     res = grid.resolution
     sr, sc = (int(v) for v in grid.world_to_cell(start[0], start[1]))
@@ -392,6 +442,11 @@ def plan_fmm_windowed(
         if fields is None:
             return plan_fmm(cmap, start, goal, smooth=smooth)
         return plan_fmm_from_start(cmap, fields, start, goal, smooth)
+
+    if fields is not None and not fields.reaches(cmap, (sr, sc), (gr, gc)):
+        raise NoValidPath(
+            "no safe route between start and goal on the grid (the start's safe cells do not reach the goal)"
+        )
 
     if not open_edges or (fields is not None and fields.holds(cmap, (sr, sc))):
         return whole()  # the whole grid's field from this start is kept: no box to solve

@@ -171,6 +171,11 @@ class Planner:
         return self._start_fields.solves, self._start_fields.hits
 
     @property
+    def whole_map_refusals(self) -> int:
+        """Grid requests refused with no solve: the start's safe cells do not reach the goal."""
+        return self._start_fields.refusals
+
+    @property
     def grid(self) -> GridMap | None:
         s = self._state
         return None if s is None else s.grid

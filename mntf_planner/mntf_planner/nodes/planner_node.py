@@ -689,6 +689,7 @@ class PlannerNode(ManagedNode):
         values["encoder_tables_mb"] = rm.bank.nbytes / 2**20 if rm is not None and rm.bank is not None else 0.0
         values["encoder_tables_budget_mb"] = self._cache.budget_mb
         values["whole_map_solves"], values["whole_map_solves_shared"] = self._planner.whole_map_solves
+        values["whole_map_refusals"] = self._planner.whole_map_refusals
         mem = resident_memory()
         if mem is not None:
             values["resident_mb"] = mem.rss / 2**20
