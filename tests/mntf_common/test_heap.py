@@ -1,8 +1,11 @@
-"""mntf_common.core.heap: freed heap memory goes back to the OS (glibc's malloc_trim)."""
+"""mntf_common.core.heap: freed heap memory goes back to the OS (glibc's malloc_trim and
+mmap threshold)."""
 
 from __future__ import annotations
 
 import platform
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -35,6 +38,36 @@ def test_freed_heap_chunks_leave_the_resident_memory() -> None:
     assert before - after > 100.0, (before, after)
     del keeper
     assert isinstance(trimmer.trim(), bool)  # again: nothing or little left, no error
+
+
+_FRAGMENTS = """
+import sys
+import numpy as np
+from mntf_common.core.heap import map_large_allocations, resident_memory
+if sys.argv[1] == "pinned":
+    assert map_large_allocations()
+big = np.ones(20 << 17)  # 20 MB, freed: glibc raises its mmap threshold to that size
+del big
+before = resident_memory().rss
+arrays = [np.ones(1 << 20) for _ in range(10)]  # 8 MB each, all but the last freed
+last = arrays[-1]
+del arrays
+print((resident_memory().rss - before) / 2**20)
+"""
+
+
+@pytest.mark.skipif(platform.libc_ver()[0] != "glibc", reason="mallopt's threshold is glibc's")
+def test_pinned_mmap_threshold_returns_each_large_array_when_freed() -> None:
+    """Unpinned, the 8 MB arrays come from the heap after a 20 MB one was freed, and the last
+    one keeps the other nine resident; pinned, each had its own mapping: only the last stays.
+    (A fresh interpreter per case: the threshold is the process's.)"""
+
+    def grown(case: str) -> float:
+        out = subprocess.run([sys.executable, "-c", _FRAGMENTS, case], capture_output=True, text=True, check=True)
+        return float(out.stdout.strip())
+
+    assert grown("default") > 60.0
+    assert grown("pinned") < 20.0
 
 
 def test_resident_memory_follows_what_the_process_touches(tmp_path: Path) -> None:

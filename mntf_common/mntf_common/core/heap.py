@@ -13,6 +13,13 @@ resident memory after each rebuild was 36-184 MB more than after a trim (``docs/
 in a live run the planner's median and peak did not fall: its peaks are transient allocations.
 Other C libraries (musl, macOS) have no ``malloc_trim``: there the trimmer does nothing.
 
+``map_large_allocations`` pins that threshold instead (``mallopt(M_MMAP_THRESHOLD)``, which
+also turns the raising off): every allocation of a megabyte or more gets its own mapping and
+goes back to the OS the moment it is freed, whatever was allocated after it. Replaying growing
+maps and grid requests through the planner's code (``benchmarks/planner_heap.py``), the
+resident memory's median fell from 451 to 380 MB and its high-water mark from 631 to 589 MB
+on an 11 M-cell map; the cost is a page fault per page of each large array.
+
 ``resident_memory`` reads the process's resident memory and its high-water mark, which the
 planner and the trainer report in their diagnostics (docs/diagnostics.md).
 """
@@ -48,6 +55,24 @@ class HeapTrimmer:
     def trim(self) -> bool:
         """Return free heap pages to the OS; True when some memory was released."""
         return bool(self._trim(0)) if self._trim is not None else False
+
+
+# mallopt's parameter number for the mmap threshold (glibc's malloc.h).
+_M_MMAP_THRESHOLD = -3
+
+
+def map_large_allocations(threshold: int = 1 << 20) -> bool:
+    """Serve every allocation of at least ``threshold`` bytes with its own mapping, for the
+    rest of the process (call it first thing in a node's ``main``). True when the C library
+    took it (glibc); elsewhere nothing changes."""
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c"))
+        fn = libc.mallopt
+    except (OSError, AttributeError, TypeError):
+        return False
+    fn.argtypes = [ctypes.c_int, ctypes.c_int]
+    fn.restype = ctypes.c_int
+    return bool(fn(_M_MMAP_THRESHOLD, int(threshold)))
 
 
 @dataclass(frozen=True)

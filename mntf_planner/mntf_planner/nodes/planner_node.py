@@ -54,7 +54,7 @@ from rclpy.task import Future
 
 from mntf_common.conversions import grid_digest, grid_from_msg, map_digest, path_to_msg, pose_xy
 from mntf_common.core.health import Health, Latencies, Level, RateMeter, summary
-from mntf_common.core.heap import HeapTrimmer, resident_memory
+from mntf_common.core.heap import HeapTrimmer, map_large_allocations, resident_memory
 from mntf_common.core.pacing import Pacer
 from mntf_common.core.robot import ROBOT_RADIUS
 from mntf_common.diagnostics import Diagnostics
@@ -836,6 +836,10 @@ class PlannerNode(ManagedNode):
 
 
 def main(args: list[str] | None = None) -> None:
+    # Map-sized arrays (clearance maps, whole-map solves, layouts) each get their own mapping,
+    # returned when freed, instead of staying resident in the heap after the largest update.
+    map_large_allocations()
+
     # rclpy's MultiThreadedExecutor spends much of a core in its own dispatch loop (rclpy#1452),
     # and plans hold the GIL most of the time: one thread unless asked for more.
     def executor(node: PlannerNode) -> MultiThreadedExecutor | None:

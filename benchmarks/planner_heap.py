@@ -1,0 +1,102 @@
+#!/usr/bin/env python3
+"""The planner's resident memory over a growing map, with glibc's mmap threshold free or pinned.
+
+A live planner receives a slightly larger map every second and answers grid requests on it
+(the explorer's views asked at three radii, the margin ladder). This replays that through the
+planner's core in a fresh process per case: the world's map cropped to a growing part of its
+width (``--steps`` maps from half to all of it, each a few columns off the last so no two share
+a shape), and on each map one random request per radius (0.40, 0.35, 0.30 m; seed ``--seed``).
+Cases: ``default`` (glibc's own threshold, raised to the size of each large block freed) and
+``pinned`` (``mntf_common.core.heap.map_large_allocations``, what the planner node's ``main``
+calls). Prints per case the resident memory before the first map, its median and largest
+sample after each request, at the end and its high-water mark [MB], the whole-map solves and
+the requests the start's reach refused with no solve.
+
+    python benchmarks/planner_heap.py W.yaml [--steps 24] [--seed 0]
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import subprocess
+import sys
+
+import numpy as np
+
+
+def child(world: str, steps: int, seed: int, pinned: bool) -> dict[str, object]:
+    from mntf_common.core.heap import map_large_allocations, resident_memory
+
+    if pinned and not map_large_allocations():
+        raise SystemExit("this C library takes no mmap threshold")
+    from mntf_common.core.grid import GridMap
+    from mntf_common.core.world import load_world
+    from mntf_planner.core.planner import Planner, PlannerOptions
+    from mntf_planner.errors import PlanningError
+
+    def mb() -> float:
+        m = resident_memory()
+        return 0.0 if m is None else m.rss / 2**20
+
+    grid = load_world(world).grid
+    planner = Planner(PlannerOptions(robot_radius=0.3))
+    rng = np.random.default_rng(seed)
+    width = grid.data.shape[1]
+    base = mb()
+    samples = []
+    for k in range(steps):
+        cols = int(width * (0.5 + 0.5 * k / max(steps - 1, 1))) - (k % 3)
+        part = GridMap(np.ascontiguousarray(grid.data[:, :cols]), grid.resolution, grid.origin_x, grid.origin_y)
+        planner.set_map(part)
+        for radius in (0.40, 0.35, 0.30):
+            cells = np.argwhere(planner.clearance(radius).safe)
+            if not len(cells):
+                continue
+            a, b = cells[rng.integers(len(cells), size=2)]
+            start = tuple(float(v) for v in part.cell_to_world(a[0], a[1]))
+            goal = tuple(float(v) for v in part.cell_to_world(b[0], b[1]))
+            with contextlib.suppress(PlanningError):  # no path is an answer too
+                planner.plan(start, goal, robot_radius=radius, timeout=600.0)  # type: ignore[arg-type]
+            samples.append(mb())
+    mem = resident_memory()
+    return {
+        "base_mb": base,
+        "median_mb": float(np.median(samples)),
+        "max_sample_mb": float(max(samples)),
+        "end_mb": mb(),
+        "high_water_mb": 0.0 if mem is None else mem.peak / 2**20,
+        "solves": planner.whole_map_solves[0],
+        "refusals": planner.whole_map_refusals,
+        "requests": len(samples),
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("world", help="map_server world YAML")
+    ap.add_argument("--steps", type=int, default=24, help="maps replayed, from half the width to all of it")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the requests")
+    ap.add_argument("--child", choices=["default", "pinned"], help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.child:
+        print(json.dumps(child(args.world, args.steps, args.seed, args.child == "pinned")))
+        return
+    print(
+        "| case | before [MB] | median / largest sample [MB] | end [MB] | high-water [MB] | whole-map solves | refused by reach |"
+    )
+    print("| --- | --- | --- | --- | --- | --- | --- |")
+    for case in ("default", "pinned"):
+        cmd = [sys.executable, __file__, args.world, "--steps", str(args.steps), "--seed", str(args.seed)]
+        out = subprocess.run([*cmd, "--child", case], capture_output=True, text=True, check=True)
+        r = json.loads(out.stdout.strip().splitlines()[-1])
+        print(
+            f"| {case} | {r['base_mb']:.0f} | {r['median_mb']:.0f} / {r['max_sample_mb']:.0f} | {r['end_mb']:.0f} "
+            f"| {r['high_water_mb']:.0f} | {r['solves']} | {r['refusals']} of {r['requests']} |",
+            flush=True,
+        )
+
+
+if __name__ == "__main__":
+    main()
