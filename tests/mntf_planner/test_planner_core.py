@@ -125,3 +125,45 @@ def test_views_weighed_from_one_start_share_the_whole_map_solve() -> None:
         planner.plan(start, (15.5, 15.5))
     assert err.value.code == PlanErrorCode.NO_VALID_PATH
     assert planner.whole_map_solves == (2, len(goals) - 1) and planner.whole_map_refusals == 1
+
+
+def test_map_sized_work_runs_one_step_at_a_time() -> None:
+    """A grid request waits while other map-sized work (a rebuild converting its layout under
+    ``map_work``) runs, and goes on once it is done: on a map whose clearance map is built (its
+    box solve waits) and on a new map (its clearance map waits too)."""
+    import threading
+
+    from mntf_common.core.grid import GridMap
+
+    data = np.zeros((200, 200), np.int8)
+    grid = GridMap(data, 0.05, 0.0, 0.0)
+    planner = Planner(PlannerOptions(robot_radius=0.1))
+    planner.set_map(grid)
+    planner.plan((1.0, 1.0), (2.0, 2.0))  # this map's clearance map is built
+    holding, release = threading.Event(), threading.Event()
+
+    def rebuild() -> None:
+        with planner.map_work():
+            holding.set()
+            release.wait(10.0)
+
+    holder = threading.Thread(target=rebuild)
+    holder.start()
+    assert holding.wait(5.0)
+    done = [threading.Event(), threading.Event()]
+
+    def request(i: int) -> None:
+        if i:
+            planner.set_map(grid.with_data(data.copy()))  # a new map: its clearance map is map work
+        planner.plan((1.5, 1.0), (3.0, 3.0), timeout=30.0)  # another start: a solve of its own
+        done[i].set()
+
+    for i in (0, 1):
+        waiter = threading.Thread(target=request, args=(i,))
+        waiter.start()
+        assert not done[i].wait(0.5)  # waits for the rebuild's step
+        if i:
+            release.set()
+            assert done[1].wait(10.0) and done[0].wait(10.0)
+        waiter.join(timeout=0.0)
+    holder.join()

@@ -21,6 +21,7 @@ the whole-grid solve covers that component's box only.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import threading
 from dataclasses import dataclass
@@ -331,8 +332,11 @@ class StartFields:
     solve to be refused, as when a view lies behind a doorway too narrow for the radius asked.
     """
 
-    def __init__(self) -> None:
-        self._lock = threading.Lock()
+    def __init__(self, map_work: threading.RLock | None = None) -> None:
+        """``map_work``: the owner's lock for map-sized work, held by every grid solve
+        (:meth:`solving`), so that none runs beside the owner's other map-sized steps."""
+        self._lock = threading.Lock()  # the kept key, field and reach
+        self._map_work = map_work if map_work is not None else threading.RLock()
         self._key: tuple[ClearanceMap, tuple[int, int]] | None = None
         self._field: GeodesicField | None = None
         self._reach: Window | None = None  # of ``_key``'s start on its map
@@ -367,10 +371,16 @@ class StartFields:
             if self._field is not None:
                 self.hits += 1
                 return self._field
-            fld = geodesic_field(cmap, start_cell, w)
+            with self._map_work:
+                fld = geodesic_field(cmap, start_cell, w)
             self._field = fld
             self.solves += 1
             return fld
+
+    def solving(self) -> threading.RLock:
+        """The lock a grid solve holds while it runs (a box solve too: a box around a far
+        goal can be as large as the map)."""
+        return self._map_work
 
     def holds(self, cmap: ClearanceMap, start_cell: tuple[int, int]) -> bool:
         """A field from ``start_cell`` over ``cmap`` is kept (a goal then needs no solve)."""
@@ -378,13 +388,14 @@ class StartFields:
         return key is not None and key[0] is cmap and key[1] == start_cell and self._field is not None
 
     def clear(self) -> None:
-        """Drop the field and reach kept (their map is no longer the latest). Never waits for
-        a solve running meanwhile: the next solve replaces what that one keeps."""
-        if self._lock.acquire(blocking=False):
-            try:
-                self._key, self._field, self._reach = None, None, None
-            finally:
-                self._lock.release()
+        """Drop the field and reach kept (their map is no longer the latest), and the map the
+        key holds. Never waits: not for a solve running meanwhile (the next one replaces what
+        that one keeps), nor for the owner's other map-sized work. Without the lock a reader
+        may see the key dropped and a field still set, or the reverse: either makes the next
+        request take its start afresh, and a field is only ever stored by the locked step
+        that set its key."""
+        self._key = None
+        self._field, self._reach = None, None
 
 
 def plan_fmm_from_start(
@@ -455,7 +466,10 @@ def plan_fmm_windowed(
         return float(min(abs(cell[axis] - at) for axis, at in open_edges) * res)
 
     try:
-        gp = plan_fmm(cmap, start, goal, Window(r0, c0, np.ones((r1 - r0, c1 - c0), dtype=bool)), smooth=smooth)
+        with fields.solving() if fields is not None else contextlib.nullcontext():
+            box = geodesic_field(cmap, (gr, gc), Window(r0, c0, np.ones((r1 - r0, c1 - c0), dtype=bool)))
+        gp = path_on_field(cmap, box, start, goal, smooth)
+        del box  # the box's field, before a whole-map solve may follow
     except NoValidPath:
         pass
     else:

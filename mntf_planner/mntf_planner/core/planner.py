@@ -16,6 +16,12 @@ validated and every answer checked, and the possibly older one the roadmap was b
 (``set_roadmap(..., keep_map=True)``). A request whose endpoints the roadmap's map does not
 cover yet (unexplored there, or outside it) is planned on the latest map with FMM, as a room
 without a network is: no network was asked, so it is no neural failure either.
+
+Map-sized work (a clearance map, a whole-map solve, and what the caller runs under
+:meth:`Planner.map_work`, such as converting a room layout) runs one at a time: on a large
+map each holds tens to hundreds of megabytes while it runs, and a request's whole-map solve
+beside a rebuild's conversions would hold both. A request waits for such a step (a fraction
+of a second), never for a whole roadmap build.
 """
 
 from __future__ import annotations
@@ -23,6 +29,8 @@ from __future__ import annotations
 import math
 import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -143,9 +151,12 @@ class Planner:
         # The last clearance map built: the next map's EDT is updated from it where cells
         # changed (a live map changes by a sweep at a time).
         self._last_cmap: ClearanceMap | None = None
+        # One map-sized computation at a time (module docstring); re-entrant, so that a step
+        # holding it may build a clearance map.
+        self._map_work = threading.RLock()
         # The whole grid's field from the last start planned on the grid: an explorer asks
         # about several views from where the robot stands, one whole-map solve serves them.
-        self._start_fields = StartFields()
+        self._start_fields = StartFields(self._map_work)
 
     @property
     def segments(self) -> SegmentStore:
@@ -163,6 +174,13 @@ class Planner:
         if options.roadmap != self._options.roadmap or options.require_graph != self._options.require_graph:
             raise ValueError("roadmap options and require_graph cannot change on a running planner")
         self._options = options
+
+    @contextmanager
+    def map_work(self) -> Iterator[None]:
+        """Run the block as map-sized work: never beside a clearance map build or a
+        whole-map solve of this planner (nor beside another such block)."""
+        with self._map_work:
+            yield
 
     @property
     def whole_map_solves(self) -> tuple[int, int]:
@@ -222,7 +240,8 @@ class Planner:
         if latest is not None and latest.grid is grid:
             cmap = self._cmap(latest.cmaps, grid, None)
         else:
-            cmap = ClearanceMap.updated(self._last_cmap, grid, self._options.robot_radius)
+            with self._map_work:
+                cmap = ClearanceMap.updated(self._last_cmap, grid, self._options.robot_radius)
         rm = build_roadmap(grid, cmap, layout, fields, self._options.roadmap, self._segments)
         s = self._state  # read again: a map may have come during the build
         if keep_map and s is not None and s.grid is not grid:
@@ -243,15 +262,21 @@ class Planner:
         key = round(radius, 4)
         cmap = cache.get(key)
         if cmap is None:
-            known = next((c for c in list(cache.values()) if c.grid is grid), None)
-            cmap = (
-                known.with_radius(radius) if known is not None else ClearanceMap.updated(self._last_cmap, grid, radius)
-            )
-            self._last_cmap = cmap
-            with self._lock:
-                if len(cache) > 4:
-                    cache.clear()
-                cache[key] = cmap
+            with self._map_work:
+                cmap = cache.get(key)  # built while this request waited
+                if cmap is not None:
+                    return cmap
+                known = next((c for c in list(cache.values()) if c.grid is grid), None)
+                cmap = (
+                    known.with_radius(radius)
+                    if known is not None
+                    else ClearanceMap.updated(self._last_cmap, grid, radius)
+                )
+                self._last_cmap = cmap
+                with self._lock:
+                    if len(cache) > 4:
+                        cache.clear()
+                    cache[key] = cmap
         return cmap
 
     def plan(

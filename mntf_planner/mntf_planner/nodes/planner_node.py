@@ -420,16 +420,18 @@ class PlannerNode(ManagedNode):
         grid = inp["grid"] if inp.get("grid") is not None else grid_from_msg(m)
         key = (sigs, grid.data.shape, grid.resolution, grid.origin_x, grid.origin_y)
         last = self._layout
-        if last is not None and last[0] == key:
-            layout = last[1]
-        else:
-            layout = layout_from_msgs(labels, rooms, graph, grid)
-            self._layout = (key, layout)
+        # The conversions hold map-sized arrays: never beside a request's whole-map solve.
+        with self._planner.map_work():
+            if last is not None and last[0] == key:
+                layout = last[1]
+            else:
+                layout = layout_from_msgs(labels, rooms, graph, grid)
+                self._layout = (key, layout)
+            boxes = RoomBoxes(layout.labels)
         status = inp.get("subnetwork_status")
         fields: list[SubnetField] = []
         checkpoints: dict[int, Path] = {}
         received = dict(self._weights.received)
-        boxes = RoomBoxes(layout.labels)
         for s in status.subnetworks if status is not None else []:
             if s.state not in _USABLE or s.id not in received:
                 continue
