@@ -12,7 +12,13 @@ calls). Prints per case the resident memory before the first map, its median and
 sample after each request, at the end and its high-water mark [MB], the whole-map solves and
 the requests the start's reach refused with no solve.
 
-    python benchmarks/planner_heap.py W.yaml [--steps 24] [--seed 0]
+``--layout`` measures instead what converting the segmenter's RoomLabels message of the
+world's map (``mntf segment``'s rooms) into the planner's room layout and its rooms' boxes
+holds, at its peak and after, in a fresh process per case: ``int32`` (the labels copied as
+int32, as the planner converted them until it kept the message's own uint16) and ``uint16``
+(``layout_from_msgs`` as the planner node calls it).
+
+    python benchmarks/planner_heap.py W.yaml [--steps 24] [--seed 0] [--layout]
 """
 
 from __future__ import annotations
@@ -73,15 +79,63 @@ def child(world: str, steps: int, seed: int, pinned: bool) -> dict[str, object]:
     }
 
 
+def layout_child(world: str, wide: bool) -> dict[str, object]:
+    import gc
+    from pathlib import Path
+
+    from builtin_interfaces.msg import Time
+
+    from mntf_common.core.heap import map_large_allocations, resident_memory
+    from mntf_common.core.world import load_world
+    from mntf_mapping.conversions import labels_from_msg, labels_msg
+    from mntf_mapping.core.graph import GraphOptions
+    from mntf_mapping.core.pipeline import RoomGraphBuilder
+    from mntf_mapping.core.rooms import SegmentationOptions
+    from mntf_msgs.msg import NavGraph, RoomArray
+    from mntf_planner.conversions import layout_from_msgs
+    from mntf_planner.core.hierarchical import RoomBoxes, RoomLayout
+
+    map_large_allocations()  # as in the planner node
+    grid = load_world(world).grid
+    msg = labels_msg(RoomGraphBuilder(SegmentationOptions(), GraphOptions()).update(grid), Time())
+    gc.collect()
+    Path("/proc/self/clear_refs").write_text("5")  # the high-water mark restarts here
+    before = resident_memory()
+    # int32: the labels copied, as the planner converted them before it kept the message's.
+    layout = RoomLayout(labels_from_msg(msg), (), {}) if wide else layout_from_msgs(msg, RoomArray(), NavGraph(), grid)
+    boxes = RoomBoxes(layout.labels)
+    after = resident_memory()
+    assert before is not None and after is not None and boxes is not None
+    return {
+        "cells": int(grid.data.size),
+        "peak_mb": (after.peak - before.rss) / 2**20,
+        "kept_mb": (after.rss - before.rss) / 2**20,
+    }
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("world", help="map_server world YAML")
     ap.add_argument("--steps", type=int, default=24, help="maps replayed, from half the width to all of it")
     ap.add_argument("--seed", type=int, default=0, help="seed of the requests")
-    ap.add_argument("--child", choices=["default", "pinned"], help=argparse.SUPPRESS)
+    ap.add_argument("--layout", action="store_true", help="measure the room layout's conversion instead")
+    ap.add_argument("--child", choices=["default", "pinned", "int32", "uint16"], help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.child in ("int32", "uint16"):
+        print(json.dumps(layout_child(args.world, args.child == "int32")))
+        return
     if args.child:
         print(json.dumps(child(args.world, args.steps, args.seed, args.child == "pinned")))
+        return
+    if args.layout:
+        print("| labels | cells | conversion + boxes at peak [MB] | kept after [MB] |")
+        print("| --- | --- | --- | --- |")
+        for case in ("int32", "uint16"):
+            out = subprocess.run(
+                [sys.executable, __file__, args.world, "--child", case], capture_output=True, text=True, check=True
+            )
+            r = json.loads(out.stdout.strip().splitlines()[-1])
+            print(f"| {case} | {r['cells']} | {r['peak_mb']:.0f} | {r['kept_mb']:.0f} |", flush=True)
         return
     print(
         "| case | before [MB] | median / largest sample [MB] | end [MB] | high-water [MB] | whole-map solves | refused by reach |"

@@ -105,14 +105,18 @@ def labels_msg(rg: RoomGraph, stamp: Time, frame_id: str = "map") -> RoomLabels:
     return msg
 
 
-def labels_from_msg(msg: RoomLabels) -> np.ndarray:
-    """RoomLabels -> (rows, cols) int32 room ids; MessageError when the data does not fill the header."""
+def labels_from_msg(msg: RoomLabels, dtype: type[np.integer] = np.int32) -> np.ndarray:
+    """RoomLabels -> (rows, cols) room ids; MessageError when the data does not fill the header.
+
+    ``dtype`` ``np.uint16``: the message's own buffer, not copied (on a large map a copy as
+    int32 is 45 MB more for every update); its owner must not change the message then."""
     h, w = int(msg.info.height), int(msg.info.width)
     raw = msg.data
     flat = np.frombuffer(raw, dtype=np.uint16) if isinstance(raw, array.array) else np.asarray(raw, dtype=np.uint16)
     if flat.size != h * w:
         raise MessageError(f"room labels carry {flat.size} cells, the header says {w} x {h}", "size")
-    return flat.reshape(h, w).astype(np.int32)
+    out = flat.reshape(h, w)
+    return out if dtype is np.uint16 else out.astype(dtype)
 
 
 def markers_msg(rg: RoomGraph, stamp: Time, frame_id: str = "map", max_cubes: int = 20_000) -> MarkerArray:

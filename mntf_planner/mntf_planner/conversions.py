@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from mntf_common.core.grid import GridMap
 from mntf_mapping.conversions import labels_from_msg
 from mntf_msgs.msg import NavGraph, RoomArray, RoomLabels
@@ -13,7 +15,7 @@ def layout_from_msgs(labels: RoomLabels, rooms: RoomArray, graph: NavGraph, grid
 
     Raises MessageError when the labels are malformed, ValueError when of another resolution.
     """
-    lab = labels_from_msg(labels)
+    lab = labels_from_msg(labels, np.uint16)  # the message's buffer: no map-sized copy
     origin = (float(labels.info.origin.position.x), float(labels.info.origin.position.y))
     aligned = align_labels(lab, origin, float(labels.info.resolution), grid)
     doors = tuple(

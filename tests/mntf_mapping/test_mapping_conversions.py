@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from builtin_interfaces.msg import Time
 
 from mntf_common.core.grid import OCCUPIED, GridMap
@@ -44,3 +45,21 @@ def test_room_polygons_are_cell_centre_corners_and_kept_for_a_frozen_room() -> N
     moved = {(round(p.x, 3), round(p.y, 3)) for p in rooms_msg(again, Time()).rooms[0].polygon.points}
     assert moved == corners
     assert Room(9, np.zeros((0, 2), np.int64), True).outline.shape == (0, 2)
+
+
+def test_labels_from_msg_as_int32_copies_and_as_uint16_shares_the_message() -> None:
+    from mntf_common.errors import MessageError
+    from mntf_mapping.conversions import labels_from_msg, labels_msg
+
+    b = generate_building(BuildingOptions(rooms=6, seed=2, furniture_per_room=(0, 0)))
+    rg = RoomGraphBuilder(SegmentationOptions(), GraphOptions()).update(b.grid)
+    msg = labels_msg(rg, Time())
+    wide = labels_from_msg(msg)
+    narrow = labels_from_msg(msg, np.uint16)
+    assert wide.dtype == np.int32 and narrow.dtype == np.uint16
+    assert np.array_equal(wide, rg.segmentation.labels) and np.array_equal(narrow, wide)
+    assert np.shares_memory(narrow, np.frombuffer(msg.data, dtype=np.uint16))
+    assert not np.shares_memory(wide, np.frombuffer(msg.data, dtype=np.uint16))
+    msg.info.width += 1
+    with pytest.raises(MessageError, match="header"):
+        labels_from_msg(msg, np.uint16)

@@ -267,14 +267,16 @@ def test_bad_bundles_are_refused_with_their_error(tmp_path: Path, freiburg) -> N
         load_fields({1: tmp_path / "bad2" / "manifest.json"}, b.grid, b.labels)
 
 
-def test_align_labels_shifts_by_the_origin_offset() -> None:
+@pytest.mark.parametrize("dtype", [np.int32, np.uint16])
+def test_align_labels_shifts_by_the_origin_offset(dtype: type[np.integer]) -> None:
+    """In the labels' own dtype (a RoomLabels message's uint16 is kept as it is)."""
     grid = GridMap(np.zeros((10, 10), np.int8), 0.1, -0.5, -0.5)
-    lab = np.arange(1, 26, dtype=np.int32).reshape(5, 5)
+    lab = np.arange(1, 26, dtype=dtype).reshape(5, 5)
     out = align_labels(lab, (0.0, 0.0), 0.1, grid)  # labels start 5 cells in
-    assert np.array_equal(out[5:, 5:], lab) and not out[:5].any()
+    assert out.dtype == dtype and np.array_equal(out[5:, 5:], lab) and not out[:5].any()
     with pytest.raises(ValueError):
         align_labels(lab, (0.0, 0.0), 0.05, grid)
-    placed = np.arange(100, dtype=np.int32).reshape(10, 10)
+    placed = np.arange(100, dtype=dtype).reshape(10, 10)
     assert align_labels(placed, (-0.5, -0.5), 0.1, grid) is placed  # already on the grid: no copy
 
 

@@ -68,6 +68,9 @@ def test_room_boxes_match_each_rooms_cells(ids: tuple[int, ...]) -> None:
         assert boxes.box(rid) == (rows.min(), rows.max() + 1, cols.min(), cols.max() + 1)
     assert boxes.box(999) is None and boxes.present((999, ids[0])) == (ids[0],)
     assert RoomBoxes(np.zeros((3, 3), dtype=np.int32)).box(1) is None
+    if max(ids) < 65536:  # a RoomLabels message's uint16 ids: the same boxes
+        narrow = RoomBoxes(labels.astype(np.uint16))
+        assert all(narrow.box(rid) == boxes.box(rid) for rid in ids)
 
 
 def test_rooms_bbox_with_and_without_the_boxes(office) -> None:  # type: ignore[no-untyped-def]

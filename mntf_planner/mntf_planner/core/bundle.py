@@ -45,7 +45,7 @@ from mntf_common.core.files import fsync_dir, fsync_tree, inside, is_within, sha
 from mntf_common.core.grid import GridMap
 from mntf_common.core.world import load_labels, load_world, save_labels, save_world
 from mntf_common.errors import PathError, WorldError
-from mntf_planner.core.hierarchical import DoorNode, RoomLayout, Segment, SegmentStore
+from mntf_planner.core.hierarchical import DoorNode, RoomIds, RoomLayout, Segment, SegmentStore
 from mntf_planner.errors import BundleNotFound, InvalidBundle, RefusedPath
 
 FORMAT = 2
@@ -59,7 +59,7 @@ SEGMENTS_MAX_BYTES = 1 << 30  # [bytes] uncompressed; larger is refused, not rea
 @dataclass(frozen=True, eq=False)
 class BundleContent:
     grid: GridMap
-    labels: npt.NDArray[np.int32]  # (rows, cols) room ids on the map's cells
+    labels: RoomIds  # (rows, cols) room ids on the map's cells
     doors: tuple[DoorNode, ...]
     room_subnet: dict[int, int]  # room -> subnetwork (-1: none)
     edges: tuple[dict[str, Any], ...]  # {a, b, room, length [m], travel_time [s], predicted}

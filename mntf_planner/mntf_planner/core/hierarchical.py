@@ -75,6 +75,11 @@ Point = npt.NDArray[np.float64]  # [m] (2,)
 _SQUARE = np.ones((3, 3), dtype=bool)
 
 
+# Room ids per cell: int32 (bundles, tests) or the uint16 of a RoomLabels message, kept as the
+# message carries it (a map-sized int32 copy is 45 MB at 11,000 m^2).
+RoomIds = npt.NDArray[np.int32] | npt.NDArray[np.uint16]
+
+
 @dataclass(frozen=True)
 class DoorNode:
     id: int
@@ -87,7 +92,7 @@ class DoorNode:
 class RoomLayout:
     """The high level as the planner needs it (from RoomLabels + NavGraph + RoomArray, or a bundle)."""
 
-    labels: npt.NDArray[np.int32]  # (rows, cols) room id per cell of the planning grid, 0 = none
+    labels: RoomIds  # (rows, cols) room id per cell of the planning grid, 0 = none
     doors: tuple[DoorNode, ...]
     room_subnet: dict[int, int]  # room id -> subnetwork id (-1: unassigned)
 
@@ -295,16 +300,18 @@ class RoomBoxes:
     """Every room's box of cells on one label array, found in one pass over it (a building of
     700 rooms would otherwise scan its whole map once per room)."""
 
-    def __init__(self, labels: npt.NDArray[np.int32]) -> None:
+    def __init__(self, labels: RoomIds) -> None:
         self._boxes: dict[int, tuple[int, int, int, int]] = {}
         top = int(labels.max()) if labels.size else 0
         if top <= 0:
             return
+        # Unsigned ids have no negatives to clear: no map-sized copy then.
+        pos = labels if labels.dtype.kind == "u" else np.where(labels > 0, labels, 0)
         if top <= 4 * labels.size:
             ids: npt.NDArray[np.int64] = np.arange(1, top + 1)
-            objs = ndimage.find_objects(np.where(labels > 0, labels, 0))
+            objs = ndimage.find_objects(pos)
         else:  # sparse ids: number them densely first
-            ids, inverse = np.unique(np.where(labels > 0, labels, 0), return_inverse=True)
+            ids, inverse = np.unique(pos, return_inverse=True)
             objs = ndimage.find_objects(inverse.reshape(labels.shape) + (0 if ids[0] == 0 else 1))
             ids = ids[1:] if ids[0] == 0 else ids
         for rid, sl in zip(ids, objs, strict=False):
@@ -1043,10 +1050,9 @@ def _query_segments(
     return [_segment(rm, cmap, room, head, tail, rolled.get(k))[0] for k, (room, head, tail) in enumerate(wanted)]
 
 
-def align_labels(
-    labels: npt.NDArray[np.int32], origin: tuple[float, float], resolution: float, grid: GridMap
-) -> npt.NDArray[np.int32]:
-    """Room labels of another grid geometry (a map that has grown since) on ``grid``'s cells.
+def align_labels(labels: RoomIds, origin: tuple[float, float], resolution: float, grid: GridMap) -> RoomIds:
+    """Room labels of another grid geometry (a map that has grown since) on ``grid``'s cells,
+    in their own dtype.
 
     Both grids must share the resolution; the labels are shifted by the whole-cell offset of
     the origins and cropped or padded with 0. Labels placed as the grid already are returned
@@ -1056,9 +1062,9 @@ def align_labels(
         raise ValueError(f"room labels at {resolution} m/cell cannot be aligned to a {grid.resolution} m/cell map")
     dr = int(round((origin[1] - grid.origin_y) / grid.resolution))
     dc = int(round((origin[0] - grid.origin_x) / grid.resolution))
-    if dr == 0 and dc == 0 and labels.shape == grid.data.shape and labels.dtype == np.int32:
+    if dr == 0 and dc == 0 and labels.shape == grid.data.shape:
         return labels
-    out = np.zeros(grid.data.shape, dtype=np.int32)
+    out = np.zeros(grid.data.shape, dtype=labels.dtype)
     h, w = labels.shape
     r0, c0 = max(dr, 0), max(dc, 0)
     r1, c1 = min(dr + h, grid.rows), min(dc + w, grid.cols)
@@ -1068,7 +1074,7 @@ def align_labels(
 
 
 def rooms_bbox(
-    grid: GridMap, labels: npt.NDArray[np.int32], rooms: tuple[int, ...], boxes: RoomBoxes | None = None
+    grid: GridMap, labels: RoomIds, rooms: tuple[int, ...], boxes: RoomBoxes | None = None
 ) -> tuple[float, float, float, float]:
     """[m] (xmin, ymin, xmax, ymax) of the cells of ``rooms``, plus one cell (``boxes``: of
     ``labels``, when the caller has them)."""

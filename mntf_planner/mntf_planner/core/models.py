@@ -18,7 +18,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import numpy.typing as npt
 import torch
 
 from mntf_common.core.grid import GridMap
@@ -28,7 +27,7 @@ from mntf_fields.core.config import FieldConfig, ModelConfig
 from mntf_fields.core.model import TimeField
 from mntf_fields.errors import CheckpointError
 from mntf_planner.core.bundle import BundleContent, load_bundle
-from mntf_planner.core.hierarchical import RoomBoxes, SegmentStore, SubnetField, rooms_bbox
+from mntf_planner.core.hierarchical import RoomBoxes, RoomIds, SegmentStore, SubnetField, rooms_bbox
 from mntf_planner.core.planner import Planner, PlannerOptions
 from mntf_planner.errors import IncompatibleModel, InvalidBundle
 
@@ -87,7 +86,7 @@ def _present(sc: SubnetCheckpoint, boxes: RoomBoxes, name: object) -> tuple[int,
 def field_of(
     sc: SubnetCheckpoint,
     grid: GridMap,
-    labels: npt.NDArray[np.int32],
+    labels: RoomIds,
     cache: CacheOptions,
     name: object = "",
     boxes: RoomBoxes | None = None,
@@ -113,7 +112,7 @@ def field_of(
 def load_field(
     path: str | os.PathLike[str],
     grid: GridMap,
-    labels: npt.NDArray[np.int32],
+    labels: RoomIds,
     cache: CacheOptions | None = None,
     expected: ModelConfig | None = None,
     device: str = "cpu",
@@ -175,9 +174,7 @@ class FieldLoader:
         self.built = 0  # caches built since the last prune
         self.reused = 0  # caches reused since the last prune
 
-    def field(
-        self, path: Path, grid: GridMap, labels: npt.NDArray[np.int32], boxes: RoomBoxes | None = None
-    ) -> SubnetField:
+    def field(self, path: Path, grid: GridMap, labels: RoomIds, boxes: RoomBoxes | None = None) -> SubnetField:
         """``boxes``: the rooms' boxes on ``labels`` (pass one for many calls on the same labels)."""
         boxes = boxes if boxes is not None else RoomBoxes(labels)
         st = path.stat()
@@ -225,7 +222,7 @@ class FieldLoader:
 def load_fields(
     checkpoints: dict[int, Path],
     grid: GridMap,
-    labels: npt.NDArray[np.int32],
+    labels: RoomIds,
     cache: CacheOptions | None = None,
     device: str = "cpu",
     pool: TablePools | None = None,
