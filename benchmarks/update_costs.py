@@ -14,7 +14,9 @@ reported once a second with a running count of updates:
 
 An update is taken once, when its count first appears; updates that came and went within one
 diagnostics period are not seen (the table says how many were seen of how many there were).
-Prints one row per band of known free area: the updates seen there, median and worst per node.
+Prints one row per band of known free area: the updates seen there, median and worst per node,
+then the planner's last counts of its grid work (requests, whole-map solves, answers shared
+from one, requests its start's reach refused with no solve) and its resident high-water mark.
 
     python benchmarks/update_costs.py OUT/bag [--bands 8]
 
@@ -45,8 +47,12 @@ class Update:
     cost: float  # [s]
 
 
-def read_updates(bag: str) -> tuple[list[Update], dict[str, int]]:
-    """The updates seen in a bag, and per node how many there were in all (the last count)."""
+PLANNER_WORK = ("requests", "whole_map_solves", "whole_map_solves_shared", "whole_map_refusals", "resident_peak_mb")
+
+
+def read_updates(bag: str, planner: dict[str, str] | None = None) -> tuple[list[Update], dict[str, int]]:
+    """The updates seen in a bag, and per node how many there were in all (the last count);
+    ``planner`` receives the planner's last values of ``PLANNER_WORK``."""
     from diagnostic_msgs.msg import DiagnosticArray
     from nav_msgs.msg import OccupancyGrid
     from rclpy.serialization import deserialize_message
@@ -72,6 +78,8 @@ def read_updates(bag: str) -> tuple[list[Update], dict[str, int]]:
                     continue
                 node, cost_key, count_key = by_item[s.name]
                 values = {kv.key: kv.value for kv in s.values}
+                if node == "planner" and planner is not None:
+                    planner.update({k: values[k] for k in PLANNER_WORK if k in values})
                 try:
                     n, cost = int(values[count_key]), float(values[cost_key])
                 except (KeyError, ValueError):
@@ -117,9 +125,12 @@ def main() -> int:
     if args.bands < 1:
         ap.error("--bands must be at least 1")
     for bag in args.bags:
-        updates, totals = read_updates(bag)
+        work: dict[str, str] = {}
+        updates, totals = read_updates(bag, work)
         print(f"## {bag}")
         print("\n".join(table(updates, totals, args.bands)))
+        if work:
+            print("planner's last counts: " + ", ".join(f"{k} {work[k]}" for k in PLANNER_WORK if k in work))
     return 0
 
 
