@@ -87,26 +87,34 @@ def test_rooms_bbox_with_and_without_the_boxes(office) -> None:  # type: ignore[
         rooms_bbox(cmap.grid, labels, (10**6,), boxes)
 
 
+def _random_pairs(cmap: ClearanceMap, seed: int, n: int) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+    """``n`` (start, goal) [m] at the centres of random safe cells."""
+    rng = np.random.default_rng(seed)
+    cells = np.argwhere(cmap.safe)
+    out = []
+    for _ in range(n):
+        a, b = cells[rng.integers(len(cells), size=2)]
+        s = cmap.grid.cell_to_world(a[0], a[1])
+        g = cmap.grid.cell_to_world(b[0], b[1])
+        out.append(((float(s[0]), float(s[1])), (float(g[0]), float(g[1]))))
+    return out
+
+
 def test_windowed_fmm_gives_the_whole_grids_shortest_path(office) -> None:  # type: ignore[no-untyped-def]
     """Random pairs of a generated office: the windowed plan's geodesic is the whole grid's
     (its box's path when provably shortest, else the whole grid solved)."""
     from mntf_planner.core.fmm import plan_fmm, plan_fmm_windowed
 
     cmap, _ = office
-    rng = np.random.default_rng(3)
-    cells = np.argwhere(cmap.safe)
     checked = 0
-    for _ in range(12):
-        a, b = cells[rng.integers(len(cells), size=2)]
-        s = tuple(float(v) for v in cmap.grid.cell_to_world(a[0], a[1]))
-        g = tuple(float(v) for v in cmap.grid.cell_to_world(b[0], b[1]))
+    for s, g in _random_pairs(cmap, 3, 12):
         try:
-            whole = plan_fmm(cmap, s, g)  # type: ignore[arg-type]
+            whole = plan_fmm(cmap, s, g)
         except NoValidPath:
             with pytest.raises(NoValidPath):
-                plan_fmm_windowed(cmap, s, g, min_margin=1.0)  # type: ignore[arg-type]
+                plan_fmm_windowed(cmap, s, g, min_margin=1.0)
             continue
-        boxed = plan_fmm_windowed(cmap, s, g, min_margin=1.0)  # type: ignore[arg-type]
+        boxed = plan_fmm_windowed(cmap, s, g, min_margin=1.0)
         assert boxed.geodesic == pytest.approx(whole.geodesic, rel=1e-9)
         checked += 1
     assert checked >= 8
@@ -225,24 +233,19 @@ def test_refusals_by_reach_agree_with_whole_grid_solves(office) -> None:  # type
 
     cmap0, _ = office
     cmap = ClearanceMap(cmap0.grid, 0.45)
-    rng = np.random.default_rng(5)
-    cells = np.argwhere(cmap.safe)
     fields = StartFields()
     refused = planned = 0
-    for _ in range(16):
-        a, b = cells[rng.integers(len(cells), size=2)]
-        s = tuple(float(v) for v in cmap.grid.cell_to_world(a[0], a[1]))
-        g = tuple(float(v) for v in cmap.grid.cell_to_world(b[0], b[1]))
+    for s, g in _random_pairs(cmap, 5, 16):
         try:
-            want = plan_fmm(cmap, s, g)  # type: ignore[arg-type]
+            want = plan_fmm(cmap, s, g)
         except NoValidPath:
             solves = fields.solves
             with pytest.raises(NoValidPath, match="do not reach"):
-                plan_fmm_windowed(cmap, s, g, min_margin=1.0, fields=fields)  # type: ignore[arg-type]
+                plan_fmm_windowed(cmap, s, g, min_margin=1.0, fields=fields)
             assert fields.solves == solves
             refused += 1
             continue
-        got = plan_fmm_windowed(cmap, s, g, min_margin=1.0, fields=fields)  # type: ignore[arg-type]
+        got = plan_fmm_windowed(cmap, s, g, min_margin=1.0, fields=fields)
         # A box's answer is the goal's field, a whole-grid one the start's: they agree to ~1e-3.
         assert got.geodesic == pytest.approx(want.geodesic, rel=3e-3)
         planned += 1
