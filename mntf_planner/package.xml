@@ -16,6 +16,7 @@
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-opencv</exec_depend>
 
   <exec_depend>python3-scikit-fmm-pip</exec_depend>
   <exec_depend>python3-torch</exec_depend>
