@@ -33,20 +33,23 @@ from dataclasses import dataclass
 from pathlib import Path
 
 
+def _libc_function(name: str, argtypes: list[type]) -> Callable[..., int] | None:
+    """The C library's function ``name`` returning an int, or None where it has none."""
+    try:
+        fn = getattr(ctypes.CDLL(ctypes.util.find_library("c")), name)
+    except (OSError, AttributeError, TypeError):
+        return None
+    fn.argtypes = argtypes
+    fn.restype = ctypes.c_int
+    return fn  # type: ignore[no-any-return]
+
+
 class HeapTrimmer:
     """``trim()`` gives freed heap memory back to the OS where the C library can (glibc)."""
 
     def __init__(self) -> None:
-        self._trim: Callable[[int], int] | None = None
-        name = ctypes.util.find_library("c")
-        try:
-            libc = ctypes.CDLL(name)
-            fn = libc.malloc_trim
-        except (OSError, AttributeError, TypeError):
-            return  # no glibc: nothing to trim with
-        fn.argtypes = [ctypes.c_size_t]
-        fn.restype = ctypes.c_int
-        self._trim = fn
+        # None without glibc: nothing to trim with.
+        self._trim: Callable[[int], int] | None = _libc_function("malloc_trim", [ctypes.c_size_t])
 
     @property
     def available(self) -> bool:
@@ -65,14 +68,8 @@ def map_large_allocations(threshold: int = 1 << 20) -> bool:
     """Serve every allocation of at least ``threshold`` bytes with its own mapping, for the
     rest of the process (call it first thing in a node's ``main``). True when the C library
     took it (glibc); elsewhere nothing changes."""
-    try:
-        libc = ctypes.CDLL(ctypes.util.find_library("c"))
-        fn = libc.mallopt
-    except (OSError, AttributeError, TypeError):
-        return False
-    fn.argtypes = [ctypes.c_int, ctypes.c_int]
-    fn.restype = ctypes.c_int
-    return bool(fn(_M_MMAP_THRESHOLD, int(threshold)))
+    fn = _libc_function("mallopt", [ctypes.c_int, ctypes.c_int])
+    return fn is not None and bool(fn(_M_MMAP_THRESHOLD, int(threshold)))
 
 
 @dataclass(frozen=True)

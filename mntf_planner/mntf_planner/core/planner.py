@@ -29,8 +29,6 @@ from __future__ import annotations
 import math
 import threading
 import time
-from collections.abc import Iterator
-from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -175,12 +173,11 @@ class Planner:
             raise ValueError("roadmap options and require_graph cannot change on a running planner")
         self._options = options
 
-    @contextmanager
-    def map_work(self) -> Iterator[None]:
-        """Run the block as map-sized work: never beside a clearance map build or a
-        whole-map solve of this planner (nor beside another such block)."""
-        with self._map_work:
-            yield
+    def map_work(self) -> threading.RLock:
+        """The lock of map-sized work: a block run under it (``with planner.map_work():``)
+        never runs beside a clearance map build or a grid solve of this planner, nor beside
+        another such block."""
+        return self._map_work
 
     @property
     def whole_map_solves(self) -> tuple[int, int]:

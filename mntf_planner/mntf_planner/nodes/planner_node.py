@@ -215,10 +215,10 @@ class PlannerNode(ManagedNode):
         self._build_lock = threading.Lock()  # one roadmap build at a time (worker or save_map)
         self._inputs: dict[str, Any] = {}
         self._signatures: dict[str, object] = {}
-        # The last room layout and what it was converted from (the signatures of the labels,
-        # rooms and graph, the map's geometry): rebuilds follow every map, the segmenter's
-        # output changes far less often, and each conversion is two map-sized int32 arrays.
-        self._layout: tuple[object, RoomLayout] | None = None
+        # The last room layout, its rooms' boxes and what they were made from (the signatures
+        # of the labels, rooms and graph, the map's geometry): rebuilds follow every map, the
+        # segmenter's output changes far less often, and each conversion scans the whole map.
+        self._layout: tuple[object, RoomLayout, RoomBoxes] | None = None
         self._fresh = threading.Event()
         self._stop = threading.Event()
         self._bundle_mode = False
@@ -420,14 +420,14 @@ class PlannerNode(ManagedNode):
         grid = inp["grid"] if inp.get("grid") is not None else grid_from_msg(m)
         key = (sigs, grid.data.shape, grid.resolution, grid.origin_x, grid.origin_y)
         last = self._layout
-        # The conversions hold map-sized arrays: never beside a request's whole-map solve.
-        with self._planner.map_work():
-            if last is not None and last[0] == key:
-                layout = last[1]
-            else:
+        if last is not None and last[0] == key:
+            layout, boxes = last[1], last[2]
+        else:
+            # The conversions hold map-sized arrays: never beside a request's whole-map solve.
+            with self._planner.map_work():
                 layout = layout_from_msgs(labels, rooms, graph, grid)
-                self._layout = (key, layout)
-            boxes = RoomBoxes(layout.labels)
+                boxes = RoomBoxes(layout.labels)
+            self._layout = (key, layout, boxes)
         status = inp.get("subnetwork_status")
         fields: list[SubnetField] = []
         checkpoints: dict[int, Path] = {}
