@@ -36,12 +36,13 @@ from pathlib import Path
 def _libc_function(name: str, argtypes: list[type]) -> Callable[..., int] | None:
     """The C library's function ``name`` returning an int, or None where it has none."""
     try:
-        fn = getattr(ctypes.CDLL(ctypes.util.find_library("c")), name)
+        found = getattr(ctypes.CDLL(ctypes.util.find_library("c")), name)
     except (OSError, AttributeError, TypeError):
         return None
-    fn.argtypes = argtypes
-    fn.restype = ctypes.c_int
-    return fn  # type: ignore[no-any-return]
+    found.argtypes = argtypes
+    found.restype = ctypes.c_int
+    fn: Callable[..., int] = found
+    return fn
 
 
 class HeapTrimmer:
