@@ -60,6 +60,18 @@ def test_explore_small_building(tmp_path: Path) -> None:
     assert costs.returncode == 0, costs.stdout[-2000:] + costs.stderr[-2000:]
     seen = re.search(r"room_segmenter (\d+)/(\d+), trainer (\d+)/(\d+)", costs.stdout)
     assert seen and int(seen[1]) >= 1 and int(seen[3]) >= 1, costs.stdout
+    # Where the run's simulated time went, from its timeline: the bands add up to the whole run.
+    motion = subprocess.run(
+        [sys.executable, str(REPO / "benchmarks" / "motion_profile.py"), str(out), "--bands", "2"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert motion.returncode == 0, motion.stdout[-2000:] + motion.stderr[-2000:]
+    head = re.search(r"timeline\.json: (\d+) s simulated, (\d+) m", motion.stdout)
+    shares = [float(s) for s in re.findall(r"\| ([\d.]+) % \|", motion.stdout)]
+    assert head and int(head[2]) == pytest.approx(m["distance_m"], rel=0.05, abs=1.5), motion.stdout
+    assert sum(shares) == pytest.approx(100.0, abs=0.5), motion.stdout
     assert "exploration" in (out / "report.md").read_text().lower()
 
     # A valid plan afterwards with the saved bundle, checked against the ground truth too.
