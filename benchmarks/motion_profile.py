@@ -1,9 +1,9 @@
 #!/usr/bin/env python3
 """Where an exploration run's simulated time went: driving, slow, or standing (issue 21, item 5).
 
-Reads ``OUT/timeline.json`` that ``mntf explore`` writes (and the reachable free area from
-``OUT/metrics.json``) (the robot's ground-truth trajectory,
-sampled every 0.5 s simulated, and the run's coverage over time) and prints:
+Reads ``OUT/timeline.json`` that ``mntf explore`` writes (the robot's ground-truth trajectory,
+sampled every 0.5 s simulated, and the run's coverage over time) and the reachable free area
+from ``OUT/metrics.json``, and prints:
 
 - the share of simulated time spent in each band of ground speed (the speed between two
   trajectory samples), so one sees how much the explorer's ``max_vx`` limits the run;
