@@ -60,6 +60,8 @@ def main() -> int:
     ap.add_argument("run", help="an `mntf explore` output folder (with timeline.json)")
     ap.add_argument("--bands", type=int, default=8, help="coverage bands")
     args = ap.parse_args()
+    if args.bands < 1:
+        ap.error(f"--bands must be at least 1, got {args.bands}")
     path = Path(args.run) / "timeline.json"
     try:
         data = json.loads(path.read_text())
