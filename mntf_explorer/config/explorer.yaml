@@ -22,6 +22,7 @@
     max_visits: 2               # a view whose frontier stays after this many visits is given up
     arrival_dwell: 2.0          # [s] at a view, the map's time to show it before a visit counts
     retry_period: 10.0          # [s]
+    given_up_overlap: 0.5       # a new view mostly on a given-up view's frontier cells is given up too
     candidates: 6
     lookahead: 0.4              # [m]
     corner_lookahead: 0.15      # [m] where the commanded arc passes within the monitor's margin

@@ -179,6 +179,49 @@ def test_a_view_visited_again_and_again_is_given_up() -> None:
     assert mem.update([((2.0, 1.0), 12)], (2.0, 1.0)) == []  # its frontier offered again: still given up
 
 
+def _line(x0: float, x1: float, y: float) -> np.ndarray:
+    """[m] frontier cells 5 cm apart along a line."""
+    xs = np.arange(x0, x1, 0.05)
+    return np.column_stack([xs, np.full_like(xs, y)])
+
+
+def test_a_given_up_frontier_that_comes_back_moved_stays_given_up() -> None:
+    # A 4 m frontier is visited and given up; as the map around it fills in it shrinks to its
+    # left half and its view moves 1.5 m, past match_distance: the same frontier all the same.
+    mem = ViewMemory(ExplorerOptions(max_visits=1, match_distance=1.0))
+    (v,) = mem.update([((2.0, 0.0), 80)], (0.0, 0.0), [_line(0.0, 4.0, 1.0)])
+    assert mem.visited(v, 0.0) and v.abandoned
+    assert mem.update([((0.5, 0.0), 40)], (0.0, 0.0), [_line(0.0, 2.0, 1.3)]) == []
+    assert mem.given_up_again == 1
+    # A frontier mostly elsewhere (a new room next to it) is a new view.
+    (w,) = mem.update([((4.5, 0.0), 80)], (0.0, 0.0), [_line(3.5, 7.5, 1.0)])
+    assert not w.abandoned and w.id != v.id and mem.given_up_again == 1
+    # Without the cells, only the distance rule: a moved view is new (the old behaviour).
+    bare = ViewMemory(ExplorerOptions(max_visits=1))
+    (b,) = bare.update([((2.0, 0.0), 80)], (0.0, 0.0))
+    assert bare.visited(b, 0.0)
+    assert [x.id for x in bare.update([((0.5, 0.0), 40)], (0.0, 0.0))] == [b.id + 1]
+
+
+def test_a_view_abandoned_as_unreachable_remembers_its_cells_too() -> None:
+    mem = ViewMemory(ExplorerOptions(max_attempts=1))
+    (v,) = mem.update([((2.0, 0.0), 80)], (0.0, 0.0), [_line(0.0, 4.0, 1.0)])
+    assert mem.failed(v, (0.0, 0.0), 0.0).kind == "abandon"
+    assert mem.update([((3.6, 0.0), 60)], (0.0, 0.0), [_line(1.0, 4.0, 0.8)]) == []
+
+
+def test_a_view_refused_while_another_is_chosen_waits_and_goes_to_the_grid() -> None:
+    mem = ViewMemory(ExplorerOptions(max_attempts=3, retry_period=10.0))
+    (v, w) = mem.update([((5.0, 5.0), 20), ((9.0, 1.0), 20)], (1.0, 1.0))
+    # The view itself refused: it waits, and no try counts (it may be reachable from nearer).
+    assert not mem.refused(w, neural=False, now=0.0)
+    assert w.attempts == 0 and not w.grid and mem.candidates([v, w], (1.0, 1.0), 5.0) == [v]
+    # A network's rollout refused three times: the networks give it up, no backtrack asked.
+    assert [mem.refused(v, neural=True, now=t) for t in (0.0, 20.0, 40.0)] == [False, False, True]
+    assert v.grid and v.neural_attempts == 3 and not v.abandoned
+    assert not mem.refused(v, neural=True, now=60.0) and v.neural_attempts == 3  # once
+
+
 def test_backtracking_rule() -> None:
     mem = ViewMemory(ExplorerOptions(max_visits=3, retry_period=10.0))
     live = mem.update([((5.0, 5.0), 20)], robot=(1.0, 1.0))

@@ -290,6 +290,36 @@ def test_a_view_the_networks_keep_failing_is_handed_to_the_grid_not_abandoned() 
     assert asked and not asked[0].neural_only and _follows(cmds)
 
 
+def test_a_view_refused_while_another_is_reachable_waits_and_goes_to_the_grid() -> None:
+    """Two frontiers; the networks never reach the far one. The robot drives to the near one,
+    the far one is not asked again within retry_period, and after max_attempts refusals it is
+    planned with the grid (no backtrack was needed: the robot had somewhere to go)."""
+    grid = _half_known()
+    data = grid.data.copy()
+    data[1:30, 20:-1] = UNKNOWN  # a second frontier, to the lower right of the robot
+    grid = GridMap(data, 0.05, 0.0, 0.0)
+    s = _session(grid, pose=(0.6, 2.0, 0.0))
+
+    def far_fails(req: PlanRequest) -> PlanAnswer:
+        far = math.dist(req.start, req.goal) >= 2.0
+        return PlanAnswer(Code.NO_NEURAL_PATH, "did not arrive") if far and req.neural_only else straight(req)
+
+    cmds, asked = decide(s, 0.0, far_fails)
+    assert _follows(cmds) and len({r.goal for r in asked}) == 2 and s.backtracks == 0
+    (far,) = [v for v in s.memory.views.values() if v.neural_attempts]
+    assert far.retry_at == 10.0 and not far.grid
+    # Decide again from where it stands (as after a stop and re-plan), before it arrives.
+    s.on_arrived()
+    s.target = None
+    _, asked = decide(s, 5.0, far_fails)
+    assert all(r.goal != far.xy for r in asked)  # waiting
+    for now in (11.0, 22.0):
+        s.on_arrived()
+        s.target = None
+        decide(s, now, far_fails)
+    assert far.grid and s.to_grid == 1 and not far.abandoned and s.backtracks == 0
+
+
 def test_views_can_be_ranked_by_path_length_instead_of_time() -> None:
     """Two views: the nearer one predicted slower. Time ranking takes the far one, length the near."""
     grid = _half_known()

@@ -24,7 +24,7 @@ unreachable and exploration would end at once.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
@@ -57,6 +57,9 @@ class FrontierCluster:
     centre: tuple[float, float]  # [m] mean of the cluster's cells, frame map
     view: tuple[float, float] | None  # [m] where the robot would go to look (None: no safe cell near)
     cells: int
+    # [m] (cells, 2) the cluster's frontier cell centres, frame map: how a view given up is
+    # recognised when its frontier comes back with another shape (explorer.py)
+    points: npt.NDArray[np.float64] = field(default_factory=lambda: np.empty((0, 2)), repr=False, compare=False)
 
 
 def reachable_mask(
@@ -184,7 +187,7 @@ def cluster_frontiers(
             i = int(np.argmin(np.hypot(*(safe_xy - centre).T)))
             views[n] = (float(safe_xy[i, 0]), float(safe_xy[i, 1]))
     out = [
-        FrontierCluster((float(centre[0]), float(centre[1])), view, len(pts))
+        FrontierCluster((float(centre[0]), float(centre[1])), view, len(pts), pts)
         for pts, centre, view in zip(groups, centres, views, strict=True)
     ]
     return out, len(rc)

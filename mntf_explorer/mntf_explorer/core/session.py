@@ -475,7 +475,16 @@ class ExplorationSession:
         clusters, n_cells = front
         self.frontier_cells = n_cells
         self.centres = [c.centre for c in clusters]
-        live = self.memory.update([(c.view, c.cells) for c in clusters if c.view is not None], robot)
+        offered = [c for c in clusters if c.view is not None]
+        again = self.memory.given_up_again
+        live = self.memory.update(
+            [(c.view, c.cells) for c in offered if c.view is not None], robot, [c.points for c in offered]
+        )
+        if self.memory.given_up_again > again:
+            n = self.memory.given_up_again - again
+            out.append(
+                Log("info", f"{n} new view(s) given up: the frontier of a view given up before", "given_up_again")
+            )
         if not live:
             # A doorway half-mapped at this moment can cut the views off for a few sweeps,
             # which must not end the exploration.
@@ -523,6 +532,11 @@ class ExplorationSession:
                 shortest = (length, v)
         if best is not None and best[0].path is not None:
             ans, _, v = best
+            for f, refusal in failed:
+                # Not asked again at once, and a network that keeps refusing gives the view to
+                # the grid: otherwise a refused view is asked every decision while others
+                # are reachable, and never explored (explorer.py).
+                self.to_grid += self.memory.refused(f, refusal.code == Code.NO_NEURAL_PATH, now)
             if reachable >= 2 and shortest is not None:
                 self.view_choices += 1
                 self.view_choices_time_not_length += shortest[1] is not v

@@ -120,6 +120,12 @@ class ExplorerNodeConfig:
         2.0, "At a view, time for the map to show it before its frontier counts as staying [s]", lo=0.0, hi=60.0
     )
     retry_period: float = param(10.0, "A view that failed is not tried again for this long [s]", lo=0.0, hi=3600.0)
+    given_up_overlap: float = param(
+        0.5,
+        "Share of a new view's frontier cells within match_distance of a given-up view's that gives it up too [1]",
+        lo=0.0,
+        hi=1.0,
+    )
     candidates: int = param(6, "Nearest views the planner is asked about per decision [1]", lo=1, hi=100)
     lookahead: float = param(FollowerOptions.lookahead, "Pure-pursuit lookahead [m]", lo=0.05, hi=5.0, dynamic=True)
     corner_lookahead: float = param(
@@ -199,6 +205,7 @@ def session_options(c: ExplorerNodeConfig) -> SessionOptions:
             reached_tolerance=c.goal_tolerance + 0.1,
             candidates=c.candidates,
             retry_period=c.retry_period,
+            given_up_overlap=c.given_up_overlap,
         ),
         follow=FollowerOptions(
             lookahead=c.lookahead,
