@@ -72,6 +72,27 @@ def test_explore_small_building(tmp_path: Path) -> None:
     shares = [float(s) for s in re.findall(r"\| ([\d.]+) % \|", motion.stdout)]
     assert head and int(head[2]) == pytest.approx(m["distance_m"], rel=0.05, abs=1.5), motion.stdout
     assert sum(shares) == pytest.approx(100.0, abs=0.5), motion.stdout
+    # What share of the world a robot could map at all, and the same rule on this run's path.
+    ceiling = subprocess.run(
+        [
+            sys.executable,
+            str(REPO / "benchmarks" / "coverage_ceiling.py"),
+            str(world),
+            "--run",
+            str(out),
+            "--every",
+            "20",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert ceiling.returncode == 0, ceiling.stdout[-2000:] + ceiling.stderr[-2000:]
+    est = re.search(r"\*\*estimate: either\*\* \| [\d,]+ \| \*\*([\d.]+) %", ceiling.stdout)
+    body = re.search(r"the body can cover \| [\d,]+ \| ([\d.]+) %", ceiling.stdout)
+    path = re.search(r"sees ([\d.]+) % from the run's trajectory; the run measured ([\d.]+) %", ceiling.stdout)
+    assert est and body and path and float(body[1]) <= float(est[1]) <= 100.0, ceiling.stdout
+    assert float(path[2]) == pytest.approx(100.0 * m["coverage"], abs=0.01), ceiling.stdout
     assert "exploration" in (out / "report.md").read_text().lower()
 
     # A valid plan afterwards with the saved bundle, checked against the ground truth too.

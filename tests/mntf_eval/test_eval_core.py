@@ -1,4 +1,5 @@
-"""mntf_eval's core without ROS: pairs, the validity rule, start, reachable area, coverage."""
+"""mntf_eval's core without ROS: pairs, the validity rule, start, reachable area, coverage and
+what of it a robot could map."""
 
 from __future__ import annotations
 
@@ -6,7 +7,15 @@ import numpy as np
 import pytest
 
 from mntf_common.core.grid import FREE, OCCUPIED, UNKNOWN, GridMap
-from mntf_eval.core.exploration import coverage, reachable_free, start_pose
+from mntf_eval.core.exploration import (
+    coverage,
+    lattice,
+    reachable_free,
+    robot_centres,
+    start_pose,
+    visible_from,
+    within,
+)
 from mntf_eval.core.pairs import sample_pairs, valid_answer
 from mntf_eval.errors import EvalError
 from mntf_planner.core.clearance import ClearanceMap
@@ -62,3 +71,33 @@ def test_start_is_the_simulators_rule() -> None:
     grid = _two_rooms()
     heights = np.where(grid.data != 0, 2.5, 0.0).astype(np.float32)
     assert start_pose(grid, heights) == auto_start(grid, heights, 0.30)[:2]
+
+
+def _slot_rooms() -> GridMap:
+    """Two 3 m x 3 m rooms side by side, joined by a 0.4 m slot in the wall at x = 3 m: the
+    coverage denominator holds both, a 0.3 m disc passes the slot nowhere."""
+    data = np.full((60, 121), FREE, np.int8)
+    data[0, :] = data[-1, :] = data[:, 0] = data[:, -1] = OCCUPIED
+    data[:, 60] = OCCUPIED
+    data[28:36, 60] = FREE  # the slot, y in [1.4, 1.8] m
+    return GridMap(data, 0.05, 0.0, 0.0)
+
+
+def test_the_body_covers_one_room_and_a_scan_sees_into_the_other_through_the_slot() -> None:
+    grid = _slot_rooms()
+    start = (1.5, 1.5)
+    reach = reachable_free(grid, start)
+    assert reach[30, 90]  # the far room counts in the denominator
+    centres = robot_centres(grid, start, 0.3)
+    body = within(grid, centres, 0.3) & reach
+    assert body[30, 30] and not body[30, 90] and not centres[30, 60]
+    # From just in front of the slot a scan sees a fan of the far room, not all of it.
+    seen = visible_from(grid, np.array([[2.9, 1.6]]), 15.0, np.radians(0.5))
+    assert seen[30, 90] and not seen[5, 62] and seen.sum() < reach.sum()
+    # Nothing is seen through the wall, and from outside free space nothing at all.
+    assert not visible_from(grid, np.array([[1.5, 2.8]]), 15.0, np.radians(0.5))[55, 100]
+    assert not visible_from(grid, np.array([[3.0, 0.5]]), 15.0, np.radians(0.5)).any()
+    # Sensor positions: lattice points within the offset of a reachable centre, none beyond.
+    pts = lattice(grid, within(grid, centres, 0.25), 0.5)
+    assert len(pts) and np.all(pts[:, 0] < 3.0)
+    assert robot_centres(grid, (3.0, 0.5), 0.3).sum() == 0  # a start in the wall fits nowhere
