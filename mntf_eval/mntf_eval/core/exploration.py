@@ -1,7 +1,7 @@
 """Exploration metrics (paper Table I): where a run starts, the area it can reach, and how much
 of that the final map covers; and how much of it a robot could map at all: the part its body
-can enter (:func:`body_reachable`) and the part a planar scan sees from where its sensor can be
-(:func:`visible_from`), an estimate of the coverage ceiling of a world."""
+can enter (:func:`robot_centres`, widened by :func:`within`) and the part a planar scan sees
+from where its sensor can be (:func:`visible_from`), an estimate of a world's coverage ceiling."""
 
 from __future__ import annotations
 
