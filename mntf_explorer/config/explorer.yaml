@@ -7,6 +7,8 @@
     monitor_margin: 0.05        # [m] one map cell: a door jamb's end cell is often not mapped yet
     escape_reach: 0.3           # [m] start or goal too close for a margin: move to the nearest point this near where it fits
     finish_patience: 15.0       # [s] no reachable frontier this long ends exploration
+    stall_time: 900.0           # [s] less than stall_gain newly mapped in this long ends exploration (0: never)
+    stall_gain: 10.0            # [m^2] free area
     stuck_time: 6.0             # [s]
     frame_id: map
     dbscan_eps: 0.3             # [m]
@@ -19,7 +21,7 @@
     match_distance: 1.0         # [m]
     max_path_points: 3000       # step budget: longer plans count as unreachable
     max_attempts: 3
-    max_visits: 2               # a view whose frontier stays after this many visits is given up
+    max_visits: 1               # a view whose frontier stays after this many visits is given up
     arrival_dwell: 2.0          # [s] at a view, the map's time to show it before a visit counts
     retry_period: 10.0          # [s]
     given_up_overlap: 0.5       # a new view mostly on a given-up view's frontier cells is given up too

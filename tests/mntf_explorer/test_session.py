@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from mntf_common.core.grid import OCCUPIED, UNKNOWN, GridMap
-from mntf_explorer.core.explorer import View
+from mntf_explorer.core.explorer import ExplorerOptions, View
 from mntf_explorer.core.session import (
     Command,
     ExplorationSession,
@@ -77,8 +77,10 @@ def decide(
         return list(end.value), asked
 
 
-def _session(grid: GridMap, pose: tuple[float, float, float] = (1.0, 2.0, 0.0)) -> ExplorationSession:
-    s = ExplorationSession(SessionOptions())
+def _session(
+    grid: GridMap, pose: tuple[float, float, float] = (1.0, 2.0, 0.0), opts: SessionOptions | None = None
+) -> ExplorationSession:
+    s = ExplorationSession(opts or SessionOptions())
     s.on_map(grid)
     s.on_pose(*pose)
     return s
@@ -187,6 +189,71 @@ def test_finish_waits_finish_patience_of_node_time() -> None:
     cmds, _ = decide(s, 65.0, straight)
     assert s.phase == Phase.FINISHED
     assert any(isinstance(c, Stop) for c in cmds) and s.message == "no frontier left"
+
+
+def test_a_first_visit_that_leaves_the_frontier_gives_the_view_up_by_default() -> None:
+    s, view = _arrived_at_the_view()
+    decide(s, 10.0, straight)  # dwelling
+    cmds, _ = decide(s, 12.0, straight)
+    assert view.attempts == 1 and view.abandoned and s.given_up == 1
+    assert any(isinstance(c, Log) and c.key == "visited" for c in cmds)
+
+
+def _unknown_strip() -> GridMap:
+    """The half-known room with only its last metre unknown: 5.85 m^2 more free area."""
+    data = np.zeros((80, 120), np.int8)
+    data[0, :] = data[-1, :] = data[:, 0] = data[:, -1] = OCCUPIED
+    data[1:-1, 100:-1] = UNKNOWN
+    return GridMap(data, 0.05, 0.0, 0.0)
+
+
+def _stalling(stall_time: float = 100.0, stall_gain: float = 3.0) -> ExplorationSession:
+    """A session whose map grows only when a test gives it another (the tests refuse every
+    plan: the frontier stays)."""
+    return _session(_half_known(), opts=SessionOptions(stall_time=stall_time, stall_gain=stall_gain))
+
+
+def test_a_map_that_stops_growing_ends_exploration_after_stall_time() -> None:
+    s = _stalling()
+    for now in (0.0, 50.0, 99.9):
+        decide(s, now, refuse)
+        assert s.phase in (Phase.EXPLORING, Phase.BACKTRACKING)
+    cmds, asked = decide(s, 100.0, refuse)
+    assert s.phase == Phase.FINISHED and not asked
+    assert any(isinstance(c, Stop) for c in cmds)
+    assert s.message.startswith("the map stopped growing: 0.0 m² newly mapped in 100 s")
+    assert any(isinstance(c, Log) and c.key == "finished" for c in cmds)
+
+
+def test_growth_of_stall_gain_restarts_the_stall_clock_and_less_does_not() -> None:
+    s = _stalling(stall_gain=3.0)
+    decide(s, 0.0, refuse)
+    s.on_map(_unknown_strip())  # +5.85 m^2
+    decide(s, 60.0, refuse)
+    decide(s, 159.9, refuse)
+    assert s.phase != Phase.FINISHED
+    s = _stalling(stall_gain=8.0)
+    decide(s, 0.0, refuse)
+    s.on_map(_unknown_strip())  # less than the 8 m^2 asked
+    decide(s, 60.0, refuse)
+    decide(s, 100.0, refuse)
+    assert s.phase == Phase.FINISHED and s.message.startswith("the map stopped growing: 5.9 m²")
+
+
+def test_paused_time_does_not_count_as_a_stall_and_zero_disables_it() -> None:
+    s = _stalling()
+    decide(s, 0.0, refuse)
+    s.pause()
+    s.resume()
+    decide(s, 500.0, refuse)  # the clock restarts at the first decision after the resume
+    decide(s, 599.9, refuse)
+    assert s.phase != Phase.FINISHED
+    decide(s, 600.0, refuse)
+    assert s.phase == Phase.FINISHED and s.message.startswith("the map stopped growing")
+    s = _stalling(stall_time=0.0)
+    for now in (0.0, 1e4, 1e6):
+        decide(s, now, refuse)
+    assert s.phase != Phase.FINISHED
 
 
 def test_a_robot_inside_the_margin_backs_out_by_the_escape_rule() -> None:
@@ -410,9 +477,9 @@ def test_a_clearance_map_built_beforehand_is_kept_only_for_its_own_grid() -> Non
     assert s.cmap is not None and s.cmap is not built and s.cmap.robot_radius == pytest.approx(0.4)
 
 
-def _arrived_at_the_view() -> tuple[ExplorationSession, View]:
+def _arrived_at_the_view(opts: SessionOptions | None = None) -> tuple[ExplorationSession, View]:
     """A session whose robot has driven to the half-known room's view and arrived there."""
-    s = _session(_half_known())
+    s = _session(_half_known(), opts=opts)
     cmds, _ = decide(s, 0.0, straight)
     (f,) = _follows(cmds)
     view = s.target
@@ -426,7 +493,7 @@ def test_at_a_view_the_map_gets_arrival_dwell_before_a_visit_counts() -> None:
     """Arrived at the view with its frontier still on the map: nothing counts for
     ``arrival_dwell`` (the scans from there are still coming); a frontier gone by then makes
     the view explored, one that stays is a visit, and ``max_visits`` of those give it up."""
-    s, view = _arrived_at_the_view()
+    s, view = _arrived_at_the_view(SessionOptions(views=ExplorerOptions(max_visits=2)))
     cmds, asked = decide(s, 10.0, straight)
     assert not asked and not cmds and view.attempts == 0 and s.message.endswith("waiting for the map")
     cmds, asked = decide(s, 11.9, straight)

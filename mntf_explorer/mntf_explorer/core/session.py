@@ -29,7 +29,10 @@ nearest point where it fits (:func:`~mntf_explorer.core.frontiers.escape_point`,
 escape rule, also used to recover out of the monitor's margin). A path followed without
 ``stuck_distance`` of progress for ``stuck_time`` is dropped and the robot backs out the way
 it came. Exploration finishes when no reachable view has been offered for
-``finish_patience``.
+``finish_patience``, or when the map stopped growing: less than ``stall_gain`` of free area
+newly mapped in ``stall_time`` of exploring (explore_lite ends only when no frontier is left;
+in a building whose last frontiers lie behind gaps narrower than the body, views keep coming
+back that no visit clears, and the robot would drive among them until its battery is flat).
 """
 
 from __future__ import annotations
@@ -111,6 +114,8 @@ class SessionOptions:
     recovery_reach: float = 0.6  # [m] a robot inside the monitor's margin backs out at most this far
     centre_reach: float = 0.15  # [m] a path within the monitor's margin moves at most this far to a passage's middle
     finish_patience: float = 15.0  # [s] no reachable view for this long ends exploration
+    stall_time: float = 900.0  # [s] less than ``stall_gain`` newly mapped in this long ends exploration (0: never)
+    stall_gain: float = 10.0  # [m^2] free area
     stuck_time: float = 6.0  # [s] following without ``stuck_distance`` of progress this long: stuck
     stuck_distance: float = 0.05  # [m]
     back_out: float = 0.3  # [m] a stuck robot backs out this far along its heading
@@ -230,6 +235,9 @@ class ExplorationSession:
         self._idle_since: float | None = None  # [s] since when no view is live
         self._prepared: Frontiers | None = None  # the caller's frontiers for this decision
         self._arrived_at: float | None = None  # [s] when the robot reached its target view
+        # (time [s], free area [m^2]) when the map last grew by ``stall_gain``; None: not yet
+        # exploring since the last start, pause or resume.
+        self._grown: tuple[float, float] | None = None
 
     # -- events ------------------------------------------------------------------------------
     def reconfigure(self, opts: SessionOptions) -> None:
@@ -302,6 +310,7 @@ class ExplorationSession:
         self.phase = Phase.EXPLORING
         self._epoch += 1
         self.target, self.backtracking = None, False
+        self._grown = None  # paused time is no time without growth
         return True, "resumed"
 
     # -- commands ----------------------------------------------------------------------------
@@ -399,6 +408,10 @@ class ExplorationSession:
         if not self.active or grid is None or cmap is None or pose is None:
             return []
         o = self.opts
+        stalled = self._stalled(now)
+        if stalled is not None:
+            self._set_phase(Phase.FINISHED)
+            return [self.stop(stalled), Log("info", f"exploration finished: {stalled}", "finished")]
         epoch = self._epoch
         robot = (pose[0], pose[1])
         target = self.target
@@ -560,6 +573,24 @@ class ExplorationSession:
         tries = max(decision.view.attempts, decision.view.neural_attempts)
         self.message = f"view {decision.view.id}: {decision.kind} after {tries} failed tries"
         return out
+
+    def _stalled(self, now: float) -> str | None:
+        """Why exploration ends at ``now`` because the map stopped growing, or None. The mark
+        moves each time the free area grew by ``stall_gain`` since it; a clock that went back
+        (a replayed bag started again) moves it too."""
+        o = self.opts
+        if o.stall_time <= 0.0:
+            return None
+        mark = self._grown
+        if mark is None or now < mark[0] or self.explored >= mark[1] + o.stall_gain:
+            self._grown = (now, self.explored)
+            return None
+        if now - mark[0] < o.stall_time:
+            return None
+        return (
+            f"the map stopped growing: {max(self.explored - mark[1], 0.0):.1f} m² newly mapped in "
+            f"{now - mark[0]:.0f} s (stall_gain {o.stall_gain:g} m² in stall_time {o.stall_time:g} s)"
+        )
 
     def _neural(self, view: View) -> bool:
         """Whether ``view`` is asked of the networks alone."""

@@ -79,6 +79,13 @@ class ExplorerNodeConfig:
         hi=2.0,
     )
     finish_patience: float = param(15.0, "No reachable frontier for this long ends exploration [s]", lo=0.0, hi=3600.0)
+    stall_time: float = param(
+        900.0,
+        "Less than stall_gain of free area newly mapped in this long of exploring ends exploration (0: never) [s]",
+        lo=0.0,
+        hi=86400.0,
+    )
+    stall_gain: float = param(10.0, "Free area the map must gain within stall_time [m^2]", lo=0.0, hi=1.0e6)
     stuck_time: float = param(6.0, "Following without 5 cm of progress this long means stuck [s]", lo=0.5, hi=600.0)
     frame_id: str = param("map", "Frame of the map and of the plans")
     dbscan_eps: float = param(0.3, "DBSCAN neighbourhood radius of frontier cells [m]", lo=0.01, hi=10.0)
@@ -115,7 +122,7 @@ class ExplorerNodeConfig:
     match_distance: float = param(1.0, "A view this close to a remembered one is the same [m]", lo=0.05, hi=20.0)
     max_path_points: int = param(3000, "Plans with more poses count as unreachable (step budget) [1]", lo=2, hi=10**7)
     max_attempts: int = param(3, "Failed tries before a view is abandoned [1]", lo=1, hi=100)
-    max_visits: int = param(2, "Visits after which a view whose frontier stays is given up [1]", lo=1, hi=100)
+    max_visits: int = param(1, "Visits after which a view whose frontier stays is given up [1]", lo=1, hi=100)
     arrival_dwell: float = param(
         2.0, "At a view, time for the map to show it before its frontier counts as staying [s]", lo=0.0, hi=60.0
     )
@@ -186,6 +193,8 @@ def session_options(c: ExplorerNodeConfig) -> SessionOptions:
         monitor_margin=c.monitor_margin,
         escape_reach=c.escape_reach,
         finish_patience=c.finish_patience,
+        stall_time=c.stall_time,
+        stall_gain=c.stall_gain,
         stuck_time=c.stuck_time,
         arrival_dwell=c.arrival_dwell,
         frontier=FrontierOptions(
