@@ -21,7 +21,7 @@
     match_distance: 1.0         # [m]
     max_path_points: 3000       # step budget: longer plans count as unreachable
     max_attempts: 3
-    max_visits: 1               # a view whose frontier stays after this many visits is given up
+    max_visits: 2               # a view whose frontier stays after this many visits is given up
     arrival_dwell: 2.0          # [s] at a view, the map's time to show it before a visit counts
     retry_period: 10.0          # [s]
     given_up_overlap: 0.5       # a new view mostly on a given-up view's frontier cells is given up too

@@ -191,8 +191,8 @@ def test_finish_waits_finish_patience_of_node_time() -> None:
     assert any(isinstance(c, Stop) for c in cmds) and s.message == "no frontier left"
 
 
-def test_a_first_visit_that_leaves_the_frontier_gives_the_view_up_by_default() -> None:
-    s, view = _arrived_at_the_view()
+def test_with_max_visits_1_a_first_visit_that_leaves_the_frontier_gives_the_view_up() -> None:
+    s, view = _arrived_at_the_view(SessionOptions(views=ExplorerOptions(max_visits=1)))
     decide(s, 10.0, straight)  # dwelling
     cmds, _ = decide(s, 12.0, straight)
     assert view.attempts == 1 and view.abandoned and s.given_up == 1
@@ -493,7 +493,7 @@ def test_at_a_view_the_map_gets_arrival_dwell_before_a_visit_counts() -> None:
     """Arrived at the view with its frontier still on the map: nothing counts for
     ``arrival_dwell`` (the scans from there are still coming); a frontier gone by then makes
     the view explored, one that stays is a visit, and ``max_visits`` of those give it up."""
-    s, view = _arrived_at_the_view(SessionOptions(views=ExplorerOptions(max_visits=2)))
+    s, view = _arrived_at_the_view()
     cmds, asked = decide(s, 10.0, straight)
     assert not asked and not cmds and view.attempts == 0 and s.message.endswith("waiting for the map")
     cmds, asked = decide(s, 11.9, straight)

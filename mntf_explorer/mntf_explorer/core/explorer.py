@@ -41,7 +41,7 @@ class ExplorerOptions:
     match_distance: float = 1.0  # [m] a view this close to a remembered one is the same view
     max_path_points: int = 3000  # [1] a longer plan counts as unreachable (the step budget)
     max_attempts: int = 3  # [1] failed tries before a view is abandoned
-    max_visits: int = 1  # [1] visits after which a view whose frontier stays is given up
+    max_visits: int = 2  # [1] visits after which a view whose frontier stays is given up
     reached_tolerance: float = 0.4  # [m] a backtracking point closer than this is already reached
     candidates: int = 6  # [1] views (nearest first, straight line) the planner is asked about
     retry_period: float = 10.0  # [s] a view that failed is not asked about again for this long

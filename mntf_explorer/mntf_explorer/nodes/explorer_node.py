@@ -122,7 +122,7 @@ class ExplorerNodeConfig:
     match_distance: float = param(1.0, "A view this close to a remembered one is the same [m]", lo=0.05, hi=20.0)
     max_path_points: int = param(3000, "Plans with more poses count as unreachable (step budget) [1]", lo=2, hi=10**7)
     max_attempts: int = param(3, "Failed tries before a view is abandoned [1]", lo=1, hi=100)
-    max_visits: int = param(1, "Visits after which a view whose frontier stays is given up [1]", lo=1, hi=100)
+    max_visits: int = param(2, "Visits after which a view whose frontier stays is given up [1]", lo=1, hi=100)
     arrival_dwell: float = param(
         2.0, "At a view, time for the map to show it before its frontier counts as staying [s]", lo=0.0, hi=60.0
     )
