@@ -34,6 +34,12 @@ def test_explore_small_building(tmp_path: Path) -> None:
     assert proc.returncode in (0, 1), proc.stdout[-3000:] + proc.stderr[-3000:] + logs
     m = json.loads((out / "metrics.json").read_text())
     assert (proc.returncode == 0) == m["finished"]
+    # A finished run names the rule that ended it (the explorer's last status message).
+    assert (
+        not m["finished"]
+        or m["exploration_message"] in ("no frontier left", "remaining frontiers unreachable")
+        or m["exploration_message"].startswith("the map stopped growing")
+    ), m
     # Coverage >= 95 % is the goal (docs/benchmarks.md); here most of the building, since a loaded
     # machine may hit the time limit. Zero collisions (refused 50 Hz body steps) always.
     assert m["coverage"] >= 0.8, m

@@ -64,5 +64,12 @@ def test_report_says_why_pairs_were_not_neural() -> None:
     assert "room 7 (subnetwork 5) 3, room 4 (subnetwork 2) 1" in why and "without a network" not in why
 
 
+def test_report_says_which_rule_ended_the_exploration() -> None:
+    m = _metrics(2550.0, 1280.0)
+    m["exploration_message"] = "no frontier left"
+    assert report_markdown(m).splitlines()[2].startswith("Finished: True (no frontier left). Coverage")
+    assert report_markdown(_metrics(None, None)).splitlines()[2].startswith("Finished: True. Coverage")
+
+
 def test_report_of_older_metrics_has_no_reasons() -> None:
     assert "Not strictly neural" not in report_markdown(_metrics(None, None))

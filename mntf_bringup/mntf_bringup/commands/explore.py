@@ -339,6 +339,7 @@ def run_exploration(args: argparse.Namespace, world_yaml: str) -> dict[str, Any]
     metrics: dict[str, Any] = {
         "world": Path(world_yaml).stem,
         "finished": finished,
+        "exploration_message": m.status.message if m.status is not None else "",
         "coverage": coverage(truth, reach, mapped) if mapped is not None else 0.0,
         "reachable_free_area_m2": reach_area,
         "collisions": int(m.sim.collision_count) if m.sim is not None else -1,

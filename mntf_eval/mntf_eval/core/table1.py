@@ -201,10 +201,12 @@ def report_markdown(m: dict[str, Any]) -> str:
     tdm_sim, tdm_wall = tdm_mt(m) if s else (0.0, 0.0)
     head = f"| | {system} |" + (" one network, offline (TDM-style) |" if s else "")
     sep = "| --- | --- |" + (" --- |" if s else "")
+    # Which rule ended the exploration (the explorer's last status message), where recorded.
+    why = f" ({m['exploration_message']})" if m.get("exploration_message") else ""
     lines = [
         f"# Exploration of {m['world']}",
         "",
-        f"Finished: {m['finished']}. Coverage of the reachable free area {100 * m['coverage']:.1f} % "
+        f"Finished: {m['finished']}{why}. Coverage of the reachable free area {100 * m['coverage']:.1f} % "
         f"({m['reachable_free_area_m2']:.0f} m²), {m['collisions']} collisions, {m['distance_m']:.1f} m travelled, "
         f"{m.get('backtracks', 0)} backtracks, {m.get('views_given_up', 0)} views given up.",
         "",
