@@ -32,11 +32,11 @@ from mntf_planner.core.codes import PlanErrorCode as Code
 Answer = Callable[[PlanRequest], PlanAnswer | None]
 
 
-def _half_known() -> GridMap:
-    """A 6 x 4 m room, its right part unknown: one frontier at x = 3.5 m."""
+def _half_known(unknown_from: int = 70) -> GridMap:
+    """A 6 x 4 m room, unknown from column ``unknown_from`` on: one frontier at x = 3.5 m."""
     data = np.zeros((80, 120), np.int8)
     data[0, :] = data[-1, :] = data[:, 0] = data[:, -1] = OCCUPIED
-    data[1:-1, 70:-1] = UNKNOWN
+    data[1:-1, unknown_from:-1] = UNKNOWN
     return GridMap(data, 0.05, 0.0, 0.0)
 
 
@@ -201,10 +201,7 @@ def test_with_max_visits_1_a_first_visit_that_leaves_the_frontier_gives_the_view
 
 def _unknown_strip() -> GridMap:
     """The half-known room with only its last metre unknown: 5.85 m^2 more free area."""
-    data = np.zeros((80, 120), np.int8)
-    data[0, :] = data[-1, :] = data[:, 0] = data[:, -1] = OCCUPIED
-    data[1:-1, 100:-1] = UNKNOWN
-    return GridMap(data, 0.05, 0.0, 0.0)
+    return _half_known(unknown_from=100)
 
 
 def _stalling(stall_time: float = 100.0, stall_gain: float = 3.0) -> ExplorationSession:

@@ -410,8 +410,7 @@ class ExplorationSession:
         o = self.opts
         stalled = self._stalled(now)
         if stalled is not None:
-            self._set_phase(Phase.FINISHED)
-            return [self.stop(stalled), Log("info", f"exploration finished: {stalled}", "finished")]
+            return self._finish(stalled)
         epoch = self._epoch
         robot = (pose[0], pose[1])
         target = self.target
@@ -506,12 +505,12 @@ class ExplorationSession:
             if now - self._idle_since < o.finish_patience:
                 self.message = "no reachable view: waiting for the map"
                 return out
-            out.append(
-                self.stop("no frontier left" if n_cells == 0 or not clusters else "remaining frontiers unreachable")
-            )
-            self._set_phase(Phase.FINISHED)
-            out.append(Log("info", f"exploration finished: {self.message}", "finished"))
-            return out
+            return [
+                *out,
+                *self._finish(
+                    "no frontier left" if n_cells == 0 or not clusters else "remaining frontiers unreachable"
+                ),
+            ]
         self._idle_since = None
         # Short frontiers only once no larger one is left (frontiers.py: a slanted doorway).
         big = [v for v in live if v.cells >= o.frontier.min_cluster_cells]
@@ -573,6 +572,12 @@ class ExplorationSession:
         tries = max(decision.view.attempts, decision.view.neural_attempts)
         self.message = f"view {decision.view.id}: {decision.kind} after {tries} failed tries"
         return out
+
+    def _finish(self, why: str) -> list[Command]:
+        """End the exploration: stop the robot, say why."""
+        stop = self.stop(why)
+        self._set_phase(Phase.FINISHED)
+        return [stop, Log("info", f"exploration finished: {why}", "finished")]
 
     def _stalled(self, now: float) -> str | None:
         """Why exploration ends at ``now`` because the map stopped growing, or None. The mark
