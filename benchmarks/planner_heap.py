@@ -18,7 +18,9 @@ holds, at its peak and after, in a fresh process per case: ``int32`` (the labels
 int32, as the planner converted them until it kept the message's own uint16) and ``uint16``
 (``layout_from_msgs`` as the planner node calls it).
 
-    python benchmarks/planner_heap.py W.yaml [--steps 24] [--seed 0] [--layout]
+``--near D`` draws each goal within D metres of its start (the explorer's views), not anywhere.
+
+    python benchmarks/planner_heap.py W.yaml [--steps 24] [--seed 0] [--near D] [--layout]
 """
 
 from __future__ import annotations
@@ -32,7 +34,7 @@ import sys
 import numpy as np
 
 
-def child(world: str, steps: int, seed: int, pinned: bool) -> dict[str, object]:
+def child(world: str, steps: int, seed: int, pinned: bool, near: float) -> dict[str, object]:
     from mntf_common.core.heap import map_large_allocations, resident_memory
 
     if pinned and not map_large_allocations():
@@ -61,6 +63,12 @@ def child(world: str, steps: int, seed: int, pinned: bool) -> dict[str, object]:
             if not len(cells):
                 continue
             a, b = cells[rng.integers(len(cells), size=2)]
+            if near > 0:
+                # A goal within ``near`` of the start, as the explorer's views are (the first
+                # of a thousand drawn, so that no map-sized temporary is added here).
+                cand = cells[rng.integers(len(cells), size=1000)]
+                within = np.flatnonzero(np.hypot(*(cand - a).T) * part.resolution <= near)
+                b = cand[within[0]] if len(within) else a
             start = tuple(float(v) for v in part.cell_to_world(a[0], a[1]))
             goal = tuple(float(v) for v in part.cell_to_world(b[0], b[1]))
             with contextlib.suppress(PlanningError):  # no path is an answer too
@@ -75,6 +83,7 @@ def child(world: str, steps: int, seed: int, pinned: bool) -> dict[str, object]:
         "high_water_mb": 0.0 if mem is None else mem.peak / 2**20,
         "solves": planner.whole_map_solves[0],
         "refusals": planner.whole_map_refusals,
+        "boxes": planner.box_solves,
         "requests": len(samples),
     }
 
@@ -118,6 +127,7 @@ def main() -> None:
     ap.add_argument("world", help="map_server world YAML")
     ap.add_argument("--steps", type=int, default=24, help="maps replayed, from half the width to all of it")
     ap.add_argument("--seed", type=int, default=0, help="seed of the requests")
+    ap.add_argument("--near", type=float, default=0.0, help="goals within this of the start [m] (0: anywhere)")
     ap.add_argument("--layout", action="store_true", help="measure the room layout's conversion instead")
     ap.add_argument("--child", choices=["default", "pinned", "int32", "uint16"], help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -125,7 +135,7 @@ def main() -> None:
         print(json.dumps(layout_child(args.world, args.child == "int32")))
         return
     if args.child:
-        print(json.dumps(child(args.world, args.steps, args.seed, args.child == "pinned")))
+        print(json.dumps(child(args.world, args.steps, args.seed, args.child == "pinned", args.near)))
         return
     if args.layout:
         print("| labels | cells | conversion + boxes at peak [MB] | kept after [MB] |")
@@ -138,16 +148,17 @@ def main() -> None:
             print(f"| {case} | {r['cells']} | {r['peak_mb']:.0f} | {r['kept_mb']:.0f} |", flush=True)
         return
     print(
-        "| case | before [MB] | median / largest sample [MB] | end [MB] | high-water [MB] | whole-map solves | refused by reach |"
+        "| case | before [MB] | median / largest sample [MB] | end [MB] | high-water [MB] | whole-map solves | box solves | refused by reach |"
     )
-    print("| --- | --- | --- | --- | --- | --- | --- |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
     for case in ("default", "pinned"):
         cmd = [sys.executable, __file__, args.world, "--steps", str(args.steps), "--seed", str(args.seed)]
+        cmd += ["--near", str(args.near)]
         out = subprocess.run([*cmd, "--child", case], capture_output=True, text=True, check=True)
         r = json.loads(out.stdout.strip().splitlines()[-1])
         print(
             f"| {case} | {r['base_mb']:.0f} | {r['median_mb']:.0f} / {r['max_sample_mb']:.0f} | {r['end_mb']:.0f} "
-            f"| {r['high_water_mb']:.0f} | {r['solves']} | {r['refusals']} of {r['requests']} |",
+            f"| {r['high_water_mb']:.0f} | {r['solves']} | {r['boxes']} | {r['refusals']} of {r['requests']} |",
             flush=True,
         )
 

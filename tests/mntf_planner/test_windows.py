@@ -137,6 +137,75 @@ def test_windowed_fmm_leaves_a_box_whose_path_is_a_detour() -> None:
     assert boxed.geodesic == pytest.approx(whole.geodesic, rel=1e-9)
 
 
+def _solved_boxes(monkeypatch: pytest.MonkeyPatch) -> list[int]:
+    """The cell count of each box the planner's grid searches solve from now on (the same
+    solver, counted on the way in)."""
+    import mntf_planner.core.fmm as fmm
+
+    sizes: list[int] = []
+    solve = fmm.geodesic_field
+
+    def counted(cmap, goal_cell, domain=None):  # type: ignore[no-untyped-def]
+        sizes.append(domain.mask.size if isinstance(domain, Window) else cmap.safe.size)
+        return solve(cmap, goal_cell, domain)
+
+    monkeypatch.setattr(fmm, "geodesic_field", counted)
+    return sizes
+
+
+@pytest.mark.parametrize(
+    ("gap_col", "boxes"),
+    [
+        (90, 2),  # 3 m to the side: no path in the first box, one in the box three times as wide
+        (70, 2),  # 2 m to the side: a path in the first box that proves nothing, then one that does
+    ],
+)
+def test_a_box_that_proves_nothing_grows_before_the_whole_grid_is_solved(
+    monkeypatch: pytest.MonkeyPatch, gap_col: int, boxes: int
+) -> None:
+    """A wall between start and goal with a gap a few metres to the side, on a 40 m map: the
+    answer is the whole grid's geodesic, found in a grown box a small part of the map, with
+    no whole-grid solve."""
+    from mntf_common.core.grid import GridMap
+    from mntf_planner.core.fmm import StartFields, plan_fmm, plan_fmm_windowed
+
+    data = np.zeros((800, 800), np.int8)
+    data[400:404, :] = 100
+    data[400:404, gap_col : gap_col + 16] = 0  # a 0.8 m gap
+    data[:, 250:254] = 100  # the domain's other half lies behind a wall, through its own gap
+    data[700:716, 250:254] = 0
+    cmap = ClearanceMap(GridMap(data, 0.05, 0.0, 0.0), 0.1)
+    s, g = (1.5, 19.2), (1.5, 21.2)  # 2 m apart, the wall between them
+    want = plan_fmm(cmap, s, g)
+    sizes = _solved_boxes(monkeypatch)
+    fields = StartFields()
+    got = plan_fmm_windowed(cmap, s, g, min_margin=1.0, fields=fields)
+    assert got.geodesic == pytest.approx(want.geodesic, rel=1e-9) and want.geodesic > 4.0
+    assert fields.solves == 0 and len(sizes) == boxes
+    assert sizes[0] < sizes[-1] < cmap.safe.size / 10
+
+
+def test_a_box_bounded_by_the_starts_reach_needs_no_whole_grid_solve(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Start and goal by the wall of a closed hall, an inner wall between them: no path from
+    the start crosses the hall's walls, so a box edge beyond them is no way out, and a box a
+    fraction of the hall proves the way round the inner wall; the hall is never solved whole."""
+    from mntf_common.core.grid import GridMap
+    from mntf_planner.core.fmm import StartFields, plan_fmm, plan_fmm_windowed
+
+    data = np.zeros((800, 800), np.int8)
+    data[100:104, 100:600] = data[296:300, 100:600] = data[100:300, 100:104] = data[100:300, 596:600] = 100
+    data[218:222, 100:180] = 100  # from the hall's left wall to 4 m into it
+    cmap = ClearanceMap(GridMap(data, 0.05, 0.0, 0.0), 0.1)
+    s, g = (5.8, 10.0), (5.8, 12.0)  # 2 m apart, either side of the inner wall
+    want = plan_fmm(cmap, s, g)
+    sizes = _solved_boxes(monkeypatch)
+    fields = StartFields()
+    got = plan_fmm_windowed(cmap, s, g, min_margin=1.0, fields=fields)
+    assert got.geodesic == pytest.approx(want.geodesic, rel=1e-9) and want.geodesic > 6.0
+    hall = 186 * 486  # its safe cells' box
+    assert fields.solves == 0 and len(sizes) == 2 and sizes[-1] < hall / 2
+
+
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_pointers_of_one_descent_give_the_cells_of_each_walk(office, seed: int) -> None:  # type: ignore[no-untyped-def]
     """``descent`` once per field, then ``follow_descent`` per start: the cells (and the

@@ -9,7 +9,8 @@ collision rule, which keeps clearance by construction.
 
 ``plan_fmm_windowed`` plans in a box around start and goal first and keeps that path only when
 it is provably the whole grid's shortest: any path that leaves the box is at least as long as
-the straight distances from start and from goal to the box's open edges. On a large map the
+the straight distances from start and from goal to the box's open edges. A box whose path
+is no such proof is grown to half that path's length, which makes it one. On a large map the
 box is a small part of it, and so are the solver's arrays. When the whole grid must be solved,
 ``StartFields`` lets the requests from one start share one solve: the field from the start
 serves every goal (the geodesic is symmetric; the path is descended from the goal and
@@ -343,6 +344,7 @@ class StartFields:
         self.solves = 0  # whole-map solves made
         self.hits = 0  # goals served by a field solved before
         self.refusals = 0  # goals refused by the start's reach, with no solve
+        self.box_solves = 0  # boxes solved by plan_fmm_windowed before or instead of the whole grid
 
     def _take(self, cmap: ClearanceMap, start_cell: tuple[int, int]) -> Window | None:
         """(Under the lock.) Make ``(cmap, start_cell)`` the key, the start's reach computed."""
@@ -381,6 +383,16 @@ class StartFields:
         """The lock a grid solve holds while it runs (a box solve too: a box around a far
         goal can be as large as the map)."""
         return self._map_work
+
+    def reach_box(self, cmap: ClearanceMap, start_cell: tuple[int, int]) -> tuple[int, int, int, int] | None:
+        """(row0, row1, col0, col1), the half-open box of the cells a path from ``start_cell``
+        can reach on ``cmap`` (None when the start is no safe cell): every path stays in it."""
+        with self._lock:
+            w = self._take(cmap, start_cell)
+            if w is None:
+                return None
+            h, wd = w.mask.shape
+            return w.r0, w.r0 + h, w.c0, w.c0 + wd
 
     def holds(self, cmap: ClearanceMap, start_cell: tuple[int, int]) -> bool:
         """A field from ``start_cell`` over ``cmap`` is kept (a goal then needs no solve)."""
@@ -421,6 +433,12 @@ def plan_fmm_from_start(
     return GridPath(pts, polyline_length(pts), back.geodesic)
 
 
+def way_out(cell: tuple[int, int], open_edges: list[tuple[int, int]], res: float) -> float:
+    """[m] the straight distance from ``cell`` to the nearest of a box's ``open_edges``
+    ((axis, row or column) pairs): no path leaves the box shorter than that."""
+    return float(min(abs(cell[axis] - at) for axis, at in open_edges) * res)
+
+
 def plan_fmm_windowed(
     cmap: ClearanceMap,
     start: tuple[float, float],
@@ -428,26 +446,29 @@ def plan_fmm_windowed(
     min_margin: float = 10.0,  # [m]
     smooth: bool = True,
     fields: StartFields | None = None,
+    whole_share: float = 0.5,
 ) -> GridPath:
-    """``plan_fmm`` on the whole grid, solved in a box first: start and goal's bounding box
-    grown on every side by their distance (at least ``min_margin``). The box's path is the
-    answer when its geodesic is no longer than the shortest way out of the box and back (the
-    straight distance from start to the nearest box edge inside the grid, plus goal's): then no
-    path through the rest of the grid can be shorter. Otherwise, or when the box holds no path,
-    the whole grid is solved (from the start with ``fields``, which keeps that field for the
-    next goals from the same start: those need no box then). With ``fields`` a goal that the
-    start's safe cells do not reach is refused first, with no solve at all."""
+    """``plan_fmm`` on the whole grid, solved in boxes first: start and goal's bounding box
+    grown on every side by a margin, at first their distance (at least ``min_margin``). A
+    box's path is the answer when its geodesic ``G`` is no longer than the shortest way out of
+    the box and back (the straight distance from start to the nearest open box edge, plus
+    goal's): then no path through the rest of the grid can be shorter. A box edge is open when
+    cells a path from the start can reach lie beyond it: with ``fields``, the start's
+    :func:`reach` bounds every path, so an edge on or past the reach's box is closed.
+
+    A box whose path is no proof is grown to a margin of ``G / 2``, which makes its path one
+    (both ways out are then at least ``G / 2``); a box with no path at all, to three times its
+    margin. The grown box is solved while it covers at most ``whole_share`` of the domain
+    (the reach's box, or the grid); past that the whole grid is solved (from the start with
+    ``fields``, which keeps that field for the next goals from the same start: those need no
+    box then). A solve's arrays follow the area of its box (35 bytes a cell), so a route that
+    needs a few tens of metres around it never holds the whole map's. With ``fields`` a goal
+    that the start's safe cells do not reach is refused first, with no solve at all."""
     grid = cmap.grid
     res = grid.resolution
     sr, sc = (int(v) for v in grid.world_to_cell(start[0], start[1]))
     gr, gc = (int(v) for v in grid.world_to_cell(goal[0], goal[1]))
-    margin = max(min_margin, math.hypot(start[0] - goal[0], start[1] - goal[1])) / res
     rows, cols = cmap.safe.shape
-    r0, r1 = max(int(min(sr, gr) - margin), 0), min(int(max(sr, gr) + margin) + 1, rows)
-    c0, c1 = max(int(min(sc, gc) - margin), 0), min(int(max(sc, gc) + margin) + 1, cols)
-    # Edges on the grid's border cannot be crossed: they bound nothing.
-    edges = [(r0 > 0, 0, r0), (r1 < rows, 0, r1 - 1), (c0 > 0, 1, c0), (c1 < cols, 1, c1 - 1)]
-    open_edges = [(axis, at) for is_open, axis, at in edges if is_open]
 
     def whole() -> GridPath:
         if fields is None:
@@ -458,21 +479,36 @@ def plan_fmm_windowed(
         raise NoValidPath(
             "no safe route between start and goal on the grid (the start's safe cells do not reach the goal)"
         )
-
-    if not open_edges or (fields is not None and fields.holds(cmap, (sr, sc))):
+    if fields is not None and fields.holds(cmap, (sr, sc)):
         return whole()  # the whole grid's field from this start is kept: no box to solve
-
-    def way_out(cell: tuple[int, int]) -> float:
-        return float(min(abs(cell[axis] - at) for axis, at in open_edges) * res)
-
-    try:
-        with fields.solving() if fields is not None else contextlib.nullcontext():
-            box = geodesic_field(cmap, (gr, gc), Window(r0, c0, np.ones((r1 - r0, c1 - c0), dtype=bool)))
-        gp = path_on_field(cmap, box, start, goal, smooth)
-        del box  # the box's field, before a whole-map solve may follow
-    except NoValidPath:
-        pass
-    else:
-        if gp.geodesic <= way_out((sr, sc)) + way_out((gr, gc)):
+    bound = fields.reach_box(cmap, (sr, sc)) if fields is not None else None
+    lo_r, hi_r, lo_c, hi_c = bound if bound is not None else (0, rows, 0, cols)
+    domain = (hi_r - lo_r) * (hi_c - lo_c)
+    margin = max(min_margin, math.hypot(start[0] - goal[0], start[1] - goal[1])) / res  # [cells]
+    first = True
+    while True:
+        r0, r1 = max(int(min(sr, gr) - margin), lo_r), min(int(max(sr, gr) + margin) + 1, hi_r)
+        c0, c1 = max(int(min(sc, gc) - margin), lo_c), min(int(max(sc, gc) + margin) + 1, hi_c)
+        # Edges on the domain's border cannot be crossed: they bound nothing.
+        edges = [(r0 > lo_r, 0, r0), (r1 < hi_r, 0, r1 - 1), (c0 > lo_c, 1, c0), (c1 < hi_c, 1, c1 - 1)]
+        open_edges = [(axis, at) for is_open, axis, at in edges if is_open]
+        # The first box is always tried (it is small); a grown one only while it is well short
+        # of the whole domain, whose solve the next goals from this start can share.
+        if not open_edges or (not first and (r1 - r0) * (c1 - c0) > whole_share * domain):
+            return whole()
+        first = False
+        try:
+            if fields is not None:
+                fields.box_solves += 1
+            with fields.solving() if fields is not None else contextlib.nullcontext():
+                box = geodesic_field(cmap, (gr, gc), Window(r0, c0, np.ones((r1 - r0, c1 - c0), dtype=bool)))
+            gp = path_on_field(cmap, box, start, goal, smooth)
+            del box  # the box's field, before a larger solve may follow
+        except NoValidPath:
+            margin *= 3.0
+            continue
+        if gp.geodesic <= way_out((sr, sc), open_edges, res) + way_out((gr, gc), open_edges, res):
             return gp
-    return whole()
+        # Two cells more than half the geodesic: ways out of at least G / 2 each, whatever the
+        # rounding of the box to cells.
+        margin = max(margin * 1.5, gp.geodesic / (2.0 * res) + 2.0)

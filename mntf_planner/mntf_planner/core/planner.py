@@ -186,6 +186,12 @@ class Planner:
         return self._start_fields.solves, self._start_fields.hits
 
     @property
+    def box_solves(self) -> int:
+        """Boxes around start and goal solved for grid answers (a whole-map solve avoided when
+        one proves its path)."""
+        return self._start_fields.box_solves
+
+    @property
     def whole_map_refusals(self) -> int:
         """Grid requests refused with no solve: the start's safe cells do not reach the goal."""
         return self._start_fields.refusals

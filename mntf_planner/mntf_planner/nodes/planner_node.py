@@ -692,6 +692,7 @@ class PlannerNode(ManagedNode):
         values["encoder_tables_budget_mb"] = self._cache.budget_mb
         values["whole_map_solves"], values["whole_map_solves_shared"] = self._planner.whole_map_solves
         values["whole_map_refusals"] = self._planner.whole_map_refusals
+        values["grid_box_solves"] = self._planner.box_solves
         mem = resident_memory()
         if mem is not None:
             values["resident_mb"] = mem.rss / 2**20
