@@ -47,7 +47,14 @@ class Update:
     cost: float  # [s]
 
 
-PLANNER_WORK = ("requests", "whole_map_solves", "whole_map_solves_shared", "whole_map_refusals", "resident_peak_mb")
+PLANNER_WORK = (
+    "requests",
+    "whole_map_solves",
+    "whole_map_solves_shared",
+    "whole_map_refusals",
+    "grid_box_solves",
+    "resident_peak_mb",
+)
 
 
 def read_updates(bag: str, planner: dict[str, str] | None = None) -> tuple[list[Update], dict[str, int]]:

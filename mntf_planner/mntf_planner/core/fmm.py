@@ -26,7 +26,7 @@ import contextlib
 import math
 import threading
 from dataclasses import dataclass
-from typing import TypeVar
+from typing import Any, TypeVar
 
 import cv2
 import numpy as np
@@ -95,7 +95,7 @@ def reach(cmap: ClearanceMap, cell: tuple[int, int]) -> Window | None:
 class GeodesicField:
     """Distance-to-goal [m] over a box of the grid (inf where unreachable) and the goal cell."""
 
-    distance: npt.NDArray[np.float64]  # over the box starting at ``offset``
+    distance: npt.NDArray[np.floating[Any]]  # [m] over the box starting at ``offset``
     goal_cell: tuple[int, int]
     offset: tuple[int, int] = (0, 0)  # grid (row, col) of distance[0, 0]
 
@@ -327,10 +327,11 @@ class StartFields:
 
     A whole-map solve of an 11,000 m^2 map takes one to two seconds and 170 MB while it runs
     (scikit-fmm's inputs, flags and output: about 35 bytes a cell of the safe cells' box); the
-    field kept is 8 bytes a cell of that box. One field is kept, of one clearance map; a solve
-    holds the lock, so concurrent requests never run two whole-map solves at once. With it the
-    start's :func:`reach` is kept (a byte a cell of its box): a goal it does not hold needs no
-    solve to be refused, as when a view lies behind a doorway too narrow for the radius asked.
+    field kept is 4 bytes a cell of that box (float32). One field is kept, of one clearance
+    map; a solve holds the lock, so concurrent requests never run two whole-map solves at once.
+    With it the start's :func:`reach` is kept (a byte a cell of its box): a goal it does not
+    hold needs no solve to be refused, as when a view lies behind a doorway too narrow for the
+    radius asked.
     """
 
     def __init__(self, map_work: threading.RLock | None = None) -> None:
@@ -375,6 +376,10 @@ class StartFields:
                 return self._field
             with self._map_work:
                 fld = geodesic_field(cmap, start_cell, w)
+                # Kept in float32, half the solver's float64, as it is held until the next map:
+                # metres to 1e-4 over a kilometre, where the descent's next cell is most of a
+                # cell lower.
+                fld = GeodesicField(fld.distance.astype(np.float32), fld.goal_cell, fld.offset)
             self._field = fld
             self.solves += 1
             return fld
