@@ -19,8 +19,11 @@ int32, as the planner converted them until it kept the message's own uint16) and
 (``layout_from_msgs`` as the planner node calls it).
 
 ``--near D`` draws each goal within D metres of its start (the explorer's views), not anywhere.
+``--coarse-cells N`` sets ``PlannerOptions.grid_coarse_cells`` (0: every grid answer on the
+grid's own cells; default: the planner's default); the table then also gives the coarse-grid
+solves (and the goals they missed), the summed length of the answers and their median time.
 
-    python benchmarks/planner_heap.py W.yaml [--steps 24] [--seed 0] [--near D] [--layout]
+    python benchmarks/planner_heap.py W.yaml [--steps 24] [--seed 0] [--near D] [--coarse-cells N] [--layout]
 """
 
 from __future__ import annotations
@@ -34,7 +37,7 @@ import sys
 import numpy as np
 
 
-def child(world: str, steps: int, seed: int, pinned: bool, near: float) -> dict[str, object]:
+def child(world: str, steps: int, seed: int, pinned: bool, near: float, coarse_cells: int | None) -> dict[str, object]:
     from mntf_common.core.heap import map_large_allocations, resident_memory
 
     if pinned and not map_large_allocations():
@@ -49,7 +52,12 @@ def child(world: str, steps: int, seed: int, pinned: bool, near: float) -> dict[
         return 0.0 if m is None else m.rss / 2**20
 
     grid = load_world(world).grid
-    planner = Planner(PlannerOptions(robot_radius=0.3))
+    options = PlannerOptions(robot_radius=0.3)
+    if coarse_cells is not None:
+        options = PlannerOptions(robot_radius=0.3, grid_coarse_cells=coarse_cells)
+    planner = Planner(options)
+    lengths: list[float] = []
+    times: list[float] = []
     rng = np.random.default_rng(seed)
     width = grid.data.shape[1]
     base = mb()
@@ -72,7 +80,9 @@ def child(world: str, steps: int, seed: int, pinned: bool, near: float) -> dict[
             start = tuple(float(v) for v in part.cell_to_world(a[0], a[1]))
             goal = tuple(float(v) for v in part.cell_to_world(b[0], b[1]))
             with contextlib.suppress(PlanningError):  # no path is an answer too
-                planner.plan(start, goal, robot_radius=radius, timeout=600.0)  # type: ignore[arg-type]
+                out = planner.plan(start, goal, robot_radius=radius, timeout=600.0)  # type: ignore[arg-type]
+                lengths.append(out.length)
+                times.append(out.planning_time)
             samples.append(mb())
     mem = resident_memory()
     return {
@@ -84,6 +94,11 @@ def child(world: str, steps: int, seed: int, pinned: bool, near: float) -> dict[
         "solves": planner.whole_map_solves[0],
         "refusals": planner.whole_map_refusals,
         "boxes": planner.box_solves,
+        "coarse": planner.coarse_solves[0],
+        "coarse_misses": planner.coarse_solves[1],
+        "answered": len(lengths),
+        "length_m": float(sum(lengths)),
+        "time_p50_s": float(np.median(times)) if times else 0.0,
         "requests": len(samples),
     }
 
@@ -128,6 +143,7 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=24, help="maps replayed, from half the width to all of it")
     ap.add_argument("--seed", type=int, default=0, help="seed of the requests")
     ap.add_argument("--near", type=float, default=0.0, help="goals within this of the start [m] (0: anywhere)")
+    ap.add_argument("--coarse-cells", type=int, default=None, help="PlannerOptions.grid_coarse_cells [cells]")
     ap.add_argument("--layout", action="store_true", help="measure the room layout's conversion instead")
     ap.add_argument("--child", choices=["default", "pinned", "int32", "uint16"], help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -135,7 +151,9 @@ def main() -> None:
         print(json.dumps(layout_child(args.world, args.child == "int32")))
         return
     if args.child:
-        print(json.dumps(child(args.world, args.steps, args.seed, args.child == "pinned", args.near)))
+        print(
+            json.dumps(child(args.world, args.steps, args.seed, args.child == "pinned", args.near, args.coarse_cells))
+        )
         return
     if args.layout:
         print("| labels | cells | conversion + boxes at peak [MB] | kept after [MB] |")
@@ -148,17 +166,21 @@ def main() -> None:
             print(f"| {case} | {r['cells']} | {r['peak_mb']:.0f} | {r['kept_mb']:.0f} |", flush=True)
         return
     print(
-        "| case | before [MB] | median / largest sample [MB] | end [MB] | high-water [MB] | whole-map solves | box solves | refused by reach |"
+        "| case | before [MB] | median / largest sample [MB] | end [MB] | high-water [MB] | whole-map solves "
+        "| box solves | coarse solves (missed) | refused by reach | answers, length [m], median time [s] |"
     )
-    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for case in ("default", "pinned"):
         cmd = [sys.executable, __file__, args.world, "--steps", str(args.steps), "--seed", str(args.seed)]
         cmd += ["--near", str(args.near)]
+        if args.coarse_cells is not None:
+            cmd += ["--coarse-cells", str(args.coarse_cells)]
         out = subprocess.run([*cmd, "--child", case], capture_output=True, text=True, check=True)
         r = json.loads(out.stdout.strip().splitlines()[-1])
         print(
             f"| {case} | {r['base_mb']:.0f} | {r['median_mb']:.0f} / {r['max_sample_mb']:.0f} | {r['end_mb']:.0f} "
-            f"| {r['high_water_mb']:.0f} | {r['solves']} | {r['boxes']} | {r['refusals']} of {r['requests']} |",
+            f"| {r['high_water_mb']:.0f} | {r['solves']} | {r['boxes']} | {r['coarse']} ({r['coarse_misses']}) "
+            f"| {r['refusals']} of {r['requests']} | {r['answered']}, {r['length_m']:.0f}, {r['time_p50_s']:.2f} |",
             flush=True,
         )
 

@@ -53,6 +53,8 @@ PLANNER_WORK = (
     "whole_map_solves_shared",
     "whole_map_refusals",
     "grid_box_solves",
+    "grid_coarse_solves",
+    "grid_coarse_misses",
     "resident_peak_mb",
 )
 

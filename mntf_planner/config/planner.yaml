@@ -9,6 +9,7 @@
     bundle: ""              # map bundle directory; empty: follow the live map, rooms and trainer
     mode: mntf              # mntf | fmm
     require_graph: false
+    grid_coarse_cells: 2000000   # [cells] larger reach boxes: grid answers on 2 x 2 blocks first; 0: never
     cache_resolution: 0.10  # [m]
     cache_dtype: float16    # float16 | float32
     cache_budget: 256.0     # [MB] 0: every cache built at load and kept

@@ -18,6 +18,13 @@ reversed), as when an explorer weighs several candidate views from where the rob
 Before any solve it floods the safe cells from the start (``reach``, OpenCV's flood fill, a
 byte a cell): a goal outside the start's component is refused without marching the grid, and
 the whole-grid solve covers that component's box only.
+
+On a large map the whole grid is marched on 2 x 2 blocks first (``CoarseField``): a block
+counts when all four of its cells are in the start's component, so two blocks that share an
+edge are joined through safe cells, and a path down the blocks' field is safe by the same
+collision rule before it is shortened and checked. The solver's arrays are then a quarter of
+the cells; the path is near the shortest, not a proof of it, and a goal no block serves (a
+passage narrower than a block) is marched on the grid's own cells as before.
 """
 
 from __future__ import annotations
@@ -125,9 +132,18 @@ def geodesic_field(
         allowed = cmap.safe if domain is None else (cmap.safe & domain)
         br, bc = 0, 0
     gr, gc = goal_cell
-    lr, lc = gr - br, gc - bc
+    filled, (r0, c0) = _march(allowed, (gr - br, gc - bc), cmap.grid.resolution, f"goal cell {goal_cell}")
+    return GeodesicField(filled, (gr, gc), (br + r0, bc + c0))
+
+
+def _march(
+    allowed: npt.NDArray[np.bool_], cell: tuple[int, int], dx: float, what: str
+) -> tuple[npt.NDArray[np.float64], tuple[int, int]]:
+    """Distance [m] from ``cell`` over the ``allowed`` cells of spacing ``dx`` [m], on the
+    bounding box of the allowed cells, and that box's offset in ``allowed``."""
+    lr, lc = cell
     if not (0 <= lr < allowed.shape[0] and 0 <= lc < allowed.shape[1]) or not allowed[lr, lc]:
-        raise NoValidPath(f"goal cell {goal_cell} is not a safe cell of the domain")
+        raise NoValidPath(f"{what} is not a safe cell of the domain")
     # Crop to the bounding box of the allowed region holding the goal: FMM cost scales with area.
     rows = np.flatnonzero(allowed.any(axis=1))
     cols = np.flatnonzero(allowed.any(axis=0))
@@ -136,9 +152,8 @@ def geodesic_field(
     phi = np.ones(sub.shape)
     phi[lr - r0, lc - c0] = -1.0
     masked = np.ma.MaskedArray(phi, mask=~sub)
-    res = cmap.grid.resolution
     try:
-        d = skfmm.distance(masked, dx=res)
+        d = skfmm.distance(masked, dx=dx)
     except ValueError as exc:  # raised when the zero contour vanishes under the mask
         raise NoValidPath(f"fast marching failed: {exc}") from exc
     # In place, each input freed as soon as it is used: on a whole large map every temporary
@@ -148,9 +163,9 @@ def geodesic_field(
     del d
     # skfmm measures to the zero contour (half a cell from the goal centre): add it back.
     np.abs(filled, out=filled)
-    filled += 0.5 * res  # unreachable cells stay inf
+    filled += 0.5 * dx  # unreachable cells stay inf
     filled[lr - r0, lc - c0] = 0.0
-    return GeodesicField(filled, (gr, gc), (br + r0, bc + c0))
+    return filled, (r0, c0)
 
 
 def extract_path(cmap: ClearanceMap, fld: GeodesicField, start_cell: tuple[int, int]) -> npt.NDArray[np.int64]:
@@ -321,6 +336,99 @@ def path_on_field(
     return GridPath(pts, polyline_length(pts), geodesic)
 
 
+def _block_centres(
+    cmap: ClearanceMap, origin: tuple[int, int], k: int, blocks: npt.NDArray[np.int64]
+) -> npt.NDArray[np.float64]:
+    """[m] (N, 2) map-frame centres of blocks (row, col) of ``k`` x ``k`` cells, block (0, 0)
+    starting at grid cell ``origin``."""
+    half = 0.5 * k - 0.5  # from a block's first cell to its centre [cells]
+    xs, ys = cmap.grid.cell_to_world(origin[0] + k * blocks[:, 0] + half, origin[1] + k * blocks[:, 1] + half)
+    return np.column_stack([xs, ys])
+
+
+def _nearest_block(
+    cmap: ClearanceMap,
+    origin: tuple[int, int],
+    k: int,
+    xy: tuple[float, float],
+    usable: npt.NDArray[np.bool_],
+    ring: int = 2,
+) -> tuple[tuple[int, int], float] | None:
+    """The block nearest ``xy`` [m] among the ``usable`` ones (a mask over blocks) within
+    ``ring`` blocks of the one holding it whose centre a straight segment from ``xy`` reaches
+    on safe cells, and that segment's length [m] (None: no such block)."""
+    r, c = (int(v) for v in cmap.grid.world_to_cell(xy[0], xy[1]))
+    br, bc = (r - origin[0]) // k, (c - origin[1]) // k
+    rows, cols = usable.shape
+    ii, jj = np.mgrid[max(br - ring, 0) : min(br + ring + 1, rows), max(bc - ring, 0) : min(bc + ring + 1, cols)]
+    cand = np.column_stack([ii.ravel(), jj.ravel()]).astype(np.int64)
+    cand = cand[usable[cand[:, 0], cand[:, 1]]]
+    if not len(cand):
+        return None
+    at = _block_centres(cmap, origin, k, cand)
+    gap = np.hypot(at[:, 0] - xy[0], at[:, 1] - xy[1])
+    order = np.argsort(gap, kind="stable")
+    ok = segments_safe(cmap, np.repeat(np.asarray(xy, dtype=float)[None], len(order), axis=0), at[order])
+    if not ok.any():
+        return None
+    best = int(order[int(np.argmax(ok))])
+    return (int(cand[best, 0]), int(cand[best, 1])), float(gap[best])
+
+
+@dataclass(frozen=True, eq=False)
+class CoarseField:
+    """Distance [m] from a start over blocks of ``k`` x ``k`` grid cells, each block one whose
+    cells all belong to the start's :func:`reach`, so that a move between two blocks that share
+    an edge stays on safe cells. For ``k`` = 2 the solver marches a quarter of the cells, about
+    9 bytes per grid cell against 35, and the field kept is a byte per grid cell."""
+
+    blocks: GeodesicField  # over block indices; ``goal_cell`` is the source block
+    origin: tuple[int, int]  # grid (row, col) of block (0, 0)'s first cell
+    k: int  # [cells] block side
+
+
+def coarse_field(cmap: ClearanceMap, within: Window, start: tuple[float, float], k: int = 2) -> CoarseField:
+    """The :class:`CoarseField` of ``start`` [m] over the blocks of ``within`` (the start's
+    reach), solved from the usable block nearest the start that it sees (NoValidPath: none)."""
+    h, w = within.mask.shape[0] // k, within.mask.shape[1] // k
+    # A block is usable when all its cells are: the min-pool of the reach over k x k blocks.
+    usable: npt.NDArray[np.bool_] = np.asarray(within.mask[: h * k, : w * k].reshape(h, k, w, k).all(axis=(1, 3)))
+    origin = (within.r0, within.c0)
+    src = _nearest_block(cmap, origin, k, start, usable)
+    if src is None:
+        raise NoValidPath("no block of the coarse grid next to the start")
+    dist, (r0, c0) = _march(usable, src[0], k * cmap.grid.resolution, "the start's block")
+    del usable
+    return CoarseField(GeodesicField(dist.astype(np.float32), src[0], (r0, c0)), origin, k)
+
+
+def coarse_path(
+    cmap: ClearanceMap, cf: CoarseField, start: tuple[float, float], goal: tuple[float, float], smooth: bool = True
+) -> GridPath:
+    """A path start -> goal [m] through ``cf``'s blocks: from the goal to the nearest block of
+    the field it sees, down the field's steepest descent to the start's block, reversed, then
+    shortened and checked on the grid like any grid path (NoValidPath when a step fails). Its
+    length is within a block or two of the grid's shortest path, not a proof of it."""
+    d = cf.blocks.distance
+    r0, c0 = cf.blocks.offset
+    usable = np.zeros((d.shape[0] + r0, d.shape[1] + c0), dtype=bool)
+    usable[r0:, c0:] = np.isfinite(d)
+    entry = _nearest_block(cmap, cf.origin, cf.k, goal, usable)
+    del usable
+    if entry is None:
+        raise NoValidPath("the goal sees no block of the coarse grid that the start reaches")
+    blocks = extract_path(cmap, cf.blocks, entry[0])[::-1]
+    centres = _block_centres(cmap, cf.origin, cf.k, blocks)
+    src = centres[0]
+    pts = np.vstack([np.asarray(start, dtype=float)[None], centres, np.asarray(goal, dtype=float)[None]])
+    geodesic = math.hypot(start[0] - src[0], start[1] - src[1]) + float(cf.blocks.at(*entry[0])) + entry[1]
+    if smooth:
+        pts = shortcut(cmap, pts)
+    if not path_is_safe(cmap, pts):
+        raise NoValidPath("the coarse grid's path failed the clearance check")
+    return GridPath(pts, polyline_length(pts), geodesic)
+
+
 class StartFields:
     """The whole grid's distance field from the last start solved, for the next goals planned
     from that start on the same clearance map (one solve instead of one per goal).
@@ -342,17 +450,20 @@ class StartFields:
         self._key: tuple[ClearanceMap, tuple[int, int]] | None = None
         self._field: GeodesicField | None = None
         self._reach: Window | None = None  # of ``_key``'s start on its map
+        self._coarse: CoarseField | None = None  # of ``_key``'s start on its map
         self.solves = 0  # whole-map solves made
         self.hits = 0  # goals served by a field solved before
         self.refusals = 0  # goals refused by the start's reach, with no solve
         self.box_solves = 0  # boxes solved by plan_fmm_windowed before or instead of the whole grid
+        self.coarse_solves = 0  # whole-map solves on the coarse grid (:class:`CoarseField`)
+        self.coarse_misses = 0  # goals a coarse field did not serve, planned on the whole grid then
 
     def _take(self, cmap: ClearanceMap, start_cell: tuple[int, int]) -> Window | None:
         """(Under the lock.) Make ``(cmap, start_cell)`` the key, the start's reach computed."""
         key = self._key
         if key is None or key[0] is not cmap or key[1] != start_cell:
             # The old field and reach go before the new ones are made.
-            self._key, self._field, self._reach = None, None, None
+            self._key, self._field, self._reach, self._coarse = None, None, None, None
             self._reach = reach(cmap, start_cell)
             self._key = (cmap, start_cell)
         return self._reach
@@ -384,6 +495,23 @@ class StartFields:
             self.solves += 1
             return fld
 
+    def coarse(self, cmap: ClearanceMap, start: tuple[float, float]) -> CoarseField:
+        """The :class:`CoarseField` from ``start`` [m] over ``cmap``'s safe cells connected to
+        it, kept for the next goals from the same start (NoValidPath as :func:`coarse_field`)."""
+        sr, sc = (int(v) for v in cmap.grid.world_to_cell(start[0], start[1]))
+        with self._lock:
+            w = self._take(cmap, (sr, sc))
+            if w is None:
+                raise NoValidPath("the start is no safe cell")
+            if self._coarse is not None:
+                self.hits += 1
+                return self._coarse
+            with self._map_work:
+                cf = coarse_field(cmap, w, start)
+            self._coarse = cf
+            self.coarse_solves += 1
+            return cf
+
     def solving(self) -> threading.RLock:
         """The lock a grid solve holds while it runs (a box solve too: a box around a far
         goal can be as large as the map)."""
@@ -412,7 +540,7 @@ class StartFields:
         request take its start afresh, and a field is only ever stored by the locked step
         that set its key."""
         self._key = None
-        self._field, self._reach = None, None
+        self._field, self._reach, self._coarse = None, None, None
 
 
 def plan_fmm_from_start(
@@ -421,13 +549,27 @@ def plan_fmm_from_start(
     start: tuple[float, float],
     goal: tuple[float, float],
     smooth: bool = True,
+    coarse_cells: int = 0,
 ) -> GridPath:
     """:func:`plan_fmm` on the whole grid with the field from ``start`` (kept in ``fields``):
     the steepest descent from the goal, reversed, then shortened like any grid path. The
     geodesic is the field's value at the goal (the discrete fields from either end agree to
-    about 1e-3 of it)."""
+    about 1e-3 of it).
+
+    When the start's reach spans a box of more than ``coarse_cells`` cells (0: never) and no
+    field of the whole grid is kept for it, the path comes from the start's
+    :class:`CoarseField` (:func:`coarse_path`): near the shortest, not a proof of it, for a
+    quarter of the solver's memory. A goal the coarse field does not serve (a passage narrower
+    than its blocks, a path that fails the check) is planned on the whole grid as before."""
     grid = cmap.grid
     sr, sc = (int(v) for v in grid.world_to_cell(start[0], start[1]))
+    if coarse_cells > 0 and not fields.holds(cmap, (sr, sc)):
+        box = fields.reach_box(cmap, (sr, sc))
+        if box is not None and (box[1] - box[0]) * (box[3] - box[2]) > coarse_cells:
+            try:
+                return coarse_path(cmap, fields.coarse(cmap, start), start, goal, smooth)
+            except NoValidPath:
+                fields.coarse_misses += 1
     fld = fields.field(cmap, (sr, sc))
     back = path_on_field(cmap, fld, goal, start, smooth=False)
     pts = back.points[::-1].copy()
@@ -452,6 +594,7 @@ def plan_fmm_windowed(
     smooth: bool = True,
     fields: StartFields | None = None,
     whole_share: float = 0.5,
+    coarse_cells: int = 0,
 ) -> GridPath:
     """``plan_fmm`` on the whole grid, solved in boxes first: start and goal's bounding box
     grown on every side by a margin, at first their distance (at least ``min_margin``). A
@@ -468,7 +611,12 @@ def plan_fmm_windowed(
     ``fields``, which keeps that field for the next goals from the same start: those need no
     box then). A solve's arrays follow the area of its box (35 bytes a cell), so a route that
     needs a few tens of metres around it never holds the whole map's. With ``fields`` a goal
-    that the start's safe cells do not reach is refused first, with no solve at all."""
+    that the start's safe cells do not reach is refused first, with no solve at all.
+
+    With ``fields`` and ``coarse_cells`` > 0, no box of more than ``coarse_cells`` cells is
+    solved: past that size the whole map is planned as :func:`plan_fmm_from_start` does, on its
+    coarse grid first, so that no solve on the grid's own cells spans more than that many
+    cells unless the coarse grid misses the goal."""
     grid = cmap.grid
     res = grid.resolution
     sr, sc = (int(v) for v in grid.world_to_cell(start[0], start[1]))
@@ -478,7 +626,7 @@ def plan_fmm_windowed(
     def whole() -> GridPath:
         if fields is None:
             return plan_fmm(cmap, start, goal, smooth=smooth)
-        return plan_fmm_from_start(cmap, fields, start, goal, smooth)
+        return plan_fmm_from_start(cmap, fields, start, goal, smooth, coarse_cells)
 
     if fields is not None and not fields.reaches(cmap, (sr, sc), (gr, gc)):
         raise NoValidPath(
@@ -489,6 +637,7 @@ def plan_fmm_windowed(
     bound = fields.reach_box(cmap, (sr, sc)) if fields is not None else None
     lo_r, hi_r, lo_c, hi_c = bound if bound is not None else (0, rows, 0, cols)
     domain = (hi_r - lo_r) * (hi_c - lo_c)
+    coarse = fields is not None and coarse_cells > 0
     margin = max(min_margin, math.hypot(start[0] - goal[0], start[1] - goal[1])) / res  # [cells]
     first = True
     while True:
@@ -499,7 +648,8 @@ def plan_fmm_windowed(
         open_edges = [(axis, at) for is_open, axis, at in edges if is_open]
         # The first box is always tried (it is small); a grown one only while it is well short
         # of the whole domain, whose solve the next goals from this start can share.
-        if not open_edges or (not first and (r1 - r0) * (c1 - c0) > whole_share * domain):
+        cells = (r1 - r0) * (c1 - c0)
+        if not open_edges or (not first and cells > whole_share * domain) or (coarse and cells > coarse_cells):
             return whole()
         first = False
         try:

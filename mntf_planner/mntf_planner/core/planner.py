@@ -74,6 +74,10 @@ class PlannerOptions:
     roadmap: RoadmapOptions = field(default_factory=RoadmapOptions)
     grid_fallback: bool = True  # plan on the whole grid when the graph route fails
     require_graph: bool = False  # refuse (EMPTY_GRAPH) instead of planning on the grid without rooms
+    # [cells] grid answers whose start reaches a box of more cells are planned on 2 x 2 blocks
+    # first (``fmm.CoarseField``: a quarter of the solver's memory, near the shortest path);
+    # 0: always on the grid's own cells, every answer the grid's shortest path
+    grid_coarse_cells: int = 2_000_000
 
 
 @dataclass(frozen=True, eq=False)
@@ -190,6 +194,12 @@ class Planner:
         """Boxes around start and goal solved for grid answers (a whole-map solve avoided when
         one proves its path)."""
         return self._start_fields.box_solves
+
+    @property
+    def coarse_solves(self) -> tuple[int, int]:
+        """Whole-map solves on the coarse grid for grid answers, and the goals their fields did
+        not serve (planned on the grid's own cells then)."""
+        return self._start_fields.coarse_solves, self._start_fields.coarse_misses
 
     @property
     def whole_map_refusals(self) -> int:
@@ -352,7 +362,14 @@ class Planner:
             if graph_error is not None and not self._options.grid_fallback:
                 raise graph_error
             try:
-                gp = plan_fmm_windowed(cmap, start, goal, smooth=self._options.smooth, fields=self._start_fields)
+                gp = plan_fmm_windowed(
+                    cmap,
+                    start,
+                    goal,
+                    smooth=self._options.smooth,
+                    fields=self._start_fields,
+                    coarse_cells=self._options.grid_coarse_cells,
+                )
             except NoValidPath:
                 if graph_error is not None:
                     raise graph_error from None

@@ -113,6 +113,14 @@ class PlannerNodeConfig:
     bundle: str = param("", "Map bundle directory loaded at start (empty: follow the live map, rooms and trainer)")
     mode: str = param("mntf", "mntf: hierarchical neural planning where networks exist; fmm: whole-grid FMM only")
     require_graph: bool = param(False, "Answer EMPTY_GRAPH while no rooms are known instead of planning on the grid")
+    grid_coarse_cells: int = param(
+        2_000_000,
+        "Grid answers whose start reaches a box of more cells are planned on 2 x 2 blocks first "
+        "(a quarter of the solver's memory, paths near the shortest) [cells]; 0: always on the grid's own cells",
+        lo=0,
+        hi=2**31 - 1,
+        dynamic=True,
+    )
     cache_resolution: float = param(0.10, "Spacing of each network's encoder grid cache [m]", lo=0.02, hi=1.0)
     cache_dtype: str = param("float16", "Precision of the encoder caches: float16 (half the memory) or float32")
     cache_budget: float = param(
@@ -208,6 +216,7 @@ class PlannerNode(ManagedNode):
                     rollout_step=c.rollout_step, meet_distance=1.5 * c.rollout_step, smooth=c.smooth
                 ),
                 require_graph=c.require_graph,
+                grid_coarse_cells=c.grid_coarse_cells,
             )
         )
         watch_config(self, PlannerNodeConfig, lambda: self.config, self._reconfigure)
@@ -346,7 +355,11 @@ class PlannerNode(ManagedNode):
     def _reconfigure(self, c: PlannerNodeConfig) -> None:
         self._planner.set_options(
             replace(
-                self._planner.options, robot_radius=c.robot_radius, timeout=c.timeout, nominal_speed=c.nominal_speed
+                self._planner.options,
+                robot_radius=c.robot_radius,
+                timeout=c.timeout,
+                nominal_speed=c.nominal_speed,
+                grid_coarse_cells=c.grid_coarse_cells,
             )
         )
         self.config = c
@@ -693,6 +706,7 @@ class PlannerNode(ManagedNode):
         values["whole_map_solves"], values["whole_map_solves_shared"] = self._planner.whole_map_solves
         values["whole_map_refusals"] = self._planner.whole_map_refusals
         values["grid_box_solves"] = self._planner.box_solves
+        values["grid_coarse_solves"], values["grid_coarse_misses"] = self._planner.coarse_solves
         mem = resident_memory()
         if mem is not None:
             values["resident_mb"] = mem.rss / 2**20
