@@ -241,6 +241,10 @@ def test_live_parameters_take_effect_and_the_rest_are_refused_with_a_reason(
     assert _read_back(ros_node, "/mntf/planner", ["robot_radius"], sup)["robot_radius"] == 0.45
     assert _set(ros_node, "/mntf/planner", "robot_radius", 0.30, sup).successful
     assert plan().error_code == PlanPath.Response.NONE
+    assert _set(ros_node, "/mntf/planner", "grid_coarse_cells", 0, sup).successful
+    assert _read_back(ros_node, "/mntf/planner", ["grid_coarse_cells"], sup)["grid_coarse_cells"] == 0
+    assert plan().error_code == PlanPath.Response.NONE
+    assert not _set(ros_node, "/mntf/planner", "grid_coarse_cells", -1, sup).successful
     refused = _set(ros_node, "/mntf/planner", "mode", "fmm", sup)
     assert not refused.successful and "read-only" in refused.reason, refused.reason
     out_of_range = _set(ros_node, "/mntf/planner", "timeout", -1.0, sup)
