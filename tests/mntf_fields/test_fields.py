@@ -191,6 +191,67 @@ def test_small_map_changes_keep_a_finished_network(changed_cells: int, keeps: bo
         assert net.status == TRAINING and (net.domain.grid.data == data[r0 : r0 + h, c0 : c0 + w]).all()
 
 
+def three_rooms(origin_x: float = 0.0, pad_left: int = 0) -> tuple[GridMap, np.ndarray]:
+    """12 x 3 m in three rooms of 4 m (80 cells each), ``pad_left`` unknown columns added on
+    the left with the origin moved by as much (the same world, the map grown)."""
+    g = room(240, 60)
+    labels = np.zeros(g.data.shape, np.int32)
+    labels[1:-1, 1:80], labels[1:-1, 80:160], labels[1:-1, 160:-1] = 1, 2, 3
+    data = np.pad(g.data, ((0, 0), (pad_left, 0)), constant_values=-1)
+    labels = np.pad(labels, ((0, 0), (pad_left, 0)))
+    return GridMap(data, 0.05, origin_x - pad_left * 0.05, 0.0), labels
+
+
+def test_an_update_looks_again_only_where_the_map_changed() -> None:
+    # A scan changes the map near the robot: the domains far from it are not checked again,
+    # and what the checked ones come to is what checking every one gives.
+    from mntf_fields.core.trainer import SubnetTrainer
+
+    cfg = FieldConfig(sampling=SamplingConfig(pool_pairs=2000))
+    rooms = {1: (1, True), 2: (2, True), 3: (3, False)}
+    g, labels = three_rooms()
+    trainer = SubnetTrainer(cfg)
+    trainer.update(g, labels, rooms, {})
+    assert trainer.looked_at == 3
+    trainer.update(g, labels, rooms, {})
+    assert trainer.looked_at == 0  # the same map again
+
+    data = g.data.copy()
+    data[30, 200:230] = OCCUPIED  # furniture seen in room 3
+    changed = g.with_data(data)
+    before = {nid: net.signature for nid, net in trainer.nets.items()}
+    trainer.update(changed, labels, rooms, {})
+    assert trainer.looked_at == 1
+    assert trainer.nets[3].signature != before[3]
+    assert trainer.nets[3].domain is not None and (trainer.nets[3].domain.grid.data == OCCUPIED).sum() > 0
+
+    grown, grown_labels = three_rooms(pad_left=100)  # room 1 grows into the new columns
+    grown_labels[1:-1, 60:101] = 1
+    grown.data[1:-1, 60:100] = 0
+    grown.data[0, 60:100] = grown.data[-1, 60:100] = grown.data[:, 59] = OCCUPIED
+    grown.data[30, 300:330] = OCCUPIED  # as before, in room 3's cells
+    trainer.update(grown, grown_labels, {**rooms, 1: (1, False)}, {})
+    assert trainer.looked_at == 1  # room 1: its box changed; rooms 2 and 3 stayed where they were
+
+    fresh = SubnetTrainer(cfg)
+    fresh.update(grown, grown_labels, {**rooms, 1: (1, False)}, {})
+    for nid, net in fresh.nets.items():
+        assert trainer.nets[nid].signature == net.signature
+        assert trainer.nets[nid].mask_key == net.mask_key
+        assert trainer.nets[nid].confirmed == net.confirmed
+
+
+def test_every_domain_is_looked_at_when_the_resolution_changes() -> None:
+    from mntf_fields.core.trainer import SubnetTrainer
+
+    g, labels = three_rooms()
+    trainer = SubnetTrainer(FieldConfig(sampling=SamplingConfig(pool_pairs=2000)))
+    rooms = {1: (1, True), 2: (2, True), 3: (3, True)}
+    trainer.update(g, labels, rooms, {})
+    trainer.update(GridMap(g.data, 0.1, 0.0, 0.0), labels, rooms, {})
+    assert trainer.looked_at == 3
+
+
 def split_room() -> GridMap:
     """4 x 2 m with a wall across it: two pieces no path joins."""
     g = room(80, 40)

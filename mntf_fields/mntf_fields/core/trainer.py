@@ -13,6 +13,12 @@ domain of at most ``TrainConfig.retrain_fraction`` of its free cells keeps the p
 domain follows the map while the network trains; a finished one keeps the domain it finished
 on).
 
+Taking in a map costs seconds on a large building when every domain is looked at again, while
+a scan changes the map near the robot only: ``update`` compares the map and labels with the
+ones it took in last (world-anchored, in tiles of ``TILE`` cells) and looks again only at the
+subnetworks whose rooms, bounding box or cells inside it changed; the others' signatures would
+come out the same.
+
 A restarted trainer resumes from the checkpoints of the run before (:meth:`SubnetTrainer.resume`):
 a subnetwork that comes back with the same rooms and the same domain cells continues with its
 weights and its progress (a finished one stays finished); one whose domain changed starts its
@@ -38,6 +44,7 @@ from mntf_fields.core.training import TrainState, converged, new_state, restore_
 from mntf_fields.errors import EmptyDomain
 
 WAITING, TRAINING, TRAINED, FAILED = 0, 1, 2, 3  # mirrors SubnetworkStatus.STATE_*
+TILE = 32  # [cells] side of the tiles a map is compared with the one before in
 
 
 @dataclass
@@ -53,6 +60,7 @@ class Subnet:
     status: int = WAITING
     message: str = ""
     mask_key: str = ""  # digest of the domain's cells (world-anchored)
+    box: tuple[int, int, int, int] = (0, 0, 0, 0)  # world-anchored rows, cols [start, stop) of its rooms
     # World-anchored keys of its free cells when training last (re)started.
     free_cells: npt.NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, np.int64))
     entries: npt.NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 2)))
@@ -85,6 +93,8 @@ class SubnetTrainer:
         self.nets: dict[int, Subnet] = {}
         self._offers: dict[int, tuple[dict[str, torch.Tensor], dict[str, Any]]] = {}
         self.resumed: list[int] = []  # subnetworks resumed as finished, for the caller to announce
+        self._seen: _Seen | None = None  # the map and labels last taken in
+        self.looked_at = 0  # subnetworks whose domain the latest update looked at again
 
     def resume(self, nid: int, weights: dict[str, torch.Tensor], extra: dict[str, Any]) -> None:
         """Offer the weights and progress (checkpoint ``extra``: rooms, mask_key, since_change,
@@ -129,25 +139,34 @@ class SubnetTrainer:
             if nid not in members:
                 del self.nets[nid]  # its rooms merged away while unconfirmed
         transform: ObstacleTransform | None = None  # computed once, only if some domain changed
+        seen = _Seen(anchor_offset(grid), grid.resolution, grid.data.copy(), np.array(labels, copy=True))
+        dirty = _dirty_tiles(self._seen, seen)
+        self._seen = seen
+        self.looked_at = 0
+        off_r, off_c = seen.anchor
         # Each subnetwork is looked at inside its rooms' bounding box only: with dozens of
         # networks, whole-map masks would cost the trainer about as much per map as a slice.
         boxes = ndimage.find_objects(np.maximum(labels, 0))
         for nid, rids in members.items():
             box = _union_box([boxes[r - 1] for r in rids if 0 < r <= len(boxes) and boxes[r - 1] is not None])
-            sub_mask = np.isin(labels[box], rids)
             confirmed = all(rooms[r][1] for r in rids)
-            # The domain changes when its cells or the map inside it change.
-            sig = hashlib.sha1(
-                np.packbits(sub_mask).tobytes()
-                + grid.data[box].tobytes()
-                + repr((box, grid.origin_x, grid.origin_y)).encode()
-            ).hexdigest()
+            world_box = (box[0].start + off_r, box[0].stop + off_r, box[1].start + off_c, box[1].stop + off_c)
             net = self.nets.get(nid)
             if net is None:
                 net = Subnet(nid, tuple(sorted(rids)), confirmed)
                 self.nets[nid] = net
-            net.rooms, net.confirmed = tuple(sorted(rids)), confirmed
+            same = net.rooms == tuple(sorted(rids)) and net.box == world_box and net.signature != ""
+            net.rooms, net.confirmed, net.box = tuple(sorted(rids)), confirmed, world_box
             net.entries = np.array(entries.get(nid, []), dtype=np.float64).reshape(-1, 2)
+            if same and dirty is not None and not _touches(dirty, box):
+                continue  # rooms, box and the cells in it as last time: the same signature
+            self.looked_at += 1
+            sub_mask = np.isin(labels[box], rids)
+            # The domain changes when its cells or the map inside it change (world-anchored: a
+            # map growing on the other side moves the origin, not the domain).
+            sig = hashlib.sha1(
+                np.packbits(sub_mask).tobytes() + grid.data[box].tobytes() + repr((world_box, grid.resolution)).encode()
+            ).hexdigest()
             if sig != net.signature:
                 net.signature = sig
                 mask_key, free_cells = _cell_keys(grid, sub_mask, box)
@@ -250,6 +269,46 @@ class SubnetTrainer:
 
 
 _Box = tuple[slice, slice]
+
+
+@dataclass(frozen=True, eq=False)
+class _Seen:
+    """The map and room labels an update took in (copies), and the world-anchored index of
+    their cell (0, 0) (:func:`~mntf_common.core.grid.anchor_offset`)."""
+
+    anchor: tuple[int, int]
+    resolution: float  # [m]
+    data: npt.NDArray[np.int8]
+    labels: npt.NDArray[np.integer[Any]]
+
+
+def _dirty_tiles(before: _Seen | None, now: _Seen) -> npt.NDArray[np.bool_] | None:
+    """(ceil(rows / TILE), ceil(cols / TILE)) of ``now``'s map: True where some cell of the tile
+    differs from ``before`` at the same place in the world (its occupancy or its room label), or
+    lies outside ``before``'s map; None when nothing can be compared (no map before, another
+    resolution), so that every subnetwork is looked at."""
+    if before is None or before.resolution != now.resolution:
+        return None
+    h, w = now.data.shape
+    bh, bw = before.data.shape
+    dr, dc = now.anchor[0] - before.anchor[0], now.anchor[1] - before.anchor[1]  # now (r, c) is before (r + dr, c + dc)
+    r0, r1, c0, c1 = max(0, -dr), min(h, bh - dr), max(0, -dc), min(w, bw - dc)
+    changed = np.ones((h, w), dtype=bool)
+    if r0 < r1 and c0 < c1:
+        here, there = np.s_[r0:r1, c0:c1], np.s_[r0 + dr : r1 + dr, c0 + dc : c1 + dc]
+        changed[here] = (now.data[here] != before.data[there]) | (now.labels[here] != before.labels[there])
+    if changed.size == 0:
+        return np.zeros((0, 0), dtype=bool)
+    rows = np.logical_or.reduceat(changed, np.arange(0, h, TILE), axis=0)
+    return np.logical_or.reduceat(rows, np.arange(0, w, TILE), axis=1)
+
+
+def _touches(dirty: npt.NDArray[np.bool_], box: _Box) -> bool:
+    """Whether a changed tile overlaps ``box`` (an empty box counts as changed: look again)."""
+    rs, cs = box
+    if rs.stop <= rs.start or cs.stop <= cs.start:
+        return True
+    return bool(dirty[rs.start // TILE : (rs.stop - 1) // TILE + 1, cs.start // TILE : (cs.stop - 1) // TILE + 1].any())
 
 
 def _union_box(boxes: list[_Box]) -> _Box:
