@@ -191,7 +191,7 @@ def test_small_map_changes_keep_a_finished_network(changed_cells: int, keeps: bo
         assert net.status == TRAINING and (net.domain.grid.data == data[r0 : r0 + h, c0 : c0 + w]).all()
 
 
-def three_rooms(origin_x: float = 0.0, pad_left: int = 0) -> tuple[GridMap, np.ndarray]:
+def three_rooms(pad_left: int = 0) -> tuple[GridMap, np.ndarray]:
     """12 x 3 m in three rooms of 4 m (80 cells each), ``pad_left`` unknown columns added on
     the left with the origin moved by as much (the same world, the map grown)."""
     g = room(240, 60)
@@ -199,7 +199,7 @@ def three_rooms(origin_x: float = 0.0, pad_left: int = 0) -> tuple[GridMap, np.n
     labels[1:-1, 1:80], labels[1:-1, 80:160], labels[1:-1, 160:-1] = 1, 2, 3
     data = np.pad(g.data, ((0, 0), (pad_left, 0)), constant_values=-1)
     labels = np.pad(labels, ((0, 0), (pad_left, 0)))
-    return GridMap(data, 0.05, origin_x - pad_left * 0.05, 0.0), labels
+    return GridMap(data, 0.05, -pad_left * 0.05, 0.0), labels
 
 
 def test_an_update_looks_again_only_where_the_map_changed() -> None:

@@ -151,12 +151,13 @@ class SubnetTrainer:
             box = _union_box([boxes[r - 1] for r in rids if 0 < r <= len(boxes) and boxes[r - 1] is not None])
             confirmed = all(rooms[r][1] for r in rids)
             world_box = (box[0].start + off_r, box[0].stop + off_r, box[1].start + off_c, box[1].stop + off_c)
+            members_t = tuple(sorted(rids))
             net = self.nets.get(nid)
             if net is None:
-                net = Subnet(nid, tuple(sorted(rids)), confirmed)
+                net = Subnet(nid, members_t, confirmed)
                 self.nets[nid] = net
-            same = net.rooms == tuple(sorted(rids)) and net.box == world_box and net.signature != ""
-            net.rooms, net.confirmed, net.box = tuple(sorted(rids)), confirmed, world_box
+            same = net.rooms == members_t and net.box == world_box and net.signature != ""
+            net.rooms, net.confirmed, net.box = members_t, confirmed, world_box
             net.entries = np.array(entries.get(nid, []), dtype=np.float64).reshape(-1, 2)
             if same and dirty is not None and not _touches(dirty, box):
                 continue  # rooms, box and the cells in it as last time: the same signature
