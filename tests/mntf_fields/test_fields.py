@@ -98,6 +98,56 @@ def test_a_domain_holds_only_its_crop_with_the_whole_maps_ground_truth() -> None
     assert dom.clearance(np.array([[25.0, 30.0]]))[0] == -np.inf
 
 
+@pytest.mark.parametrize("reach", [None, 20])
+@pytest.mark.parametrize(
+    "box",
+    [
+        (100, 140, 100, 160),  # among the scattered obstacles
+        (0, 30, 0, 50),  # on the map's corner: no edge beyond there
+        (430, 470, 520, 580),  # in the open square: with no reach the margin doubles several times
+        (0, 600, 0, 700),  # the whole map
+    ],
+)
+def test_a_windowed_obstacle_transform_equals_the_whole_maps_on_its_box(
+    box: tuple[int, int, int, int], reach: int | None
+) -> None:
+    """Exact where the nearest obstacle lies within ``reach`` (everywhere with none); farther,
+    it names an obstacle at least ``reach`` away."""
+    from mntf_fields.core.domain import obstacle_transform
+
+    rng = np.random.default_rng(3)
+    data = np.zeros((600, 700), np.int8)
+    data[rng.random(data.shape) < 0.002] = OCCUPIED
+    data[rng.random(data.shape) < 0.001] = -1  # unknown counts as obstacle
+    data[300:600, 350:700] = 0  # a 15 x 17 m open square, walled only far away
+    data[599, 350:] = OCCUPIED
+    g = GridMap(data, 0.05, -1.0, 2.0)
+    whole = obstacle_transform(g)
+    part = obstacle_transform(g, box, reach)
+    r0, r1, c0, c1 = box
+    assert part.covers(r0, r1, c0, c1)
+    o_r, o_c = part.offset
+    here = np.s_[r0 - o_r : r1 - o_r, c0 - o_c : c1 - o_c]
+    rr, cc = np.mgrid[r0:r1, c0:c1]
+    named = np.hypot(part.nearest_r[here] - rr, part.nearest_c[here] - cc)
+    truth = whole.edt[r0:r1, c0:c1]
+    assert np.allclose(named, part.edt[here])
+    near = truth < (reach if reach is not None else np.inf)
+    # Ties may name another obstacle cell, never a farther one.
+    assert np.array_equal(part.edt[here][near], truth[near])
+    assert (part.edt[here][~near] >= reach).all() if reach is not None else not (~near).any()
+
+
+def test_a_domain_refuses_a_transform_that_does_not_cover_its_crop() -> None:
+    from mntf_fields.core.domain import obstacle_transform
+
+    g = room(400, 300)
+    mask = np.zeros(g.data.shape, bool)
+    mask[200:280, 300:380] = True
+    with pytest.raises(ValueError, match="does not cover"):
+        build_domain(g, mask, SpeedConfig(), transform=obstacle_transform(g, (0, 50, 0, 50)))
+
+
 @pytest.mark.parametrize(
     ("area", "reference", "expected"),
     [(10.0, 50.0, 1.0), (50.0, 50.0, 1.0), (125.0, 50.0, 2.5), (330.0, 50.0, 6.0), (330.0, 0.0, 1.0)],

@@ -120,20 +120,78 @@ class Domain:
 
 @dataclass(frozen=True, eq=False)
 class ObstacleTransform:
-    """Exact EDT of a whole map's obstacles (occupied or unknown) with nearest-obstacle indices.
+    """Exact EDT of a map's obstacles (occupied or unknown) with nearest-obstacle indices, over
+    the whole map or over a window of it (``offset``, the arrays' shape).
 
-    One per map: every subnetwork's domain on that map reads it, so it is computed once.
+    A whole-map one is computed once per map and read by every domain on it; a window's (see
+    :func:`obstacle_transform`) serves one domain when few change, at a fraction of the time and
+    memory (24 bytes per cell: 260 MB for an 11,000 m^2 map at 5 cm).
     """
 
     edt: npt.NDArray[np.float64]  # [cells]
-    nearest_r: npt.NDArray[np.int64]
-    nearest_c: npt.NDArray[np.int64]
+    nearest_r: npt.NDArray[np.int64]  # whole-map row of the nearest obstacle cell
+    nearest_c: npt.NDArray[np.int64]  # whole-map column
+    offset: tuple[int, int] = (0, 0)  # whole-map (row, col) of the arrays' (0, 0)
+
+    def covers(self, r0: int, r1: int, c0: int, c1: int) -> bool:
+        """Whether the cells [r0, r1) x [c0, c1) of the map lie inside the arrays."""
+        o_r, o_c = self.offset
+        h, w = self.edt.shape
+        return o_r <= r0 and r1 <= o_r + h and o_c <= c0 and c1 <= o_c + w
 
 
-def obstacle_transform(grid: GridMap) -> ObstacleTransform:
-    obstacle = (grid.data >= 50) | (grid.data < 0)
-    edt, (ir, ic) = ndimage.distance_transform_edt(~obstacle, return_indices=True)
-    return ObstacleTransform(np.asarray(edt, dtype=np.float64), ir.astype(np.int64), ic.astype(np.int64))
+def _obstacles(data: npt.NDArray[np.int8]) -> npt.NDArray[np.bool_]:
+    return np.asarray((data >= 50) | (data < 0))
+
+
+def obstacle_transform(
+    grid: GridMap, box: tuple[int, int, int, int] | None = None, reach: int | None = None
+) -> ObstacleTransform:
+    """The whole map's transform (exact everywhere), or one for the cells of ``box`` = (r0, r1,
+    c0, c1) [cells] that is exact wherever the nearest obstacle lies within ``reach`` cells
+    (None: anywhere) and elsewhere names an obstacle at least ``reach`` cells away (so there is
+    none nearer than ``reach``), nearest obstacles outside the box included.
+
+    The window is ``box`` widened by a margin of ``reach`` cells (doubled while the window holds
+    no obstacle, or, with no ``reach``, until every cell of the box lies nearer to its nearest
+    obstacle in the window than to any cell beyond the window's edges, edges on the map's
+    border excepted), so that no obstacle outside can be nearer where it counts. The whole map
+    is the last resort.
+    """
+    h, w = grid.data.shape
+    if box is None:
+        box = (0, h, 0, w)
+    r0, r1, c0, c1 = max(box[0], 0), min(box[1], h), max(box[2], 0), min(box[3], w)
+    rows, cols = np.arange(r0, r1), np.arange(c0, c1)
+    margin = max(int(reach), 1) if reach is not None else 32
+    while True:
+        i0, i1, j0, j1 = max(r0 - margin, 0), min(r1 + margin, h), max(c0 - margin, 0), min(c1 + margin, w)
+        whole = (i0, i1, j0, j1) == (0, h, 0, w)
+        obstacle = _obstacles(grid.data[i0:i1, j0:j1])
+        if whole or obstacle.any():
+            edt, (ir, ic) = ndimage.distance_transform_edt(~obstacle, return_indices=True)
+            inner = np.s_[r0 - i0 : r1 - i0, c0 - j0 : c1 - j0]
+            # [cells] from each cell of the box to the nearest cell beyond an inner edge: no
+            # obstacle out there is nearer than that.
+            rb = np.full(len(rows), np.inf)
+            cb = np.full(len(cols), np.inf)
+            if i0 > 0:
+                rb = np.minimum(rb, rows - i0 + 1)
+            if i1 < h:
+                rb = np.minimum(rb, i1 - rows)
+            if j0 > 0:
+                cb = np.minimum(cb, cols - j0 + 1)
+            if j1 < w:
+                cb = np.minimum(cb, j1 - cols)
+            outside = np.minimum(rb[:, None], cb[None, :])
+            if whole or bool(((edt[inner] <= outside) | (outside >= (reach if reach is not None else np.inf))).all()):
+                return ObstacleTransform(
+                    np.asarray(edt, dtype=np.float64),
+                    ir.astype(np.int64) + i0,
+                    ic.astype(np.int64) + j0,
+                    (i0, j0),
+                )
+        margin *= 2
 
 
 def build_domain(
@@ -146,9 +204,9 @@ def build_domain(
 ) -> Domain:
     """The domain of the cells ``mask`` (a room or the union of a subnetwork's rooms).
 
-    ``transform`` is the map's :func:`obstacle_transform`, computed here when not given.
+    ``transform``: the map's :func:`obstacle_transform`, whole or covering the domain's crop;
+    when not given, one exact on the crop is computed here.
     """
-    t = transform if transform is not None else obstacle_transform(grid)
     # The bounding box from row and column reductions: a whole-map nonzero() per domain cost
     # the trainer seconds per map update on 11,000 m^2.
     rows = np.flatnonzero(mask.any(axis=1))
@@ -165,9 +223,19 @@ def build_domain(
     r0, c0 = max(int(lo_r) - 1, 0), max(int(lo_c) - 1, 0)
     r1, c1 = min(int(hi_r) + 2, grid.rows), min(int(hi_c) + 2, grid.cols)
     box = np.s_[r0:r1, c0:c1]
+    if transform is None:
+        # Beyond d_max of clearance the speed is 1 and the normal has no weight (the factor
+        # (1 - S*) of L_N, Sec. IV.B), and a rollout only asks whether clearance is >= 0: the
+        # nearest obstacle must be exact only within that distance.
+        reach = int(np.ceil((speed.d_max + speed.robot_radius) / grid.resolution + 0.5)) + 1
+        transform = obstacle_transform(grid, (r0, r1, c0, c1), reach)
+    t = transform
+    if not t.covers(r0, r1, c0, c1):
+        raise ValueError(f"the obstacle transform (at {t.offset}, {t.edt.shape}) does not cover the domain's crop")
+    tbox = np.s_[r0 - t.offset[0] : r1 - t.offset[0], c0 - t.offset[1] : c1 - t.offset[1]]
     sub = grid.crop(r0, c0, r1, c1)
     sub_mask = mask[box].copy()
-    clearance = t.edt[box] * grid.resolution - 0.5 * grid.resolution - speed.robot_radius
+    clearance = t.edt[tbox] * grid.resolution - 0.5 * grid.resolution - speed.robot_radius
     cfree = sub_mask & (clearance >= 0.0) & (sub.data == 0)
     if not cfree.any():
         raise EmptyDomain(
@@ -182,8 +250,8 @@ def build_domain(
         offset=(r0, c0),
         mask=sub_mask,
         valid=np.column_stack([vx, vy]),
-        nearest_r=(t.nearest_r[box] - r0).astype(np.int32),
-        nearest_c=(t.nearest_c[box] - c0).astype(np.int32),
+        nearest_r=(t.nearest_r[tbox] - r0).astype(np.int32),
+        nearest_c=(t.nearest_c[tbox] - c0).astype(np.int32),
         centre=centre,
         extent=extent,
         entries=np.zeros((0, 2)) if entries is None else np.asarray(entries, dtype=np.float64).reshape(-1, 2),

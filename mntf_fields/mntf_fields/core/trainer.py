@@ -138,7 +138,12 @@ class SubnetTrainer:
         for nid in list(self.nets):
             if nid not in members:
                 del self.nets[nid]  # its rooms merged away while unconfirmed
-        transform: ObstacleTransform | None = None  # computed once, only if some domain changed
+        # A domain built alone reads a transform of its crop's neighbourhood (a few per map,
+        # each a fraction of the map). When all are rebuilt (the first map, a new resolution),
+        # or once the crops built add up to the map's size, one whole-map transform serves the
+        # rest, so that an update costs at most about two whole-map transforms.
+        transform: ObstacleTransform | None = None
+        cropped = 0  # [cells] of the crops built on their own transforms in this update
         seen = _Seen(anchor_offset(grid), grid.resolution, grid.data.copy(), np.array(labels, copy=True))
         dirty = _dirty_tiles(self._seen, seen)
         self._seen = seen
@@ -182,11 +187,13 @@ class SubnetTrainer:
                 elif self.finished(net):
                     continue  # nothing trains on it again: keep the domain it finished on
                 try:
-                    if transform is None:
+                    if transform is None and (dirty is None or cropped >= grid.data.size):
                         transform = obstacle_transform(grid)
                     mask = np.zeros(labels.shape, dtype=bool)
                     mask[box] = sub_mask
                     net.domain = build_domain(grid, mask, self.cfg.speed, net.entries, transform=transform)
+                    if transform is None:
+                        cropped += net.domain.mask.size
                 except EmptyDomain as exc:
                     net.domain, net.status, net.message = None, FAILED, str(exc)
                     continue
