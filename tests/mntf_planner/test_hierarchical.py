@@ -54,6 +54,38 @@ def freiburg(tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-untyp
     return grid, path
 
 
+def test_a_rooms_fallback_domain_is_the_room_dilated_plus_discs_at_its_entries() -> None:
+    """Every room of a real plan: its cells dilated by ``room_margin`` 3 x 3 squares, plus a
+    disc of ``door_snap / resolution + room_margin`` cells around each of its entry points."""
+    from scipy import ndimage
+
+    from mntf_planner.core.hierarchical import build_roadmap
+
+    grid = load_world(shared_world("ipa_Freiburg52_scan")).grid
+    rg = RoomGraphBuilder(SegmentationOptions(), GraphOptions()).update(grid)
+    labels = rg.segmentation.labels.astype(np.int32)
+    layout = RoomLayout(
+        labels, tuple(DoorNode(d.id, d.x, d.y, d.rooms) for d in rg.doors), {r: -1 for r in rg.segmentation.rooms}
+    )
+    options = RoadmapOptions()
+    rm = build_roadmap(grid, ClearanceMap(grid, 0.35), layout, [], options)
+    k, rad = options.room_margin, int(np.ceil(options.door_snap / grid.resolution)) + options.room_margin
+    rows, cols = np.mgrid[0 : grid.rows, 0 : grid.cols]
+    checked = 0
+    for room in sorted(rm.room_doors):
+        w = rm.room_domain(room)
+        expected = ndimage.binary_dilation(labels == room, np.ones((3, 3), bool), iterations=k)
+        for i in rm.room_doors[room]:
+            d = rm.layout.doors[i]
+            r, c = (int(v) for v in grid.world_to_cell(d.x, d.y))
+            expected |= (rows - r) ** 2 + (cols - c) ** 2 <= rad * rad
+        got = np.zeros(labels.shape, bool)
+        got[w.box] = w.mask
+        assert np.array_equal(got, expected), room
+        checked += 1
+    assert checked == len(rg.segmentation.rooms)
+
+
 def test_random_pairs_plan_valid_neural_paths(freiburg) -> None:  # type: ignore[no-untyped-def]
     grid, bundle = freiburg
     planner, b = planner_from_bundle(bundle, PlannerOptions())

@@ -41,6 +41,7 @@ import hashlib
 import math
 from dataclasses import dataclass, field, replace
 
+import cv2
 import numpy as np
 import numpy.typing as npt
 from scipy import ndimage
@@ -285,11 +286,16 @@ class Roadmap:
             if rb is not None and m.size:
                 m[:] = self.layout.labels[r0:r1, c0:c1] == room
                 if k > 0:
-                    m = ndimage.binary_dilation(m, _SQUARE, iterations=k)
-            if m.size:
-                yy, xx = np.ogrid[r0:r1, c0:c1]
-                for r, c in centres:
-                    m |= (yy - r) ** 2 + (xx - c) ** 2 <= rad * rad
+                    # A 3 x 3 square k times is one (2k + 1) square: OpenCV dilates a room's
+                    # box several times faster than scipy's iterations, and a live rebuild
+                    # finds every room's domain (outside the box counts as not in the room).
+                    kernel = np.ones((2 * k + 1, 2 * k + 1), dtype=np.uint8)
+                    m = cv2.dilate(m.view(np.uint8), kernel, borderType=cv2.BORDER_CONSTANT, borderValue=0).view(bool)
+            for r, c in centres:  # each disc on its own box, not the room's
+                a0, a1, b0, b1 = max(r - rad, r0), min(r + rad + 1, r1), max(c - rad, c0), min(c + rad + 1, c1)
+                if a0 < a1 and b0 < b1:
+                    yy, xx = np.ogrid[a0:a1, b0:b1]
+                    m[a0 - r0 : a1 - r0, b0 - c0 : b1 - c0] |= (yy - r) ** 2 + (xx - c) ** 2 <= rad * rad
             m.setflags(write=False)
             w = Window(r0, c0, m)
         self.domains[room] = w
@@ -366,8 +372,12 @@ def build_roadmap(
     fields: list[SubnetField],
     options: RoadmapOptions,
     store: SegmentStore | None = None,
+    boxes: RoomBoxes | None = None,
 ) -> Roadmap:
     """Precompute entry-to-entry segments in every room and the all-pairs route costs.
+
+    ``boxes``: ``RoomBoxes(layout.labels)`` when the caller holds it already (a pass over a
+    map-sized array that a live planner makes once per layout, not once per build).
 
     ``store``: segments of earlier builds (:class:`SegmentStore`); those whose inputs are
     unchanged and that pass the check on this map are reused, the rest computed and added,
@@ -386,7 +396,7 @@ def build_roadmap(
         cmap=cmap,
         layout=layout,
         options=options,
-        boxes=RoomBoxes(layout.labels),
+        boxes=boxes if boxes is not None else RoomBoxes(layout.labels),
         bank=bank,
         bank_index=bank_index,
         room_doors={k: tuple(v) for k, v in room_doors.items()},

@@ -41,6 +41,7 @@ from mntf_planner.core.fmm import StartFields, plan_fmm_windowed
 from mntf_planner.core.hierarchical import (
     Roadmap,
     RoadmapOptions,
+    RoomBoxes,
     RoomLayout,
     SegmentStore,
     SubnetField,
@@ -239,12 +240,14 @@ class Planner:
         fields: list[SubnetField],
         keep_map: bool = False,
         segments: SegmentStore | None = None,
+        boxes: RoomBoxes | None = None,
     ) -> Roadmap:
         """Build the roadmap for ``grid`` (slow: rolls out entry-to-entry segments), then swap
         it in. ``keep_map``: the latest map given to :meth:`set_map` stays the one requests are
         checked on (``grid`` may be older: a live map that changed during the build); else
         ``grid`` becomes the latest map too (a bundle). ``segments``: start from these kept
-        segments (a bundle's) instead of the last build's."""
+        segments (a bundle's) instead of the last build's. ``boxes``: the layout's
+        :class:`RoomBoxes`, when the caller holds it."""
         if segments is not None:
             self._segments = segments
         key = round(self._options.robot_radius, 4)
@@ -255,7 +258,7 @@ class Planner:
         else:
             with self._map_work:
                 cmap = ClearanceMap.updated(self._last_cmap, grid, self._options.robot_radius)
-        rm = build_roadmap(grid, cmap, layout, fields, self._options.roadmap, self._segments)
+        rm = build_roadmap(grid, cmap, layout, fields, self._options.roadmap, self._segments, boxes)
         s = self._state  # read again: a map may have come during the build
         if keep_map and s is not None and s.grid is not grid:
             self._state = _State(s.grid, s.cmaps, rm, {key: cmap})

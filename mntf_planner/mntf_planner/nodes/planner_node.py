@@ -468,7 +468,7 @@ class PlannerNode(ManagedNode):
         self._fields.prune()
         if self._bundle_mode:
             return False  # a bundle was loaded meanwhile: it wins
-        rm = self._planner.set_roadmap(grid, layout, fields, keep_map=True)
+        rm = self._planner.set_roadmap(grid, layout, fields, keep_map=True, boxes=boxes)
         self._checkpoints = checkpoints
         self._build_s, self._builds = time.perf_counter() - t0, self._builds + 1
         self._roadmap_map_at = inp.get("map_at")
