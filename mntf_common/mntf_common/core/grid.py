@@ -186,6 +186,31 @@ def obstacle_distance(
     return np.asarray(d)
 
 
+def beyond_window(
+    rows: npt.NDArray[np.integer[Any]],
+    cols: npt.NDArray[np.integer[Any]],
+    window: tuple[int, int, int, int],
+    shape: tuple[int, int],
+) -> npt.NDArray[np.float64]:
+    """[cells] (len(rows), len(cols)): from each cell (rows x cols, inside ``window`` = (i0,
+    i1, j0, j1) of a grid of ``shape``) to the nearest cell beyond one of the window's edges
+    (inf where every edge is on the grid's border). No obstacle outside the window lies nearer,
+    so a transform of the window is exact at the cells whose distance is at most this."""
+    i0, i1, j0, j1 = window
+    h, w = shape
+    rb = np.full(len(rows), np.inf)
+    cb = np.full(len(cols), np.inf)
+    if i0 > 0:
+        rb = np.minimum(rb, rows - i0 + 1)
+    if i1 < h:
+        rb = np.minimum(rb, i1 - rows)
+    if j0 > 0:
+        cb = np.minimum(cb, cols - j0 + 1)
+    if j1 < w:
+        cb = np.minimum(cb, j1 - cols)
+    return np.asarray(np.minimum(rb[:, None], cb[None, :]), dtype=np.float64)
+
+
 def obstacle_distance_update(
     old_free: npt.NDArray[np.bool_],
     old_distance: npt.NDArray[Any],
@@ -236,18 +261,7 @@ def obstacle_distance_update(
     while True:
         i0, i1, j0, j1 = max(a0 - margin, 0), min(a1 + margin, h), max(b0 - margin, 0), min(b1 + margin, w)
         sub = obstacle_distance(free[i0:i1, j0:j1], 1.0, dtype)[a0 - i0 : a1 - i0, b0 - j0 : b1 - j0]
-        # Distance from each cell to the nearest cell outside the box across an inner edge.
-        rb = np.full(len(rows_a), np.inf)
-        cb = np.full(len(cols_a), np.inf)
-        if i0 > 0:
-            rb = np.minimum(rb, rows_a - i0 + 1)
-        if i1 < h:
-            rb = np.minimum(rb, i1 - rows_a)
-        if j0 > 0:
-            cb = np.minimum(cb, cols_a - j0 + 1)
-        if j1 < w:
-            cb = np.minimum(cb, j1 - cols_a)
-        if bool(np.all((sub <= np.minimum(rb[:, None], cb[None, :])) | ~mask)):
+        if bool(np.all((sub <= beyond_window(rows_a, cols_a, (i0, i1, j0, j1), (h, w))) | ~mask)):
             break
         margin *= 2
     out = old_distance.copy()

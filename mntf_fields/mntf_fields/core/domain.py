@@ -25,7 +25,7 @@ import numpy.typing as npt
 from scipy import ndimage
 from scipy.spatial import cKDTree
 
-from mntf_common.core.grid import GridMap
+from mntf_common.core.grid import GridMap, beyond_window
 from mntf_fields.core.config import SamplingConfig, SpeedConfig
 from mntf_fields.errors import EmptyDomain
 
@@ -171,19 +171,7 @@ def obstacle_transform(
         if whole or obstacle.any():
             edt, (ir, ic) = ndimage.distance_transform_edt(~obstacle, return_indices=True)
             inner = np.s_[r0 - i0 : r1 - i0, c0 - j0 : c1 - j0]
-            # [cells] from each cell of the box to the nearest cell beyond an inner edge: no
-            # obstacle out there is nearer than that.
-            rb = np.full(len(rows), np.inf)
-            cb = np.full(len(cols), np.inf)
-            if i0 > 0:
-                rb = np.minimum(rb, rows - i0 + 1)
-            if i1 < h:
-                rb = np.minimum(rb, i1 - rows)
-            if j0 > 0:
-                cb = np.minimum(cb, cols - j0 + 1)
-            if j1 < w:
-                cb = np.minimum(cb, j1 - cols)
-            outside = np.minimum(rb[:, None], cb[None, :])
+            outside = beyond_window(rows, cols, (i0, i1, j0, j1), (h, w))
             if whole or bool(((edt[inner] <= outside) | (outside >= (reach if reach is not None else np.inf))).all()):
                 return ObstacleTransform(
                     np.asarray(edt, dtype=np.float64),
