@@ -125,7 +125,8 @@ class ObstacleTransform:
 
     A whole-map one is computed once per map and read by every domain on it; a window's (see
     :func:`obstacle_transform`) serves one domain when few change, at a fraction of the time and
-    memory (24 bytes per cell: 260 MB for an 11,000 m^2 map at 5 cm).
+    memory (24 bytes per cell: 260 MB for the 11 M cells a live map of an 11,000 m^2 building
+    reaches at 5 cm, unknown margins included).
     """
 
     edt: npt.NDArray[np.float64]  # [cells]
