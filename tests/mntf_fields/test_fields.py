@@ -149,6 +149,39 @@ def test_a_domain_refuses_a_transform_that_does_not_cover_its_crop() -> None:
 
 
 @pytest.mark.parametrize(
+    ("cells", "window"),
+    [
+        ((200, 280, 150, 230), (190, 300, 130, 245)),  # a window a little larger than the room
+        ((200, 280, 150, 230), (200, 280, 150, 230)),  # the room's own box
+        ((0, 40, 0, 60), (0, 40, 0, 60)),  # on the map's corner: the square is clipped there
+        ((350, 400, 20, 300), (340, 400, 0, 300)),  # against the map's last row and column
+    ],
+)
+def test_a_domain_from_a_window_of_the_mask_equals_the_whole_masks(
+    cells: tuple[int, int, int, int], window: tuple[int, int, int, int]
+) -> None:
+    g = room(300, 400)  # 400 rows, 300 columns
+    mask = np.zeros(g.data.shape, bool)
+    r0, r1, c0, c1 = cells
+    mask[r0:r1, c0:c1] = True
+    mask[r0 + 5 : r0 + 9, c0 + 3 : c1 - 3] = False  # not a plain rectangle
+    speed = SpeedConfig()
+    whole = build_domain(g, mask, speed)
+    w0, w1, v0, v1 = window
+    part = build_domain(g, mask[w0:w1, v0:v1].copy(), speed, mask_offset=(w0, v0))
+    assert part.offset == whole.offset and part.extent == whole.extent and part.centre == whole.centre
+    for name in ("mask", "valid", "nearest_r", "nearest_c", "component"):
+        assert np.array_equal(getattr(part, name), getattr(whole, name)), name
+
+
+@pytest.mark.parametrize("offset", [(-1, 0), (0, -3), (300, 0), (0, 250)])
+def test_a_mask_window_outside_the_map_is_refused(offset: tuple[int, int]) -> None:
+    g = room(300, 400)
+    with pytest.raises(ValueError, match="outside the map"):
+        build_domain(g, np.ones((101, 51), bool), SpeedConfig(), mask_offset=offset)
+
+
+@pytest.mark.parametrize(
     ("area", "reference", "expected"),
     [(10.0, 50.0, 1.0), (50.0, 50.0, 1.0), (125.0, 50.0, 2.5), (330.0, 50.0, 6.0), (330.0, 0.0, 1.0)],
 )

@@ -190,16 +190,23 @@ def build_domain(
     entries: npt.NDArray[np.float64] | None = None,
     margin: float = 0.2,
     transform: ObstacleTransform | None = None,
+    mask_offset: tuple[int, int] = (0, 0),
 ) -> Domain:
     """The domain of the cells ``mask`` (a room or the union of a subnetwork's rooms).
 
+    ``mask``: the whole map's cells, or a window of the map whose first cell is the map's cell
+    ``mask_offset`` (row, column) [cells], so that a caller holding a room's box need not
+    build a whole-map mask per domain.
     ``transform``: the map's :func:`obstacle_transform`, whole or covering the domain's crop;
     when not given, one exact on the crop is computed here.
     """
+    m_r, m_c = mask_offset
+    if m_r < 0 or m_c < 0 or m_r + mask.shape[0] > grid.rows or m_c + mask.shape[1] > grid.cols:
+        raise ValueError(f"the mask ({mask.shape} at {mask_offset}) lies outside the map ({grid.rows}, {grid.cols})")
     # The bounding box from row and column reductions: a whole-map nonzero() per domain cost
     # the trainer seconds per map update on 11,000 m^2.
-    rows = np.flatnonzero(mask.any(axis=1))
-    cols = np.flatnonzero(mask.any(axis=0))
+    rows = np.flatnonzero(mask.any(axis=1)) + m_r
+    cols = np.flatnonzero(mask.any(axis=0)) + m_c
     if not len(rows):
         raise EmptyDomain(f"no cell of the domain (0 cells) has room for a {speed.robot_radius} m robot")
     x0, y0 = grid.cell_to_world(rows[0], cols[0])
@@ -211,7 +218,6 @@ def build_domain(
     hi_r, hi_c = grid.world_to_cell(centre[0] + extent / 2, centre[1] + extent / 2)
     r0, c0 = max(int(lo_r) - 1, 0), max(int(lo_c) - 1, 0)
     r1, c1 = min(int(hi_r) + 2, grid.rows), min(int(hi_c) + 2, grid.cols)
-    box = np.s_[r0:r1, c0:c1]
     if transform is None:
         # Beyond d_max of clearance the speed is 1 and the normal has no weight (the factor
         # (1 - S*) of L_N, Sec. IV.B), and a rollout only asks whether clearance is >= 0: the
@@ -223,7 +229,11 @@ def build_domain(
         raise ValueError(f"the obstacle transform (at {t.offset}, {t.edt.shape}) does not cover the domain's crop")
     tbox = np.s_[r0 - t.offset[0] : r1 - t.offset[0], c0 - t.offset[1] : c1 - t.offset[1]]
     sub = grid.crop(r0, c0, r1, c1)
-    sub_mask = mask[box].copy()
+    # The mask's cells all lie in the square; the square may reach beyond the mask's window.
+    sub_mask = np.zeros((r1 - r0, c1 - c0), dtype=bool)
+    a0, a1 = max(r0, m_r), min(r1, m_r + mask.shape[0])
+    b0, b1 = max(c0, m_c), min(c1, m_c + mask.shape[1])
+    sub_mask[a0 - r0 : a1 - r0, b0 - c0 : b1 - c0] = mask[a0 - m_r : a1 - m_r, b0 - m_c : b1 - m_c]
     clearance = t.edt[tbox] * grid.resolution - 0.5 * grid.resolution - speed.robot_radius
     cfree = sub_mask & (clearance >= 0.0) & (sub.data == 0)
     if not cfree.any():

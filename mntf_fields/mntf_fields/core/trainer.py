@@ -189,9 +189,14 @@ class SubnetTrainer:
                 try:
                     if transform is None and (dirty is None or cropped >= grid.data.size):
                         transform = obstacle_transform(grid)
-                    mask = np.zeros(labels.shape, dtype=bool)
-                    mask[box] = sub_mask
-                    net.domain = build_domain(grid, mask, self.cfg.speed, net.entries, transform=transform)
+                    net.domain = build_domain(
+                        grid,
+                        sub_mask,
+                        self.cfg.speed,
+                        net.entries,
+                        transform=transform,
+                        mask_offset=(box[0].start, box[1].start),
+                    )
                     if transform is None:
                         cropped += net.domain.mask.size
                 except EmptyDomain as exc:
