@@ -408,6 +408,63 @@ def test_segmenting_each_piece_of_what_is_left_gives_the_same_rooms(top: int, le
     assert {same[k]: same[v] for k, v in cut_whole.items()} == cut_boxed
 
 
+def test_pieces_given_what_they_were_given_last_time_keep_their_rooms(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Two pieces left to segment; the second call changes one of them: only that one is
+    segmented again, and the rooms equal those of a call with no memo."""
+    from mntf_mapping.core import rooms as rooms_mod
+
+    b = generate_building(BuildingOptions(rooms=16, seed=4, furniture_per_room=(0, 2)))
+    o = SegmentationOptions(max_room_length=8.0)
+    res = b.grid.resolution
+    free = rooms_mod.free_mask(b.grid, o)
+    rows, cols = free.shape
+    left_over = np.zeros_like(free)
+    left_over[: rows // 2, : cols // 3] = True
+    left_over[rows // 2 :, cols * 2 // 3 :] = True
+    calls: list[tuple[int, ...]] = []
+    real = rooms_mod._rooms
+
+    def counted(open_free: np.ndarray, doors: np.ndarray, o: SegmentationOptions, res: float):  # type: ignore[no-untyped-def]
+        calls.append(open_free.shape)
+        return real(open_free, doors, o, res)
+
+    monkeypatch.setattr(rooms_mod, "_rooms", counted)
+    memo: dict = {}
+    for step in range(3):
+        open_free = free & left_over
+        if step == 2:
+            open_free[rows // 2 :, cols * 2 // 3 : cols * 2 // 3 + 40] = False  # one piece shrinks
+        doors = rooms_mod.door_lines(b.grid.data > o.free_threshold, open_free, o, res)
+        calls.clear()
+        plain, cut_plain = rooms_mod._cropped_rooms(open_free, doors, o, res)
+        segmented = len(calls)
+        calls.clear()
+        kept, cut_kept = rooms_mod._cropped_rooms(open_free, doors, o, res, memo)
+        assert np.array_equal(kept, plain) and cut_kept == cut_plain
+        assert len(calls) == (segmented if step == 0 else 0 if step == 1 else 1), step
+    assert segmented >= 2  # several pieces
+    # A changed option is no hit.
+    calls.clear()
+    rooms_mod._cropped_rooms(open_free, doors, SegmentationOptions(max_room_length=9.0), res, memo)
+    assert len(calls) == segmented
+
+
+def test_a_segmenter_reusing_pieces_gives_the_rooms_of_one_that_does_not() -> None:
+    b = generate_building(BuildingOptions(rooms=12, seed=5, furniture_per_room=(0, 1)))
+    full = b.grid
+    reusing, fresh = RoomSegmenter(SegmentationOptions()), RoomSegmenter(SegmentationOptions())
+    for frac in (0.3, 0.45, 0.45, 0.6, 0.8, 1.0):
+        data = full.data.copy()
+        data[:, int(full.cols * frac) :] = UNKNOWN
+        grid = GridMap(data, full.resolution, full.origin_x, full.origin_y)
+        fresh._pieces.clear()  # no piece of the last call: every piece segmented again
+        a, b2 = reusing.segment(grid, complete=frac == 1.0), fresh.segment(grid, complete=frac == 1.0)
+        assert np.array_equal(a.labels, b2.labels), frac
+        assert {k: (r.confirmed, r.cells.tobytes()) for k, r in a.rooms.items()} == {
+            k: (r.confirmed, r.cells.tobytes()) for k, r in b2.rooms.items()
+        }
+
+
 def test_slivers_left_beside_frozen_rooms_get_no_room_and_change_nothing() -> None:
     """Specks of free space outside the part left to segment (the newly seen cells along a
     frozen room's edge) are pieces too small for a seed or a room: skipped, they leave the
@@ -528,6 +585,28 @@ def test_updates_keep_doorways_and_distances_of_confirmed_rooms() -> None:
     assert all(kept._kept[rid][2] is arr for rid, arr in solved.items())
     fresh = room_edges(again.segmentation, again.doors, GraphOptions(), RoomDistances())
     assert fresh == again.edges  # what was kept is what a fresh solve gives
+
+
+def test_an_unconfirmed_room_with_the_same_cells_keeps_its_distances() -> None:
+    """An unconfirmed room is a new object in every segmentation: the same cells and entry
+    points take the distances solved for it before; other cells are solved again."""
+    from dataclasses import replace
+
+    from mntf_mapping.core.graph import DoorRegistry, RoomDistances, room_edges
+
+    b = generate_building(BuildingOptions(rooms=8, seed=2, furniture_per_room=(0, 1)))
+    seg = RoomSegmenter(SegmentationOptions()).segment(b.grid, complete=True)
+    doors = DoorRegistry(GraphOptions()).doors(seg)
+    kept = RoomDistances()
+    first = room_edges(seg, doors, GraphOptions(), kept)
+    solved = {rid: v[2] for rid, v in kept._kept.items()}
+    assert len(solved) >= 3
+    copies = {rid: replace(r, cells=r.cells.copy(), confirmed=False) for rid, r in seg.rooms.items()}
+    rid = next(iter(solved))
+    copies[rid] = replace(copies[rid], cells=copies[rid].cells[1:])  # one cell fewer
+    again = replace(seg, rooms=copies)
+    assert room_edges(again, doors, GraphOptions(), kept) == first
+    assert all((kept._kept[r][2] is arr) == (r != rid) for r, arr in solved.items())
 
 
 def test_bay_lines_among_dozens_of_level_ends() -> None:

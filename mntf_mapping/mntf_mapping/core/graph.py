@@ -193,7 +193,9 @@ class RoomDistances:
     """Entry-to-entry distances through each room (``estimate = "grid"``), kept between updates
     for a room whose cells and entry points are unchanged: a confirmed room is the same
     ``Room`` object in every later segmentation, so on a large map nearly every room's FMM
-    solves are done once."""
+    solves are done once. An unconfirmed room is a new object in every segmentation; the
+    unconfirmed rooms far from the robot keep their cells from update to update, and their
+    cells are compared (the solves read nothing else of the map)."""
 
     def __init__(self) -> None:
         self._kept: dict[int, tuple[Room, tuple[tuple[float, float], ...], npt.NDArray[np.float64]]] = {}
@@ -202,7 +204,7 @@ class RoomDistances:
         room = seg.rooms[rid]
         key = tuple((d.x, d.y) for d in ds)
         kept = self._kept.get(rid)
-        if kept is not None and kept[0] is room and kept[1] == key:
+        if kept is not None and kept[1] == key and (kept[0] is room or np.array_equal(kept[0].cells, room.cells)):
             return kept[2]
         dist = _room_distances(seg, rid, ds)
         self._kept[rid] = (room, key, dist)

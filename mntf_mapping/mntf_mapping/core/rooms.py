@@ -39,6 +39,7 @@ map whose origin moves as it grows keeps every frozen room in place.
 from __future__ import annotations
 
 import functools
+import hashlib
 import math
 from dataclasses import dataclass, replace
 
@@ -651,8 +652,17 @@ def _box(mask: npt.NDArray[np.bool_], sl: tuple[slice, slice]) -> tuple[int, int
     return r0, c0, min(sl[0].stop + 2, mask.shape[0]), min(sl[1].stop + 2, mask.shape[1])
 
 
+# A piece's rooms as ``_rooms`` gave them (labels in the piece's box, uint16 where they fit,
+# and the pieces cut from one long room), by a digest of what ``_rooms`` was given.
+_PieceMemo = dict[bytes, tuple[npt.NDArray[np.integer], dict[int, int]]]
+
+
 def _cropped_rooms(
-    open_free: npt.NDArray[np.bool_], doors: npt.NDArray[np.bool_], o: SegmentationOptions, res: float
+    open_free: npt.NDArray[np.bool_],
+    doors: npt.NDArray[np.bool_],
+    o: SegmentationOptions,
+    res: float,
+    memo: _PieceMemo | None = None,
 ) -> tuple[npt.NDArray[np.int32], dict[int, int]]:
     """``_rooms`` on each connected piece of the free space left to segment, each in its own
     bounding box, placed back on the grid with labels numbered on from piece to piece.
@@ -666,7 +676,14 @@ def _cropped_rooms(
     A piece smaller than both ``min_seed_area`` and ``min_room_area`` can hold no seed and is
     no seedless room, so ``_rooms`` would leave it unlabelled: it is skipped. Once rooms are
     frozen, the slivers of newly seen free cells along their edges are thousands of such pieces
-    on a large map, each costing a whole ``_rooms`` call."""
+    on a large map, each costing a whole ``_rooms`` call.
+
+    ``memo``: the pieces of the last call, replaced by this call's. ``_rooms`` is a function of
+    its piece's cells and door lines alone, so a piece given exactly what it was given last
+    time (most unconfirmed rooms far from the robot: a map update changes one or two pieces)
+    takes its last rooms instead of segmenting them again."""
+    seen: _PieceMemo = {}
+    salt = repr((o, res)).encode()
     pieces, n = ndimage.label(open_free, structure=_EIGHT)
     labels = np.zeros(open_free.shape, np.int32)
     cut_from: dict[int, int] = {}
@@ -678,11 +695,29 @@ def _cropped_rooms(
             continue
         r0, c0, r1, c1 = _box(open_free, sl)
         mine = pieces[r0:r1, c0:c1] == k
-        part, cut = _rooms(mine, doors[r0:r1, c0:c1] & mine, o, res)
+        mine_doors = doors[r0:r1, c0:c1] & mine
+        hit = None
+        if memo is not None:
+            h = hashlib.blake2b(salt, digest_size=20)
+            h.update(np.array(mine.shape, np.int64).tobytes())
+            h.update(np.packbits(mine).tobytes())
+            h.update(np.packbits(mine_doors).tobytes())
+            key = h.digest()
+            hit = seen.get(key) or memo.get(key)
+        if hit is not None:
+            part, cut = hit[0].astype(np.int32), hit[1]
+        else:
+            part, cut = _rooms(mine, mine_doors, o, res)
+        if memo is not None:
+            small = int(part.max()) <= np.iinfo(np.uint16).max
+            seen[key] = (part.astype(np.uint16) if small else part, cut)
         sel = part > 0
         labels[r0:r1, c0:c1][sel] = part[sel] + base
         cut_from.update({lab + base: src + base for lab, src in cut.items()})
         base += int(part.max())
+    if memo is not None:
+        memo.clear()
+        memo.update(seen)
     return labels, cut_from
 
 
@@ -694,6 +729,7 @@ class RoomSegmenter:
         self._frozen: dict[int, Room] = {}
         self._previous: dict[int, Room] = {}
         self._next_id = 1
+        self._pieces: _PieceMemo = {}  # the last segmentation's pieces (``_cropped_rooms``)
 
     @property
     def confirmed_rooms(self) -> dict[int, Room]:
@@ -729,7 +765,7 @@ class RoomSegmenter:
             # Door lines come from the whole map's walls: a wall stretch may reach far outside
             # the free space left to segment.
             doors = door_lines(grid.data > o.free_threshold, open_free, o, res)
-            labels, cut_from = _cropped_rooms(open_free, doors, o, res)
+            labels, cut_from = _cropped_rooms(open_free, doors, o, res, self._pieces)
         return self._identify(grid, labels, cut_from, fixed, complete)
 
     def _identify(
