@@ -32,7 +32,7 @@ holds, by the lines that allocated the most of it (tracing makes the rebuilds se
 slower: time them without it).
 
     python benchmarks/segmentation_online.py WORLD.yaml [--step 10] [--start X Y] [--trainer] [--planner] [--out R.json]
-    python benchmarks/segmentation_online.py --bag OUT/bag [--every 5] [--trainer] [--planner]
+    python benchmarks/segmentation_online.py --bag OUT/bag [--every 5] [--first 0.6 --count 12] [--trainer] [--planner]
 
 The last step's rooms are scored against ground truth (``benchmarks/segmentation.py``'s
 best-overlap precision, recall and F1, the pieces of a cut corridor as one room) when the
@@ -141,8 +141,9 @@ def _revealed(args: argparse.Namespace) -> Iterator[tuple[GridMap, bool, float, 
         yield replace(grid, data=data), i == len(radii) - 1, float(known_free.sum()) * grid.resolution**2, float(radius)
 
 
-def _recorded(bag: str, every: int) -> Iterator[tuple[GridMap, bool, float, float]]:
-    """(map, complete, known free area [m^2], bag time [s]) of every ``every``-th /map of a bag."""
+def _recorded(bag: str, every: int, first: float = 0.0, count: int = 0) -> Iterator[tuple[GridMap, bool, float, float]]:
+    """(map, complete, known free area [m^2], bag time [s]) of every ``every``-th /map of a bag,
+    from the fraction ``first`` of its maps on, ``count`` of them (0: to the end)."""
     from nav_msgs.msg import OccupancyGrid
     from rclpy.serialization import deserialize_message
 
@@ -150,11 +151,17 @@ def _recorded(bag: str, every: int) -> Iterator[tuple[GridMap, bool, float, floa
     from mntf_sim.core.bag import BagReader
 
     start = None
+    taken = 0
     with BagReader(bag) as reader:
+        maps = sum(t.count for t in reader.info().topics if t.name == "/map")
+        skip = int(maps * first)
         for i, m in enumerate(reader.messages(["/map"])):
             start = m.timestamp if start is None else start
-            if i % every:
+            if i < skip or (i - skip) % every:
                 continue
+            if count and taken >= count:
+                return
+            taken += 1
             g = grid_from_msg(deserialize_message(m.data, OccupancyGrid))
             yield g, False, float(np.count_nonzero(g.data == 0)) * g.resolution**2, (m.timestamp - start) * 1e-9
 
@@ -179,6 +186,8 @@ def main() -> None:
     ap.add_argument("world", nargs="?", default="", help="map_server world YAML (or --bag)")
     ap.add_argument("--bag", default="", help="replay the /map of this bag instead of revealing a world")
     ap.add_argument("--every", type=int, default=1, help="with --bag: take every N-th map")
+    ap.add_argument("--first", type=float, default=0.0, help="with --bag: fraction of the bag's maps to skip")
+    ap.add_argument("--count", type=int, default=0, help="with --bag: maps to take (0: to the end)")
     ap.add_argument("--step", type=float, default=10.0, help="[m] geodesic growth of the known map per update")
     ap.add_argument(
         "--start",
@@ -227,7 +236,7 @@ def main() -> None:
 
         tracemalloc.start(25)  # frames: numpy and scipy allocate below the planner's lines
     name = args.bag or Path(args.world).stem
-    steps = _recorded(args.bag, args.every) if args.bag else _revealed(args)
+    steps = _recorded(args.bag, args.every, args.first, args.count) if args.bag else _revealed(args)
     builder = RoomGraphBuilder(SegmentationOptions(), GraphOptions(estimate=args.estimate))
     rows = []
     for g, last, free_m2, radius in steps:
