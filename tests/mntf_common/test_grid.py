@@ -129,3 +129,32 @@ def test_unseen_floor_keeps_thin_unknown_away_from_walls() -> None:
     # What it adds lies farther than 0.4 m from every occupied cell.
     near = obstacle_distance(data != OCCUPIED) * 0.05 <= 0.4
     assert not (floor & ~wide & near).any()
+
+
+@pytest.mark.parametrize(
+    "box",
+    [
+        (0, 80, 0, 120),  # the whole map
+        (0, 12, 0, 20),  # the corner: the crop meets the map's own border
+        (25, 50, 15, 30),  # across the thick wall and its unhit face
+        (38, 46, 55, 70),  # one end of the floor gap
+        (60, 80, 100, 120),  # against the wide unknown space and the map's edge
+        (-5, 200, 110, 500),  # larger than the map: clipped
+    ],
+)
+@pytest.mark.parametrize("seed", [0, 1])
+def test_unseen_floor_on_a_box_equals_the_whole_maps(box: tuple[int, int, int, int], seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    data = np.full((80, 120), FREE, np.int8)
+    data[:, 0] = data[:, -1] = data[0] = data[-1] = OCCUPIED
+    data[10:70, 20:26] = UNKNOWN
+    data[10:70, 19] = data[10:70, 26] = OCCUPIED
+    data[30:40, 19] = UNKNOWN
+    data[40:44, 60:100] = UNKNOWN
+    data[:, 110:] = UNKNOWN
+    data[rng.random(data.shape) < 0.01] = UNKNOWN  # specks: a sparse scan's holes
+    data[rng.random(data.shape) < 0.005] = OCCUPIED
+    grid = GridMap(data, 0.05, 0.0, 0.0)
+    whole = unseen_floor(grid, 0.4)
+    r0, r1, c0, c1 = max(box[0], 0), min(box[1], 80), max(box[2], 0), min(box[3], 120)
+    assert np.array_equal(unseen_floor(grid, 0.4, box=box), whole[r0:r1, c0:c1])

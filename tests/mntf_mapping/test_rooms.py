@@ -465,6 +465,30 @@ def test_a_segmenter_reusing_pieces_gives_the_rooms_of_one_that_does_not() -> No
         }
 
 
+@pytest.mark.parametrize("frac", [0.3, 0.6])
+def test_each_rooms_unseen_floor_on_its_crop_equals_the_whole_maps(frac: float) -> None:
+    """Confirmation reads the unseen floor next to each candidate on the candidate's own crop
+    once rooms are frozen: the same cells as the whole map's, for every room of a half-seen
+    building with furniture."""
+    from mntf_common.core.grid import unseen_floor
+    from mntf_mapping.core.rooms import _dilate
+
+    b = generate_building(BuildingOptions(rooms=12, seed=5, furniture_per_room=(1, 3)))
+    data = b.grid.data.copy()
+    data[:, int(b.grid.cols * frac) :] = UNKNOWN
+    rng = np.random.default_rng(0)
+    data[(rng.random(data.shape) < 0.01) & (data == FREE)] = UNKNOWN  # a sparse scan's holes
+    grid = GridMap(data, b.grid.resolution, b.grid.origin_x, b.grid.origin_y)
+    seg = RoomSegmenter(SegmentationOptions())
+    o = seg.opts
+    labels = seg.segment(grid).labels
+    whole = _dilate(unseen_floor(grid, o.min_unknown_width, o.free_threshold), eight=True)
+    slices = [sl for sl in ndimage.find_objects(labels) if sl is not None]
+    assert len(slices) >= 4
+    for sl in slices:
+        assert np.array_equal(seg._near_unknown(grid, sl), whole[sl])
+
+
 def test_slivers_left_beside_frozen_rooms_get_no_room_and_change_nothing() -> None:
     """Specks of free space outside the part left to segment (the newly seen cells along a
     frozen room's edge) are pieces too small for a seed or a room: skipped, they leave the

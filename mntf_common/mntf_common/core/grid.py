@@ -123,10 +123,16 @@ def open_unknown(grid: GridMap, min_width: float) -> npt.NDArray[np.bool_]:
     return np.asarray(opened, dtype=bool)
 
 
-def unseen_floor(grid: GridMap, min_width: float, free_threshold: int = 0) -> npt.NDArray[np.bool_]:
+def unseen_floor(
+    grid: GridMap, min_width: float, free_threshold: int = 0, box: tuple[int, int, int, int] | None = None
+) -> npt.NDArray[np.bool_]:
     """Unknown cells that may hide more floor: those of :func:`open_unknown`, and the thinner
     unknown space farther than ``min_width`` [m] from every occupied cell (value above
     ``free_threshold``).
+
+    ``box``: (r0, r1, c0, c1) [cells], clipped to the grid: the answer for those cells only,
+    computed on a crop widened by the reach of both tests (the opening's disc across and
+    ``min_width``), so that it equals the whole map's there at a fraction of the cost.
 
     Thin unknown space is not always part of a wall. Where the rays of one scan end at the
     sensor's range, their tips leave a fringe of unknown cells between them, thinner than
@@ -137,6 +143,16 @@ def unseen_floor(grid: GridMap, min_width: float, free_threshold: int = 0) -> np
     occupied cell, while every cell of a wall thinner than ``min_width``, or of a gap in a
     dotted wall line, lies within ``min_width`` of one of its hits.)
     """
+    if box is not None:
+        r0, r1 = max(box[0], 0), min(box[1], grid.rows)
+        c0, c1 = max(box[2], 0), min(box[3], grid.cols)
+        # The opening reads cells within its disc's diameter; the distance test only needs
+        # an occupied cell within min_width to be found.
+        pad = max(int(round(min_width / grid.resolution)) | 1, int(np.ceil(min_width / grid.resolution))) + 2
+        a0, b0 = max(r0 - pad, 0), max(c0 - pad, 0)
+        part = grid.crop(a0, b0, r1 + pad, c1 + pad)
+        inner = unseen_floor(part, min_width, free_threshold)
+        return np.asarray(inner[r0 - a0 : r1 - a0, c0 - b0 : c1 - b0], dtype=bool)
     wide = open_unknown(grid, min_width)
     thin = (grid.data < 0) & ~wide
     if not thin.any():

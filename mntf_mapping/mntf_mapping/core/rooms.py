@@ -787,9 +787,10 @@ class RoomSegmenter:
         # thick wall's inside: exploration never fills them); thin unknown space away from
         # walls is floor not seen yet, such as the fringe between the tips of rays that end at
         # the sensor's range: left out, it cuts a room's edge on the unseen rest of a hall
-        # into stretches short enough to pass for sensor holes.
-        unknown = unseen_floor(grid, o.min_unknown_width, o.free_threshold)
-        near_unknown = _dilate(unknown, eight=True)
+        # into stretches short enough to pass for sensor holes. Each candidate's box is
+        # tested on its own crop (``unseen_floor``'s box): the frozen rooms that make most of
+        # a large map need no test. Where the candidates' boxes add up to the map (the first
+        # map, nothing frozen yet), one whole-map pass costs less.
         out = fixed.copy()
         rooms: dict[int, Room] = dict(self._frozen)
         prev_lookup = np.zeros((rows, cols), np.int32)
@@ -807,6 +808,10 @@ class RoomSegmenter:
         order = sorted(
             (lab for lab, sl in enumerate(slices, start=1) if sl is not None), key=lambda lab: -int(sizes[lab])
         )
+        near_all: npt.NDArray[np.bool_] | None = None
+        margin = 2 * (int(np.ceil(o.min_unknown_width / res)) + 4)  # [cells] the crop around a box
+        if not complete and sum(_area(sl, margin) for sl in slices if sl is not None) >= rows * cols:
+            near_all = _dilate(unseen_floor(grid, o.min_unknown_width, o.free_threshold), eight=True)
         rid_of: dict[int, int] = {}
         for lab in order:
             sl = slices[lab - 1]
@@ -827,7 +832,9 @@ class RoomSegmenter:
             taken.add(rid)
             rid_of[lab] = rid
             out[sl][m] = rid
-            confirmed = complete or _closed(near_unknown[sl] & m, o.max_open_gap / res)
+            confirmed = complete or _closed(
+                (near_all[sl] if near_all is not None else self._near_unknown(grid, sl)) & m, o.max_open_gap / res
+            )
             rr, cc = np.nonzero(m)
             cells = np.column_stack([rr + sl[0].start + off[0], cc + sl[1].start + off[1]]).astype(np.int64)
             rooms[rid] = Room(rid, cells, confirmed)
@@ -844,6 +851,19 @@ class RoomSegmenter:
                 self._frozen[rid] = room
         self._previous = rooms
         return Segmentation(grid=grid, labels=out, rooms=rooms, offset=off)
+
+    def _near_unknown(self, grid: GridMap, sl: tuple[slice, slice]) -> npt.NDArray[np.bool_]:
+        """Cells of ``sl`` 8-adjacent to (or in) unseen floor (``unseen_floor``)."""
+        o = self.opts
+        r0, c0 = max(sl[0].start - 1, 0), max(sl[1].start - 1, 0)
+        r1, c1 = min(sl[0].stop + 1, grid.rows), min(sl[1].stop + 1, grid.cols)
+        near = _dilate(unseen_floor(grid, o.min_unknown_width, o.free_threshold, (r0, r1, c0, c1)), eight=True)
+        return near[sl[0].start - r0 : sl[0].stop - r0, sl[1].start - c0 : sl[1].stop - c0]
+
+
+def _area(sl: tuple[slice, slice], margin: int) -> int:
+    """[cells] of a box widened by ``margin`` cells in each direction."""
+    return int((sl[0].stop - sl[0].start + margin) * (sl[1].stop - sl[1].start + margin))
 
 
 def _closed(open_cells: npt.NDArray[np.bool_], max_gap_cells: float) -> bool:
