@@ -123,6 +123,13 @@ def open_unknown(grid: GridMap, min_width: float) -> npt.NDArray[np.bool_]:
     return np.asarray(opened, dtype=bool)
 
 
+def unseen_floor_reach(min_width: float, resolution: float) -> int:
+    """[cells] how far beyond a box :func:`unseen_floor` reads: the opening's disc across
+    (``min_width`` rounded to an odd number of cells, at most one more than rounded up) and the
+    distance test's ``min_width``, plus a cell of margin."""
+    return int(np.ceil(min_width / resolution)) + 3
+
+
 def unseen_floor(
     grid: GridMap, min_width: float, free_threshold: int = 0, box: tuple[int, int, int, int] | None = None
 ) -> npt.NDArray[np.bool_]:
@@ -146,9 +153,7 @@ def unseen_floor(
     if box is not None:
         r0, r1 = max(box[0], 0), min(box[1], grid.rows)
         c0, c1 = max(box[2], 0), min(box[3], grid.cols)
-        # The opening reads cells within its disc's diameter; the distance test only needs
-        # an occupied cell within min_width to be found.
-        pad = max(int(round(min_width / grid.resolution)) | 1, int(np.ceil(min_width / grid.resolution))) + 2
+        pad = unseen_floor_reach(min_width, grid.resolution)
         a0, b0 = max(r0 - pad, 0), max(c0 - pad, 0)
         part = grid.crop(a0, b0, r1 + pad, c1 + pad)
         inner = unseen_floor(part, min_width, free_threshold)

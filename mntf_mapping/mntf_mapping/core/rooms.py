@@ -48,7 +48,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy import ndimage
 
-from mntf_common.core.grid import GridMap, anchor_offset, unseen_floor
+from mntf_common.core.grid import GridMap, anchor_offset, unseen_floor, unseen_floor_reach
 
 _EIGHT = np.ones((3, 3), dtype=bool)
 # Ends beyond an end's own wall that bay lines try (``_row_bay_lines``): the rows of the wall
@@ -809,7 +809,7 @@ class RoomSegmenter:
             (lab for lab, sl in enumerate(slices, start=1) if sl is not None), key=lambda lab: -int(sizes[lab])
         )
         near_all: npt.NDArray[np.bool_] | None = None
-        margin = 2 * (int(np.ceil(o.min_unknown_width / res)) + 4)  # [cells] the crop around a box
+        margin = 2 * (unseen_floor_reach(o.min_unknown_width, res) + 1)  # [cells] a crop's widening
         if not complete and sum(_area(sl, margin) for sl in slices if sl is not None) >= rows * cols:
             near_all = _dilate(unseen_floor(grid, o.min_unknown_width, o.free_threshold), eight=True)
         rid_of: dict[int, int] = {}
